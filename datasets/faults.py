@@ -1,0 +1,66 @@
+"""Leak faults: their kinds, label codes and the `Leak` record.
+
+Leak flows (m^3/s), with activation a(t) in [0, 1] (0 before onset; a step jumps to 1 at onset,
+a ramp grows linearly to 1 over `ramp_s`):
+
+- laminar (the paper's Eq. 15): q = a(t) * k * dp
+- orifice: q = a(t) * k * sqrt(dp_nom) * ssqrt(dp), the same flow as laminar at dp = dp_nom
+
+with dp = p1 - pe (external_1), p2 - pe (external_2), p1 - p2 (internal, positive from chamber 1
+into chamber 2) and ssqrt(y) = sign(y) sqrt(|y|).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from .errors import ConfigError
+
+KINDS = ("none", "external_1", "external_2", "internal")
+CODES = {k: i for i, k in enumerate(KINDS)}
+PROFILES = ("step", "ramp")
+LAWS = ("laminar", "orifice")
+
+
+@dataclass(frozen=True)
+class Leak:
+    """One leak: kind, coefficient k (m^3/(s Pa)), onset (s), profile, ramp time (s), law.
+
+    orifice_dp_pa is the pressure drop at which an orifice leak matches the laminar flow k*dp;
+    it is required for law='orifice' and ignored for 'laminar'.
+    """
+
+    kind: str
+    coefficient_m3pspa: float
+    onset_s: float = 18.0
+    profile: str = "step"
+    ramp_s: float = 10.0
+    law: str = "laminar"
+    orifice_dp_pa: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in KINDS[1:]:
+            raise ConfigError("fault.kind", self.kind, f"must be one of {', '.join(KINDS)}")
+        for key in ("coefficient_m3pspa", "onset_s", "ramp_s", "orifice_dp_pa"):
+            v = getattr(self, key)
+            cfg_key = "fault.coefficient" if key == "coefficient_m3pspa" else f"fault.{key}"
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(cfg_key, v, "must be a finite number")
+            if v < 0:
+                raise ConfigError(cfg_key, v, "must be >= 0")
+            object.__setattr__(self, key, float(v))
+        if self.profile not in PROFILES:
+            raise ConfigError("fault.profile", self.profile, f"must be one of {', '.join(PROFILES)}")
+        if self.law not in LAWS:
+            raise ConfigError("fault.law", self.law, f"must be one of {', '.join(LAWS)}")
+        if self.profile == "ramp" and self.ramp_s <= 0:
+            raise ConfigError("fault.ramp_s", self.ramp_s, "must be > 0 for a ramp")
+        if self.law == "orifice" and self.orifice_dp_pa <= 0:
+            raise ConfigError("fault.orifice_dp_pa", self.orifice_dp_pa, "must be > 0 for an orifice leak")
+
+    @property
+    def code(self) -> int:
+        return CODES[self.kind]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
