@@ -15,9 +15,9 @@ wn_radps: 628.3185307179587
 damping: 0.7
 v1_0_m3: 21.4e-6
 v2_0_m3: 21.4e-6
-ps_pa: 13.79e6
+ps_pa: 13.79e+6
 pe_pa: 0.0
-beta_pa: 689.0e6
+beta_pa: 689.0e+6
 rho_kgpm3: 847.0
 cd: 0.6
 w_m: 20.75e-3
