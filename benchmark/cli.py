@@ -1,0 +1,152 @@
+"""The `python -m benchmark` command line: validate every override up front, then hand over to Hydra.
+
+Hydra writes its job directory before the task function runs, so a bad key or value must be
+caught before Hydra starts: each override (and each value of a sweep, including the grids of a
+named `sweep=`) is composed and validated with the same `benchmark.config.build_job` the job
+uses. Errors print one line, `error: KEY=VALUE: why`, and exit with status 2.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
+                          "--experimental-rerun", "--info", "-i"}
+
+
+class UsageError(Exception):
+    pass
+
+
+def _split_argv(argv):
+    """Overrides (key=value) and whether -m/--multirun was given; other Hydra flags pass through."""
+    overrides, multirun, skip = [], False, False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a in ("-m", "--multirun"):
+            multirun = True
+        elif a in HYDRA_FLAGS_WITH_VALUE:
+            skip = True
+        elif a.startswith("-"):
+            continue
+        else:
+            overrides.append(a)
+    return overrides, multirun
+
+
+def _group_options(group: str):
+    d = CONF_DIR / group
+    return sorted(p.stem for p in d.glob("*.yaml")) if d.is_dir() else None
+
+
+def _explain(override: str, exc: Exception) -> str:
+    """One line for a composition failure of `override`."""
+    key, _, value = override.lstrip("+~").partition("=")
+    options = _group_options(key)
+    if options is not None and "/" not in key:
+        return f"{key}={value}: unknown {key} (one of: {', '.join(options)})"
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if "not in struct" in str(exc) or "Could not override" in str(exc) or "Key '" in str(exc):
+        return f"{key}={value}: unknown key"
+    return f"{key}={value}: {msg}"
+
+
+def _sweep_values(parsed):
+    """Each override as a list of concrete `key=value` strings (one per sweep value)."""
+    out = []
+    for o in parsed:
+        key = o.get_key_element()
+        if o.is_sweep_override():
+            vals = list(o.sweep_string_iterator())
+        else:
+            vals = [o.get_value_element_as_str()]
+        prefix = "+" if o.is_add() else ("~" if o.is_delete() else "")
+        out.append([f"{prefix}{key}={v}" for v in vals])
+    return out
+
+
+def validate(argv) -> None:
+    """Compose and validate every value of every override; raise ConfigError/UsageError."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    from benchmark.config import build_job
+    from datasets.errors import ConfigError
+
+    overrides, _ = _split_argv(argv)
+    parser = OverridesParser.create()
+    try:
+        parsed = parser.parse_overrides(overrides)
+    except Exception as e:  # noqa: BLE001
+        raise UsageError(str(e).strip().splitlines()[0]) from None
+    hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
+    choices = _sweep_values(hydra_free)
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        base = [c[0] for c in choices]
+
+        def check(ovs):
+            try:
+                cfg = compose("config", overrides=ovs, return_hydra_config=True)
+            except Exception:  # noqa: BLE001
+                for o in ovs:  # pinpoint the composition error to one override
+                    try:
+                        compose("config", overrides=[o])
+                    except Exception as e:  # noqa: BLE001
+                        k, rest = _explain(o, e).split("=", 1)
+                        v, why = rest.split(": ", 1)
+                        raise ConfigError(k, v, why) from None
+                raise
+            HydraConfig.instance().set_config(cfg)
+            choice_map = OmegaConf.to_container(cfg.hydra.runtime.choices)
+            sweep_params = OmegaConf.select(cfg, "hydra.sweeper.params")
+            build_job(_without_hydra(cfg), choice_map)
+            return sweep_params
+
+        sweep_params = check(base)
+        for i, vals in enumerate(choices):
+            for v in vals[1:]:
+                check(base[:i] + [v] + base[i + 1:])
+        if sweep_params:
+            # A named sweep's grid: each value of each axis, the others at their first value.
+            grid = [f"{k}={v}" for k, v in sweep_params.items()]
+            gchoices = _sweep_values(parser.parse_overrides(grid))
+            gbase = [c[0] for c in gchoices]
+            for i, vals in enumerate(gchoices):
+                for v in vals:
+                    check(base + gbase[:i] + [v] + gbase[i + 1:])
+
+
+def _without_hydra(cfg):
+    from omegaconf import OmegaConf, open_dict
+
+    c = cfg.copy()
+    with open_dict(c):
+        c.pop("hydra", None)
+    return c
+
+
+def main(argv=None) -> None:
+    from datasets.errors import ConfigError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not any(a in ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i") for a in argv):
+        try:
+            validate(argv)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+        except UsageError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+    from benchmark.app import hydra_entry
+
+    sys.argv = [sys.argv[0]] + argv
+    hydra_entry()

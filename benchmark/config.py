@@ -1,0 +1,142 @@
+"""Validate a composed Hydra config once, at the boundary, into typed objects.
+
+Everything below `benchmark/` works on a `Job`; no other module reads the raw config. Every
+error is a `ConfigError` naming the key and value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.errors import ConfigError
+from datasets.faults_config import leaks_from_config, level_name
+from datasets.plant import PlantParams, load_plant
+from datasets.scenario import Noise, Scenario, Variability
+
+TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
+            "metrics", "task", "sweep", "seed", "trials", "calibration_trials", "out",
+            "cache_dir", "progress"}
+TASKS = ("evaluate", "export")
+
+
+@dataclass(frozen=True)
+class Job:
+    task: str
+    plant: PlantParams
+    scenario: Scenario            # with the configured fault's leaks
+    healthy: Scenario             # the same with no leak (calibration, healthy evaluation)
+    fault: dict
+    level: str
+    seed: int
+    trials: int
+    calibration_trials: int
+    out: Path | None
+    cache_dir: str | None
+    progress: bool
+    method: dict | None
+    decision: dict | None
+    metrics: dict
+    variability_name: str
+    raw: dict
+
+
+def _int(key, v, minimum):
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(key, v, "must be an integer")
+    if v < minimum:
+        raise ConfigError(key, v, f"must be >= {minimum}")
+    return v
+
+
+def _check_finite(tree, prefix=""):
+    """Every float anywhere in the config is finite (nan/inf are config errors)."""
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            _check_finite(v, f"{prefix}{k}.")
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            _check_finite(v, f"{prefix}{i}.")
+    elif isinstance(tree, float) and not math.isfinite(tree):
+        raise ConfigError(prefix.rstrip("."), tree, "must be finite")
+
+
+def plant_from_config(cfg_plant) -> PlantParams:
+    data = dict(cfg_plant)
+    if set(data) == {"path"}:
+        return load_plant(data["path"])
+    return PlantParams.from_mapping(data)
+
+
+def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    raw.pop("hydra", None)
+    for k in raw:
+        if k not in TOP_KEYS:
+            raise ConfigError(k, raw[k], "unknown top-level key")
+    _check_finite(raw)
+    task = (raw.get("task") or {}).get("name")
+    if task not in TASKS:
+        raise ConfigError("task", task, f"must be one of {', '.join(TASKS)}")
+    plant = plant_from_config(raw["plant"])
+    sc = dict(raw["scenario"])
+    for k in sc:
+        if k not in ("duration_s", "sample_rate_hz", "substep_s", "x0_m"):
+            raise ConfigError(f"scenario.{k}", sc[k], "unknown scenario key")
+    signal = dict(raw["signal"])
+    kind = signal.pop("kind", "sine")
+    try:
+        noise = Noise(**raw["noise"])
+    except TypeError as e:
+        raise ConfigError("noise", raw["noise"], str(e)) from None
+    try:
+        var = Variability(**raw["variability"])
+    except TypeError as e:
+        raise ConfigError("variability", raw["variability"], str(e)) from None
+    fault = dict(raw["fault"])
+    leaks = leaks_from_config(fault, plant)
+    healthy = Scenario(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()),
+                       noise=noise, variability=var, **sc)
+    from datasets.signals import make_input
+    import numpy as np
+    make_input(kind, signal, np.arange(4) * healthy.dt_s, np.random.default_rng(0))  # validates keys
+    scenario = Scenario(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()),
+                        noise=noise, variability=var, leaks=leaks, **sc)
+    trials = _int("trials", raw.get("trials"), 1)
+    cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
+    seed = _int("seed", raw.get("seed"), 0)
+    out = raw.get("out")
+    if task == "export":
+        if not out:
+            raise ConfigError("out", out, "export needs out=FILE.parquet (or .csv)")
+        out = Path(out)
+        if out.suffix not in (".parquet", ".csv"):
+            raise ConfigError("out", str(out), "must end in .parquet or .csv")
+        parent = out.parent if str(out.parent) else Path(".")
+        if not parent.is_dir():
+            raise ConfigError("out", str(out), f"directory {parent} does not exist")
+        import os
+        if not os.access(parent, os.W_OK):
+            raise ConfigError("out", str(out), f"directory {parent} is not writable")
+    else:
+        out = Path(out) if out else None
+    decision = raw.get("decision")
+    if decision is not None and task == "evaluate":
+        ref = decision.get("reference_s")
+        if ref is not None:
+            for lk in leaks:
+                if lk.onset_s < ref[1]:
+                    raise ConfigError("fault.onset_s", lk.onset_s,
+                                      f"must be >= the end of decision.reference_s={ref}")
+        for lk in leaks:
+            if lk.onset_s + raw["metrics"].get("settle_s", 4.0) >= scenario.duration_s:
+                raise ConfigError("fault.onset_s", lk.onset_s,
+                                  "leaves no after-window before scenario.duration_s")
+    var_name = (choices or {}).get("variability", "custom")
+    return Job(task=task, plant=plant, scenario=scenario, healthy=healthy, fault=fault,
+               level=level_name(fault), seed=seed, trials=trials, calibration_trials=cal,
+               out=out, cache_dir=raw.get("cache_dir"), progress=bool(raw.get("progress", True)),
+               method=raw.get("method"), decision=decision, metrics=raw["metrics"],
+               variability_name=var_name, raw=raw)

@@ -1,0 +1,17 @@
+"""The evaluation protocol: which trials each job draws, from which seeds.
+
+Seeds are `numpy.random.SeedSequence([seed, ROLE, i])` (see `datasets.simulator.trial_streams`);
+the roles below are disjoint by construction. Trial i of a role has the same noise and plant
+deviations whatever the fault kind or level (common random numbers), so levels, kinds and methods
+are compared on matched trials. Every evaluation has N faulty (role 2) and N healthy (role 5)
+trials; the healthy ones are the same for every fault case and method of a sweep (paired).
+Thresholds and every fitted quantity come from calibration (role 1) or training/validation
+(roles 3, 4) trials only.
+"""
+ROLE_CALIBRATION = 1
+ROLE_EVAL_FAULTY = 2
+ROLE_TRAINING = 3
+ROLE_VALIDATION = 4
+ROLE_EVAL_HEALTHY = 5
+ROLE_NAMES = {1: "calibration", 2: "evaluation_faulty", 3: "training", 4: "validation",
+              5: "evaluation_healthy"}

@@ -1,0 +1,11 @@
+# The paper's rule: moving average of |e| per chamber pressure, as a change over each trial's
+# own healthy level, thresholded at a false-alarm rate calibrated on healthy trials.
+_target_: methods.decision.MovingAverage
+window_s: 4.0            # n = 4000 samples at 1 kHz (the paper's)
+warmup_s: 4.0            # no alarm before
+reference_s: [4.0, 10.0] # each trial's own healthy level is its mean statistic here
+target_fa_per_h: 1.0     # false alarms per hour of healthy operation
+isolation: default       # default (ratio rule) | paper (as printed)
+isolation_ratio: 3.0     # default rule: external i when chamber i's change > ratio x the other's
+hold_s: ${metrics.hold_s}
+two_sided: true

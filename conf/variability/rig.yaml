@@ -1,0 +1,5 @@
+# Different days and rigs (uniform spreads, PAPER_NOTES finding 10).
+x0_m: 0.02
+beta_rel: 0.05
+friction_rel: 0.10
+ps_rel: 0.01

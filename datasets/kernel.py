@@ -1,0 +1,339 @@
+"""The truth model's integrator: a numba kernel, parallel over trials.
+
+State per trial y = [xsp, xsp_dot, p1, p2, x, v] plus a discrete friction mode (0 stuck,
++1 slipping forward, -1 slipping backward) and, while stuck, which end stop (if any) holds the
+ram. Between events the continuous state is advanced by classical RK4 with sub-steps of at most
+`h_max` seconds; events are located inside the sub-step (PAPER_NOTES finding 21):
+
+- slip -> stick or reversal: v crosses zero; located by linear interpolation of v, the step is
+  redone to the crossing and v set to exactly 0; then stuck if |f_a| < f_st, else slipping in
+  the direction of f_a.
+- stick -> slip: |f_a| - f_st crosses zero (f_a = A (p1 - p2) + the load force); located likewise.
+  While stuck, x and v are exactly constant.
+- end stops (inelastic): x crosses x_min or x_max; the step is redone to the contact, x clamped,
+  v = 0, stuck at the stop; break-away only when |f_a| >= f_st pointing away from it.
+- a leak's onset splits the sub-step, so a step fault starts exactly at its onset.
+
+In end-stop contact the valve orifice terms get stiff (the pressure drop across the open metering
+edge tends to zero and d ssqrt(dp)/d dp is unbounded); a sub-step whose linearised pressure
+eigenvalue times h exceeds RK4's real-axis stability bound is sub-cycled.
+
+The input u is held constant over each sample period (a DAC's zero-order hold).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# Per-trial parameter vector layout (float64), filled by `datasets.simulator.pack_params`.
+P_A, P_M, P_XMIN, P_XMAX, P_D, P_FSL, P_FST, P_ASTR, P_KSP, P_WN, P_DM, P_V10, P_V20, P_PS, P_PE, \
+    P_BETA, P_KV = range(17)
+N_PARAMS = 17
+# Leak table layout (per trial, per leak): kind code, coefficient, onset, profile (0 step,
+# 1 ramp), ramp_s, law (0 laminar, 1 orifice), sqrt(orifice_dp_pa).
+L_KIND, L_COEF, L_ONSET, L_PROFILE, L_RAMP, L_LAW, L_SQDP = range(7)
+N_LEAKF = 7
+
+RK4_STABLE = 2.0  # |lambda*h| kept below RK4's real-axis bound (2.785) with margin
+MAX_SUBCYCLE = 512
+MAX_EVENTS = 16
+
+
+@njit(cache=True, inline="always")
+def ssqrt(y):
+    return math.copysign(math.sqrt(abs(y)), y)
+
+
+@njit(cache=True)
+def leak_flows(y, t, P, leaks, out):
+    """Leak flows (m^3/s) at state y and time t into out[0..2] = (q_el1, q_el2, q_i)."""
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = 0.0
+    p1 = y[2]
+    p2 = y[3]
+    pe = P[P_PE]
+    for j in range(leaks.shape[0]):
+        kind = int(leaks[j, L_KIND])
+        if kind == 0 or t < leaks[j, L_ONSET]:
+            continue
+        act = 1.0
+        if leaks[j, L_PROFILE] == 1.0:
+            act = min(1.0, (t - leaks[j, L_ONSET]) / leaks[j, L_RAMP])
+        if kind == 1:
+            dp = p1 - pe
+        elif kind == 2:
+            dp = p2 - pe
+        else:
+            dp = p1 - p2
+        if leaks[j, L_LAW] == 0.0:
+            q = leaks[j, L_COEF] * dp
+        else:
+            q = leaks[j, L_COEF] * leaks[j, L_SQDP] * ssqrt(dp)
+        out[kind - 1] += act * q
+
+
+@njit(cache=True)
+def deriv(y, u, mode, t, P, leaks, dy, ql):
+    """dy/dt of the truth model (PAPER_NOTES section 1) for friction mode `mode`."""
+    xsp = y[0]
+    xspd = y[1]
+    p1 = y[2]
+    p2 = y[3]
+    x = y[4]
+    v = y[5]
+    A = P[P_A]
+    ps = P[P_PS]
+    pe = P[P_PE]
+    kv = P[P_KV] * xsp
+    if xsp >= 0.0:
+        q1 = kv * ssqrt(ps - p1)
+        q2 = kv * ssqrt(p2 - pe)
+    else:
+        q1 = kv * ssqrt(p1 - pe)
+        q2 = kv * ssqrt(ps - p2)
+    leak_flows(y, t, P, leaks, ql)
+    V1 = P[P_V10] + A * (x - P[P_XMIN])
+    V2 = P[P_V20] + A * (P[P_XMAX] - x)
+    beta = P[P_BETA]
+    wn = P[P_WN]
+    dy[0] = xspd
+    dy[1] = wn * wn * (P[P_KSP] * u - xsp) - 2.0 * P[P_DM] * wn * xspd
+    dy[2] = beta / V1 * (q1 - A * v - ql[0] - ql[2])
+    dy[3] = beta / V2 * (A * v - q2 - ql[1] + ql[2])
+    if mode == 0:
+        dy[4] = 0.0
+        dy[5] = 0.0
+    else:
+        s = float(mode)
+        fst = P[P_FST]
+        fsl = P[P_FSL]
+        fc = (fsl + (fst - fsl) * math.exp(-abs(v) / P[P_ASTR])) * s + P[P_D] * v
+        dy[4] = v
+        dy[5] = (A * (p1 - p2) - fc) / P[P_M]
+
+
+@njit(cache=True)
+def rk4(y, u, mode, t, h, P, leaks, out, k1, k2, k3, k4, tmp, ql):
+    deriv(y, u, mode, t, P, leaks, k1, ql)
+    for i in range(6):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
+    deriv(tmp, u, mode, t + 0.5 * h, P, leaks, k2, ql)
+    for i in range(6):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
+    deriv(tmp, u, mode, t + 0.5 * h, P, leaks, k3, ql)
+    for i in range(6):
+        tmp[i] = y[i] + h * k3[i]
+    deriv(tmp, u, mode, t + h, P, leaks, k4, ql)
+    for i in range(6):
+        out[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    if mode == 0:
+        out[4] = y[4]
+        out[5] = 0.0
+
+
+@njit(cache=True)
+def pressure_stiffness(y, P, leaks):
+    """Largest linearised pressure eigenvalue magnitude (1/s): beta/V * d(outflow)/dp."""
+    A = P[P_A]
+    xsp = abs(y[0])
+    kv = P[P_KV] * xsp
+    p1 = y[2]
+    p2 = y[3]
+    ps = P[P_PS]
+    pe = P[P_PE]
+    if y[0] >= 0.0:
+        d1 = ps - p1
+        d2 = p2 - pe
+    else:
+        d1 = p1 - pe
+        d2 = ps - p2
+    g1 = 0.5 * kv / math.sqrt(max(abs(d1), 1.0))
+    g2 = 0.5 * kv / math.sqrt(max(abs(d2), 1.0))
+    for j in range(leaks.shape[0]):
+        kind = int(leaks[j, L_KIND])
+        if kind == 0:
+            continue
+        if leaks[j, L_LAW] == 0.0:
+            g = leaks[j, L_COEF]
+        else:
+            if kind == 1:
+                dp = p1 - pe
+            elif kind == 2:
+                dp = p2 - pe
+            else:
+                dp = p1 - p2
+            g = 0.5 * leaks[j, L_COEF] * leaks[j, L_SQDP] / math.sqrt(max(abs(dp), 1.0))
+        if kind != 2:
+            g1 += g
+        if kind != 1:
+            g2 += g
+    V1 = P[P_V10] + A * (y[4] - P[P_XMIN])
+    V2 = P[P_V20] + A * (P[P_XMAX] - y[4])
+    return P[P_BETA] * max(g1 / V1, g2 / V2)
+
+
+@njit(cache=True)
+def drive_force(y, P):
+    """The hydraulic force on the ram, f_a = A (p1 - p2) (N)."""
+    return P[P_A] * (y[2] - y[3])
+
+
+@njit(cache=True)
+def can_break_away(fa, stop, P):
+    if abs(fa) < P[P_FST]:
+        return False
+    # At an end stop only a force pointing away from it frees the ram.
+    if stop > 0 and fa > 0.0:
+        return False
+    if stop < 0 and fa < 0.0:
+        return False
+    return True
+
+
+@njit(cache=True)
+def advance(y, mode, stop, u, t, h, P, leaks, w):
+    """Advance y by h seconds from t, handling events; returns (mode, stop, contact_time).
+
+    contact_time is the time of a new end-stop contact in this step, or -1.
+    w is a (10, 6) work array.
+    """
+    ynew = w[0]
+    k1 = w[1]
+    k2 = w[2]
+    k3 = w[3]
+    k4 = w[4]
+    tmp = w[5]
+    ql = w[6]
+    contact = -1.0
+    remaining = h
+    events = 0
+    while remaining > 0.0:
+        hs = remaining
+        rk4(y, u, mode, t, hs, P, leaks, ynew, k1, k2, k3, k4, tmp, ql)
+        theta = 2.0
+        kind = 0  # 1 velocity zero, 2 end stop low, 3 end stop high, 4 break-away
+        if events < MAX_EVENTS:
+            if mode != 0:
+                if mode * ynew[5] < 0.0:
+                    th = y[5] / (y[5] - ynew[5])
+                    if th < theta:
+                        theta = th
+                        kind = 1
+                if ynew[4] > P[P_XMAX]:
+                    th = (P[P_XMAX] - y[4]) / (ynew[4] - y[4])
+                    if th < theta:
+                        theta = th
+                        kind = 3
+                elif ynew[4] < P[P_XMIN]:
+                    th = (P[P_XMIN] - y[4]) / (ynew[4] - y[4])
+                    if th < theta:
+                        theta = th
+                        kind = 2
+            else:
+                fa1 = drive_force(ynew, P)
+                if can_break_away(fa1, stop, P):
+                    g0 = abs(drive_force(y, P)) - P[P_FST]
+                    g1 = abs(fa1) - P[P_FST]
+                    if g0 < 0.0:
+                        theta = -g0 / (g1 - g0)
+                    else:
+                        theta = 0.0
+                    kind = 4
+        if kind == 0:
+            for i in range(6):
+                y[i] = ynew[i]
+            return mode, stop, contact
+        events += 1
+        theta = min(max(theta, 0.0), 1.0)
+        hp = theta * hs
+        if hp > 0.0:
+            rk4(y, u, mode, t, hp, P, leaks, ynew, k1, k2, k3, k4, tmp, ql)
+            for i in range(6):
+                y[i] = ynew[i]
+        t += hp
+        remaining -= hp
+        if kind == 4:
+            mode = 1 if drive_force(y, P) > 0.0 else -1
+            stop = 0
+        else:
+            y[5] = 0.0
+            if kind == 2 or kind == 3:
+                y[4] = P[P_XMIN] if kind == 2 else P[P_XMAX]
+                stop = -1 if kind == 2 else 1
+                mode = 0
+                if contact < 0.0:
+                    contact = t
+            else:
+                fa = drive_force(y, P)
+                if abs(fa) < P[P_FST]:
+                    mode = 0
+                else:
+                    mode = 1 if fa > 0.0 else -1
+        if remaining < 1e-15:
+            remaining = 0.0
+    return mode, stop, contact
+
+
+@njit(cache=True)
+def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
+    """Integrate one trial. rec (5, n): xsp, p1, p2, x, v at each sample time t_k = k*dt;
+    flows (3, n): q_el1, q_el2, q_i at t_k; state (2,): first end-stop contact time (s, or NaN)
+    and the number of located events, for diagnostics."""
+    n = u.shape[0]
+    y = y0.copy()
+    w = np.empty((10, 6))
+    ql = np.empty(3)
+    mode = 0
+    stop = 0
+    if y[5] != 0.0:
+        mode = 1 if y[5] > 0.0 else -1
+    first_contact = np.nan
+    nsub = max(1, int(math.ceil(dt / h_max - 1e-9)))
+    for k in range(n):
+        t0 = k * dt
+        rec[0, k] = y[0]
+        rec[1, k] = y[2]
+        rec[2, k] = y[3]
+        rec[3, k] = y[4]
+        rec[4, k] = y[5]
+        leak_flows(y, t0, P, leaks, ql)
+        flows[0, k] = ql[0]
+        flows[1, k] = ql[1]
+        flows[2, k] = ql[2]
+        if k == n - 1:
+            break
+        hs = dt / nsub
+        for s in range(nsub):
+            ts = t0 + s * hs
+            te = ts + hs
+            t = ts
+            while t < te - 1e-13:
+                # A leak onset inside the sub-step ends the segment there.
+                seg_end = te
+                for j in range(leaks.shape[0]):
+                    on = leaks[j, L_ONSET]
+                    if leaks[j, L_KIND] != 0.0 and t + 1e-12 < on < seg_end - 1e-12:
+                        seg_end = on
+                h = seg_end - t
+                lam = pressure_stiffness(y, P, leaks)
+                m = 1
+                if lam * h > RK4_STABLE:
+                    m = min(MAX_SUBCYCLE, int(math.ceil(lam * h / RK4_STABLE)))
+                hh = h / m
+                for i in range(m):
+                    mode, stop, c = advance(y, mode, stop, u[k], t + i * hh, hh, P, leaks, w)
+                    if c >= 0.0 and first_contact != first_contact:
+                        first_contact = c
+                t = seg_end
+    state[0] = first_contact
+
+
+@njit(parallel=True, cache=True)
+def simulate_batch(u, dt, h_max, P, leaks, y0, rec, flows, state):
+    """Run `simulate_trial` for every trial (prange): u (k, n), P (k, N_PARAMS),
+    leaks (k, L, N_LEAKF), y0 (k, 6); outputs rec (k, 5, n), flows (k, 3, n), state (k, 2)."""
+    for i in prange(u.shape[0]):
+        simulate_trial(u[i], dt, h_max, P[i], leaks[i], y0[i], rec[i], flows[i], state[i])

@@ -1,0 +1,122 @@
+"""A `Scenario`: everything that defines a population of trials except the trial seeds.
+
+It is frozen and hashable; its canonical JSON (sorted keys, repr-exact floats) together with
+`SIMULATOR_VERSION`, the seed, the role and the trial indices keys the cache.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+from .errors import ConfigError
+from .faults import Leak
+from .plant import PlantParams
+
+SIMULATOR_VERSION = "1"
+
+
+def _finite(key, v, positive=False, nonneg=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(key, v, "must be a finite number")
+    if positive and v <= 0:
+        raise ConfigError(key, v, "must be > 0")
+    if nonneg and v < 0:
+        raise ConfigError(key, v, "must be >= 0")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Sensor models: pressure noise std (Pa) and encoder quantisation step (m); 0 turns off."""
+
+    pressure_sigma_pa: float = 2.0e4
+    encoder_step_m: float = 3.0e-5
+
+    def __post_init__(self):
+        object.__setattr__(self, "pressure_sigma_pa", _finite("noise.pressure_sigma_pa", self.pressure_sigma_pa, nonneg=True))
+        object.__setattr__(self, "encoder_step_m", _finite("noise.encoder_step_m", self.encoder_step_m, nonneg=True))
+
+
+@dataclass(frozen=True)
+class Variability:
+    """Uniform trial-to-trial spreads of the plant: start position +-x0_m (m); bulk modulus,
+    friction (one factor on f_sl, f_st and d together) and supply pressure +- a fraction."""
+
+    x0_m: float = 0.01
+    beta_rel: float = 0.01
+    friction_rel: float = 0.02
+    ps_rel: float = 0.002
+
+    def __post_init__(self):
+        for k in ("x0_m", "beta_rel", "friction_rel", "ps_rel"):
+            v = _finite(f"variability.{k}", getattr(self, k), nonneg=True)
+            if k != "x0_m" and v >= 1:
+                raise ConfigError(f"variability.{k}", v, "must be < 1")
+            object.__setattr__(self, k, v)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The plant, timing, start, input, sensors, variability and leaks of a population of trials.
+
+    duration_s, sample_rate_hz: the trial length (s) and sampling (Hz); substep_s: the
+    integrator's largest sub-step (s); x0_m: nominal start position (m); signal: the input's
+    kind and parameters (a tuple of (name, value) pairs, so the scenario is hashable).
+    """
+
+    plant: PlantParams
+    duration_s: float = 40.0
+    sample_rate_hz: float = 1000.0
+    substep_s: float = 1.0e-4
+    x0_m: float = 0.21
+    signal_kind: str = "sine"
+    signal_params: tuple = (("amplitude_v", 3.0), ("frequency_hz", 0.5), ("phase_rad", 0.0))
+    noise: Noise = field(default_factory=Noise)
+    variability: Variability = field(default_factory=Variability)
+    leaks: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "duration_s", _finite("scenario.duration_s", self.duration_s, positive=True))
+        object.__setattr__(self, "sample_rate_hz", _finite("scenario.sample_rate_hz", self.sample_rate_hz, positive=True))
+        object.__setattr__(self, "substep_s", _finite("scenario.substep_s", self.substep_s, positive=True))
+        object.__setattr__(self, "x0_m", _finite("scenario.x0_m", self.x0_m))
+        if self.substep_s > 1.0 / self.sample_rate_hz:
+            raise ConfigError("scenario.substep_s", self.substep_s, "must be <= the sample period")
+        if not (self.plant.x_min_m < self.x0_m < self.plant.x_max_m):
+            raise ConfigError("scenario.x0_m", self.x0_m, f"must lie inside ({self.plant.x_min_m}, {self.plant.x_max_m})")
+        if self.n_samples < 2:
+            raise ConfigError("scenario.duration_s", self.duration_s, "gives fewer than 2 samples")
+        leaks = tuple(self.leaks)
+        for lk in leaks:
+            if not isinstance(lk, Leak):
+                raise TypeError("Scenario.leaks holds Leak records")
+            if lk.onset_s >= self.duration_s:
+                raise ConfigError("fault.onset_s", lk.onset_s, f"must be < scenario.duration_s={self.duration_s}")
+        object.__setattr__(self, "leaks", leaks)
+        object.__setattr__(self, "signal_params", tuple(sorted((str(k), float(v)) for k, v in dict(self.signal_params).items())))
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration_s * self.sample_rate_hz))
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["signal_params"] = dict(self.signal_params)
+        return d
+
+    def canonical_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), default=repr)
+
+    def key(self, *extra) -> str:
+        """sha256 of the canonical JSON, the simulator version and `extra` (seeds, role, indices)."""
+        h = hashlib.sha256()
+        h.update(SIMULATOR_VERSION.encode())
+        h.update(self.canonical_json().encode())
+        h.update(json.dumps(extra, default=repr).encode())
+        return h.hexdigest()

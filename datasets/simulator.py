@@ -1,0 +1,183 @@
+"""`simulate`: labelled trials of a scenario, from their seeds, through the numba kernel.
+
+Trial i of role r under seed s draws everything random from `SeedSequence([s, r, i])`, spawned
+into three independent streams: plant deviations, input (for `signal=random`), sensor noise. So
+trial i has the same deviations and noise whatever its fault kind, level or input (common random
+numbers), and `variability=none` changes only the noise between seeds.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from . import kernel as K
+from .batch import TrialBatch
+from .faults import CODES
+from .plant import PlantParams
+from .scenario import Scenario
+from .signals import make_input
+
+CHUNK = 64  # trials per kernel call: bounds the float64 truth arrays in memory
+M3PS_TO_LPM = 6.0e4
+
+
+def pack_params(p: PlantParams, beta=None, ps=None, friction=1.0) -> np.ndarray:
+    """The kernel's per-trial parameter vector (layout `kernel.P_*`)."""
+    P = np.empty(K.N_PARAMS)
+    P[K.P_A] = p.area_m2
+    P[K.P_M] = p.mass_kg
+    P[K.P_XMIN] = p.x_min_m
+    P[K.P_XMAX] = p.x_max_m
+    P[K.P_D] = p.viscous_nspm * friction
+    P[K.P_FSL] = p.f_slip_n * friction
+    P[K.P_FST] = p.f_stick_n * friction
+    P[K.P_ASTR] = p.stribeck_mps
+    P[K.P_KSP] = p.valve_gain_mpv
+    P[K.P_WN] = p.wn_radps
+    P[K.P_DM] = p.damping
+    P[K.P_V10] = p.v1_0_m3
+    P[K.P_V20] = p.v2_0_m3
+    P[K.P_PS] = p.ps_pa if ps is None else ps
+    P[K.P_PE] = p.pe_pa
+    P[K.P_BETA] = p.beta_pa if beta is None else beta
+    P[K.P_KV] = p.valve_coeff
+    return P
+
+
+def pack_leaks(leaks) -> np.ndarray:
+    """The kernel's leak table (L, N_LEAKF); at least one row (kind 0 = no leak)."""
+    L = np.zeros((max(1, len(leaks)), K.N_LEAKF))
+    for j, lk in enumerate(leaks):
+        L[j, K.L_KIND] = lk.code
+        L[j, K.L_COEF] = lk.coefficient_m3pspa
+        L[j, K.L_ONSET] = lk.onset_s
+        L[j, K.L_PROFILE] = 1.0 if lk.profile == "ramp" else 0.0
+        L[j, K.L_RAMP] = lk.ramp_s
+        L[j, K.L_LAW] = 1.0 if lk.law == "orifice" else 0.0
+        L[j, K.L_SQDP] = np.sqrt(lk.orifice_dp_pa)
+    return L
+
+
+def trial_streams(seed: int, role: int, index: int):
+    """The three independent generators of one trial: deviations, input, noise."""
+    ss = np.random.SeedSequence([int(seed), int(role), int(index)])
+    return [np.random.default_rng(s) for s in ss.spawn(3)]
+
+
+def draw_deviations(scenario: Scenario, rng) -> dict:
+    """Plant deviations of one trial: four uniforms on [-1, 1] always drawn (so spreads of zero
+    leave the noise stream untouched), scaled by the scenario's spreads."""
+    u = rng.uniform(-1.0, 1.0, size=4)
+    var = scenario.variability
+    p = scenario.plant
+    return {
+        "x0_m": scenario.x0_m + u[0] * var.x0_m,
+        "beta_pa": p.beta_pa * (1.0 + u[1] * var.beta_rel),
+        "friction_factor": 1.0 + u[2] * var.friction_rel,
+        "ps_pa": p.ps_pa * (1.0 + u[3] * var.ps_rel),
+    }
+
+
+def _label(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
+    """Label codes per sample: the kind of the earliest-onset leak from its onset on, else 0."""
+    lab = np.zeros(t_s.shape[0], dtype=np.int8)
+    if scenario.leaks:
+        first = min(scenario.leaks, key=lambda lk: lk.onset_s)
+        lab[t_s >= first.onset_s] = first.code
+    return lab
+
+
+def simulate(scenario: Scenario, seed: int, role: int, indices, truth: bool = False,
+             cache=None, progress: bool = False) -> TrialBatch:
+    """Simulate trials `indices` of `role` under `seed`, through `cache` when one is given.
+
+    Returns a `TrialBatch`; with `truth=True` it also holds the true states and leak flows
+    (never cached: recomputed, which the kernel's determinism makes identical).
+    """
+    indices = [int(i) for i in np.atleast_1d(indices)]
+    parts = []
+    t0 = time.perf_counter()
+    for c in range(0, len(indices), CHUNK):
+        chunk = indices[c:c + CHUNK]
+        part = None
+        if cache is not None and not truth:
+            part = cache.load(scenario, seed, role, chunk)
+        if part is None:
+            part = _simulate_chunk(scenario, seed, role, chunk, truth)
+            if cache is not None and not truth:
+                cache.save(scenario, seed, role, chunk, part)
+        parts.append(part)
+        if progress and len(indices) > CHUNK:
+            done = min(c + CHUNK, len(indices))
+            print(f"  simulated {done}/{len(indices)} trials ({time.perf_counter() - t0:.1f} s)",
+                  file=sys.stderr, flush=True)
+    return parts[0] if len(parts) == 1 else TrialBatch.concat(parts)
+
+
+def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bool) -> TrialBatch:
+    n = scenario.n_samples
+    k = len(indices)
+    dt = scenario.dt_s
+    t_s = np.arange(n) * dt
+    P = np.empty((k, K.N_PARAMS))
+    leaks = np.broadcast_to(pack_leaks(scenario.leaks), (k,) + pack_leaks(scenario.leaks).shape).copy()
+    y0 = np.zeros((k, 6))
+    u = np.empty((k, n))
+    rows = []
+    noise_rngs = []
+    signal_params = dict(scenario.signal_params)
+    for j, idx in enumerate(indices):
+        r_dev, r_in, r_noise = trial_streams(seed, role, idx)
+        dev = draw_deviations(scenario, r_dev)
+        P[j] = pack_params(scenario.plant, beta=dev["beta_pa"], ps=dev["ps_pa"],
+                           friction=dev["friction_factor"])
+        y0[j] = [0.0, 0.0, dev["ps_pa"] / 2.0, dev["ps_pa"] / 2.0, dev["x0_m"], 0.0]
+        u[j] = make_input(scenario.signal_kind, signal_params, t_s, r_in)
+        noise_rngs.append(r_noise)
+        rows.append({"seed": int(seed), "role": int(role), "index": idx, **dev})
+    rec = np.empty((k, 5, n))
+    flows = np.empty((k, 3, n))
+    state = np.empty((k, 2))
+    K.simulate_batch(u, dt, scenario.substep_s, P, leaks, y0, rec, flows, state)
+
+    noise = scenario.noise
+    x_m = np.empty((k, n), dtype=np.float32)
+    p1 = np.empty((k, n), dtype=np.float32)
+    p2 = np.empty((k, n), dtype=np.float32)
+    for j in range(k):
+        e = noise_rngs[j].standard_normal((2, n)) * noise.pressure_sigma_pa
+        p1[j] = rec[j, 1] + e[0]
+        p2[j] = rec[j, 2] + e[1]
+        x = rec[j, 3]
+        x_m[j] = np.round(x / noise.encoder_step_m) * noise.encoder_step_m if noise.encoder_step_m > 0 else x
+
+    label = np.broadcast_to(_label(scenario, t_s), (k, n)).copy()
+    first = min(scenario.leaks, key=lambda lk: lk.onset_s) if scenario.leaks else None
+    qsum = np.abs(flows).sum(axis=1)
+    after = t_s >= first.onset_s if first is not None else np.zeros(n, bool)
+    mean_lpm = qsum[:, after].mean(axis=1) * M3PS_TO_LPM if after.any() else np.zeros(k)
+    for j, row in enumerate(rows):
+        row.update({
+            "fault_kind": first.kind if first else "none",
+            "coefficient_m3pspa": first.coefficient_m3pspa if first else 0.0,
+            "onset_s": first.onset_s if first else np.nan,
+            "profile": first.profile if first else "",
+            "law": first.law if first else "",
+            "n_leaks": len(scenario.leaks),
+            "mean_leak_lpm": float(mean_lpm[j]),
+            "end_stop_s": float(state[j, 0]),
+        })
+    trials = pd.DataFrame(rows)
+    tr = None
+    if truth:
+        tr = {"xsp_true_m": rec[:, 0], "p1_true_pa": rec[:, 1], "p2_true_pa": rec[:, 2],
+              "x_true_m": rec[:, 3], "v_true_mps": rec[:, 4], "q_el1_m3ps": flows[:, 0],
+              "q_el2_m3ps": flows[:, 1], "q_i_m3ps": flows[:, 2]}
+    return TrialBatch(t_s, u.astype(np.float32), x_m, p1, p2, label, trials, tr)
+
+
+def code_of(kind: str) -> int:
+    return CODES[kind]

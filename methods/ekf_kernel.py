@@ -1,0 +1,475 @@
+"""Batch extended Kalman filter of An & Sepehri (2005), Eq. 7-14 with PAPER_NOTES corrections 1-7.
+
+State (SI), 0-based index:
+    0 xsp   spool position (m)
+    1 p1    chamber-1 pressure (Pa)
+    2 p2    chamber-2 pressure (Pa)
+    3 x     ram position (m)
+    4 v     ram velocity (m/s)
+    5 xspd  spool velocity (m/s)
+Measurement z = [x, p1, p2] (m, Pa, Pa). Forward Euler with T = dt_s, prediction with u(t_k).
+
+Per sample k = 0..n-1, given the prior x_k^-, P_k^- (x_0^- = x0, P_0^- = P0):
+    e_k = z_k - H x_k^-                                  (a-priori residual, returned in SI)
+    K_k = P_k^- H^T (H P_k^- H^T + R)^-1,  x_k^+ = x_k^- + K_k e_k
+    P_k^+ = (I - K_k H) P_k^- (I - K_k H)^T + K_k R K_k^T     (Joseph form, kept symmetric)
+    x_{k+1}^- = f(x_k^+, u_k),  P_{k+1}^- = F_k P_k^+ F_k^T + Q,  F_k = df/dx at (x_k^+, u_k)
+
+The states and the model stay in SI; the covariances are propagated in scaled units (spool, ram
+position and the velocities in mm and mm/s, pressures in MPa). In SI the innovation covariance
+mixes 1e-10 m^2 with 4e8 Pa^2 (reciprocal condition ~1e-21, PAPER_NOTES finding 6); scaled, its
+entries are within a few decades of each other. A Kalman filter is invariant under a diagonal
+change of units, so this changes rounding only, never the estimates.
+
+Public entry points: `ekf_batch` (the numba kernel behind a validating wrapper),
+`ekf_measurements` (the same on a `Measurements`), the single-step njit functions `f_model`,
+`jacobian`, `end_stop_project`, `pack_plant`, and `simulate_euler` (the filter's own model run
+open loop, for tests and timing only; it is not the benchmark's simulator).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from datasets.errors import ConfigError
+from datasets.plant import PlantParams
+
+# Indices into the packed plant array (see `pack_plant`). Module-level ints are compile-time
+# constants for numba.
+I_A, I_M, I_XMIN, I_XMAX, I_D, I_FSL, I_FST, I_STRIB = 0, 1, 2, 3, 4, 5, 6, 7
+I_KSP, I_WN, I_DM, I_V10, I_V20, I_PS, I_PE, I_BETA = 8, 9, 10, 11, 12, 13, 14, 15
+I_VC = 16  # Cd*w*sqrt(2/rho): flow per metre of spool per sqrt(Pa)
+N_PRM = 17
+
+# Units of the scaled covariance (value in SI of one scaled unit), per state.
+SCALE = (1e-3, 1e6, 1e6, 1e-3, 1e-3, 1e-3)
+_S0, _S1, _S2, _S3, _S4, _S5 = SCALE
+
+STATUS_OK, STATUS_DIVERGED = 0, 1
+STATUS_NAMES = ("ok", "diverged")  # status code -> name used by `methods.base.Detections`
+
+# Tunings (SI variances). `PAPER_*` is the printed tuning verbatim (it does not work, finding 6);
+# the working tuning starts at the measured position (NaN entry of x0, see `ekf_batch`).
+PAPER_Q = (1e-10, 1e2, 1e2, 1e-3, 1e-2, 1e-10)
+PAPER_R = (1e-2, 1e3, 1e3)
+PAPER_P0 = (1e4,) * 6
+PAPER_X0 = (0.0, 6.8e6, 6.8e6, 0.0, 0.0, 0.0)
+WORKING_R = (1e-10, 2e4 ** 2, 2e4 ** 2)
+WORKING_P0 = (1e-8, 1e12, 1e12, 1e-4, 1e-2, 1e-4)
+TUNING_A_Q = (1e-14, 1e7, 1e7, 1e-10, 1e-2, 1e-8)
+TUNING_B_Q = (1e-14, 1e9, 1e9, 1e-10, 1e-4, 1e-8)
+
+
+def working_x0(plant: PlantParams) -> np.ndarray:
+    """x0 of the working tuning: [0, ps/2, ps/2, NaN (first measured position), 0, 0]."""
+    return np.array([0.0, plant.ps_pa / 2, plant.ps_pa / 2, np.nan, 0.0, 0.0])
+
+
+def pack_plant(plant: PlantParams) -> np.ndarray:
+    """The fields the model needs, as a float64 array indexed by the `I_*` constants."""
+    prm = np.empty(N_PRM)
+    prm[I_A] = plant.area_m2
+    prm[I_M] = plant.mass_kg
+    prm[I_XMIN] = plant.x_min_m
+    prm[I_XMAX] = plant.x_max_m
+    prm[I_D] = plant.viscous_nspm
+    prm[I_FSL] = plant.f_slip_n
+    prm[I_FST] = plant.f_stick_n
+    prm[I_STRIB] = plant.stribeck_mps
+    prm[I_KSP] = plant.valve_gain_mpv
+    prm[I_WN] = plant.wn_radps
+    prm[I_DM] = plant.damping
+    prm[I_V10] = plant.v1_0_m3
+    prm[I_V20] = plant.v2_0_m3
+    prm[I_PS] = plant.ps_pa
+    prm[I_PE] = plant.pe_pa
+    prm[I_BETA] = plant.beta_pa
+    prm[I_VC] = plant.valve_coeff
+    return prm
+
+
+@njit(cache=True, inline="always")
+def _ssqrt(y):
+    """Signed square root: a drop outside [pe, ps] reverses the flow instead of giving NaN."""
+    return math.copysign(math.sqrt(abs(y)), y)
+
+
+@njit(cache=True)
+def _model(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
+    """One Euler step x -> xn (SI) and, if want_jac, its Jacobian into F (SI). No allocation."""
+    xsp, p1, p2, pos, v, xspd = x[0], x[1], x[2], x[3], x[4], x[5]
+    A = prm[I_A]
+    m = prm[I_M]
+    beta = prm[I_BETA]
+    ps = prm[I_PS]
+    pe = prm[I_PE]
+    vc = prm[I_VC]
+    wn = prm[I_WN]
+    dm = prm[I_DM]
+    fst = prm[I_FST]
+    fsl = prm[I_FSL]
+    a = prm[I_STRIB]
+    d = prm[I_D]
+
+    # Eq. 1: the valve edge that is open depends on the sign of the spool.
+    if xsp >= 0.0:
+        dp1 = ps - p1
+        dp2 = p2 - pe
+        sg1 = -1.0  # d(dp1)/d(p1)
+        sg2 = 1.0   # d(dp2)/d(p2)
+    else:
+        dp1 = p1 - pe
+        dp2 = ps - p2
+        sg1 = 1.0
+        sg2 = -1.0
+    r1 = _ssqrt(dp1)
+    r2 = _ssqrt(dp2)
+    q1 = vc * xsp * r1
+    q2 = vc * xsp * r2
+    V1 = prm[I_V10] + A * (pos - prm[I_XMIN])
+    V2 = prm[I_V20] + A * (prm[I_XMAX] - pos)
+    g1 = dt * beta / V1
+    g2 = dt * beta / V2
+    b1 = q1 - A * v
+    b2 = A * v - q2
+
+    # Eq. 8 (with correction 6): the mode is decided on the current estimate.
+    fa = A * (p1 - p2)
+    av = abs(v)
+    if av > v0:
+        mode = 0  # slipping
+        ex = math.exp(-av / a)
+        fc = (fsl + (fst - fsl) * ex) * math.copysign(1.0, v) + d * v
+    elif abs(fa) < fst:
+        mode = 1  # stuck: friction balances the pressure force exactly
+        ex = 0.0
+        fc = fa
+    else:
+        mode = 2  # break-away
+        ex = 0.0
+        fc = fst * math.copysign(1.0, fa)
+    wn2 = wn * wn
+
+    xn[0] = xsp + dt * xspd
+    xn[1] = p1 + g1 * b1
+    xn[2] = p2 + g2 * b2
+    xn[3] = pos + dt * v
+    xn[4] = v + dt / m * (fa - fc)
+    xn[5] = xspd + dt * (-2.0 * dm * wn * xspd - wn2 * xsp + prm[I_KSP] * wn2 * u)
+
+    if not want_jac:
+        return
+    for i in range(6):
+        for j in range(6):
+            F[i, j] = 0.0
+    # d ssqrt(y)/dy = 1/(2 sqrt|y|) is singular at a zero drop (end stops, valve at a rail):
+    # floor |y| in the Jacobian only (correction 7), the prediction keeps the exact flow.
+    h1 = 0.5 / math.sqrt(max(abs(dp1), dp_floor))
+    h2 = 0.5 / math.sqrt(max(abs(dp2), dp_floor))
+    F[0, 0] = 1.0
+    F[0, 5] = dt
+    F[1, 0] = g1 * vc * r1
+    F[1, 1] = 1.0 + g1 * vc * xsp * sg1 * h1
+    F[1, 3] = -g1 * A / V1 * b1  # d(beta/V1)/dx = -beta*A/V1^2
+    F[1, 4] = -g1 * A
+    F[2, 0] = -g2 * vc * r2
+    F[2, 2] = 1.0 - g2 * vc * xsp * sg2 * h2
+    F[2, 3] = g2 * A / V2 * b2   # d(beta/V2)/dx = +beta*A/V2^2
+    F[2, 4] = g2 * A
+    F[3, 3] = 1.0
+    F[3, 4] = dt
+    F[4, 4] = 1.0
+    if mode == 0:  # corrections 4: p2 entry -T*A/m, v entry with T/m and the Stribeck sign
+        F[4, 1] = dt * A / m
+        F[4, 2] = -dt * A / m
+        F[4, 4] = 1.0 - dt / m * (d - (fst - fsl) / a * ex)
+    elif mode == 2:  # correction 5
+        F[4, 1] = dt * A / m
+        F[4, 2] = -dt * A / m
+    F[5, 0] = -dt * wn2
+    F[5, 5] = 1.0 - 2.0 * dt * dm * wn
+
+
+@njit(cache=True)
+def f_model(x, u, prm, dt_s, v0_mps):
+    """Euler prediction f(x, u) of Eq. 7 (corrected), SI state (6,), input u (V) -> new (6,)."""
+    xn = np.empty(6)
+    F = np.empty((1, 1))
+    _model(x, u, prm, dt_s, v0_mps, 0.0, xn, F, False)
+    return xn
+
+
+@njit(cache=True)
+def jacobian(x, u, prm, dt_s, v0_mps, dp_floor_pa):
+    """Analytic Jacobian df/dx of Eq. 14 (corrected) at (x, u), SI, (6, 6)."""
+    xn = np.empty(6)
+    F = np.empty((6, 6))
+    _model(x, u, prm, dt_s, v0_mps, dp_floor_pa, xn, F, True)
+    return F
+
+
+@njit(cache=True)
+def end_stop_project(x, prm):
+    """Inelastic end stops, in place: clamp x into [x_min, x_max], zero v if it points into the stop.
+
+    Returns True if the position was clamped. A projection of the estimate only: the Jacobian
+    and the covariance are those of the unconstrained Euler step.
+    """
+    if x[3] < prm[I_XMIN]:
+        x[3] = prm[I_XMIN]
+        if x[4] < 0.0:
+            x[4] = 0.0
+        return True
+    if x[3] > prm[I_XMAX]:
+        x[3] = prm[I_XMAX]
+        if x[4] > 0.0:
+            x[4] = 0.0
+        return True
+    return False
+
+
+@njit(parallel=True, cache=True)
+def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
+    """The EKF's own model run open loop with `substeps` Euler sub-steps per sample and end stops.
+
+    u (k, n) V, x_init (k, 6) SI -> states (k, n, 6) SI, state i at sample i (before input i).
+    For tests and timing only: a made-up but plausible plant, not the benchmark's simulator.
+    """
+    k, n = u.shape
+    out = np.empty((k, n, 6))
+    h = dt_s / substeps
+    for i in prange(k):
+        x = x_init[i].copy()
+        xn = np.empty(6)
+        F = np.empty((1, 1))
+        for j in range(n):
+            out[i, j, :] = x
+            for _ in range(substeps):
+                _model(x, u[i, j], prm, h, v0_mps, 0.0, xn, F, False)
+                end_stop_project(xn, prm)
+                x[:] = xn
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_stops,
+                res, est, status):
+    """The batch filter; arguments as `ekf_batch`, covariances already scaled (see SCALE).
+
+    est is (k, n, 6) for every prior state or (k, n, 2) for the prior pressures only.
+    """
+    k, n = u.shape
+    nest = est.shape[2]
+    sc = np.array(SCALE)
+    pmax = 1e3 * prm[I_PS]
+    nan = np.nan
+    for i in prange(k):
+        x = np.empty(6)
+        xn = np.empty(6)
+        F = np.empty((6, 6))
+        P = np.empty((6, 6))
+        W = np.empty((6, 6))   # F P, then (I - K H) P
+        PH = np.empty((6, 3))  # P H^T
+        K = np.empty((6, 3))
+        for a in range(6):
+            x[a] = x0[i, a]
+            for b in range(6):
+                P[a, b] = 0.0
+            P[a, a] = p0s[a]
+        st = STATUS_OK
+        last = n  # first sample whose outputs are NaN
+        for j in range(n):
+            e0 = zx[i, j] - x[3]
+            e1 = zp1[i, j] - x[1]
+            e2 = zp2[i, j] - x[2]
+            res[i, j, 0] = e0
+            res[i, j, 1] = e1
+            res[i, j, 2] = e2
+            if nest == 6:
+                for a in range(6):
+                    est[i, j, a] = x[a]
+            else:
+                est[i, j, 0] = x[1]
+                est[i, j, 1] = x[2]
+
+            # ---- update (scaled units; H picks states 3, 1, 2) ----
+            for a in range(6):
+                PH[a, 0] = P[a, 3]
+                PH[a, 1] = P[a, 1]
+                PH[a, 2] = P[a, 2]
+            s00 = PH[3, 0] + rs[0]
+            s01 = PH[1, 0]
+            s02 = PH[2, 0]
+            s11 = PH[1, 1] + rs[1]
+            s12 = PH[2, 1]
+            s22 = PH[2, 2] + rs[2]
+            c00 = s11 * s22 - s12 * s12
+            c01 = s02 * s12 - s01 * s22
+            c02 = s01 * s12 - s02 * s11
+            det = s00 * c00 + s01 * c01 + s02 * c02
+            if not (det > 0.0) or not math.isfinite(det):
+                st = STATUS_DIVERGED
+                last = j + 1
+                break
+            idet = 1.0 / det
+            i00 = c00 * idet
+            i01 = c01 * idet
+            i02 = c02 * idet
+            i11 = (s00 * s22 - s02 * s02) * idet
+            i12 = (s01 * s02 - s00 * s12) * idet
+            i22 = (s00 * s11 - s01 * s01) * idet
+            es0 = e0 / _S3
+            es1 = e1 / _S1
+            es2 = e2 / _S2
+            for a in range(6):
+                k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+                k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+                k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+                K[a, 0] = k0
+                K[a, 1] = k1
+                K[a, 2] = k2
+                x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+            # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
+            for a in range(6):
+                for b in range(6):
+                    W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                         + K[a, 2] * PH[b, 2])
+            for a in range(6):
+                for b in range(a, 6):
+                    val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                           + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                           + K[a, 2] * rs[2] * K[b, 2])
+                    P[a, b] = val
+                    P[b, a] = val
+
+            # ---- predict with u_k ----
+            _model(x, u[i, j], prm, dt, v0, dp_floor, xn, F, True)
+            if end_stops:
+                end_stop_project(xn, prm)
+            for a in range(6):
+                x[a] = xn[a]
+            for a in range(6):
+                for b in range(6):
+                    F[a, b] *= sc[b] / sc[a]
+            for a in range(6):
+                for b in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += F[a, c] * P[c, b]
+                    W[a, b] = acc
+            tot = 0.0
+            for a in range(6):
+                for b in range(a, 6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += W[a, c] * F[b, c]
+                    if a == b:
+                        acc += qs[a]
+                    P[a, b] = acc
+                    P[b, a] = acc
+                    tot += acc
+            for a in range(6):
+                tot += x[a]
+            if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+                st = STATUS_DIVERGED
+                last = j + 1
+                break
+        for j in range(last, n):
+            for c in range(3):
+                res[i, j, c] = nan
+            for c in range(nest):
+                est[i, j, c] = nan
+        status[i] = st
+
+
+def _diag(name, values, size):
+    arr = np.asarray(values, dtype=np.float64).reshape(-1)
+    if arr.shape != (size,):
+        raise ConfigError(f"ekf.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ConfigError(f"ekf.{name}", arr.tolist(), "variances must be finite and >= 0")
+    return arr
+
+
+def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, p0_diag, x0,
+              v0_mps=1e-3, dp_floor_pa=1e4, end_stops=False, return_states=False):
+    """Run the corrected EKF of An & Sepehri on k trials at once (numba, parallel over trials).
+
+    Parameters
+    ----------
+    plant : PlantParams
+        The nominal model.
+    u_v, x_m, p1_pa, p2_pa : (k, n) arrays
+        Valve input (V), measured ram position (m) and chamber pressures (Pa), sampled at dt_s.
+    dt_s : float
+        Sample period, also the Euler step T (s).
+    q_diag, r_diag, p0_diag : 6, 3, 6 variances
+        Diagonals of Q (per step), R and P0, SI: state order [xsp, p1, p2, x, v, xspd]
+        (m^2, Pa^2, Pa^2, m^2, m^2/s^2, m^2/s^2); R order [x, p1, p2].
+    x0 : (6,) or (k, 6)
+        Initial prior x_0^- (SI). A NaN entry for x, p1 or p2 takes that trial's first
+        measurement of the channel (the working tuning starts at the measured position).
+    v0_mps : float
+        Half-width of the stick window of Eq. 8: slipping if |v| > v0 (m/s).
+    dp_floor_pa : float
+        Floor on |pressure drop| in the derivative of the signed square root, Jacobian only (Pa).
+    end_stops : bool
+        If True, each predicted state is projected onto the stroke (x clamped into
+        [x_min, x_max], v zeroed when it points into the stop), as the truth plant's inelastic
+        stops do; P is not changed by the projection. The paper's EKF has no stops (False).
+    return_states : bool
+        If True return all six prior states, else only the prior pressures.
+
+    Returns
+    -------
+    residual : (k, n, 3) float64
+        a-priori residuals e_k = z_k - H x_k^-, channels [x (m), p1 (Pa), p2 (Pa)].
+    xhat : (k, n, 6) float64 prior states x_k^- (SI) if return_states, else (k, n, 2) prior
+        [p1, p2] (Pa).
+    status : (k,) int8
+        0 ok, 1 diverged (state or P non-finite, |p| > 1e3*ps, or a singular innovation
+        covariance); a diverged trial's outputs are NaN from the sample after it happened.
+    """
+    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
+    u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
+    if not (u.ndim == 2 and u.shape == zx.shape == zp1.shape == zp2.shape):
+        raise ConfigError("ekf.inputs", [a.shape for a in (u, zx, zp1, zp2)],
+                          "u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape")
+    k, n = u.shape
+    if not (np.isfinite(dt_s) and dt_s > 0):
+        raise ConfigError("ekf.dt_s", dt_s, "must be > 0")
+    if not (np.isfinite(v0_mps) and v0_mps >= 0):
+        raise ConfigError("ekf.v0_mps", v0_mps, "must be >= 0")
+    if not (np.isfinite(dp_floor_pa) and dp_floor_pa > 0):
+        raise ConfigError("ekf.dp_floor_pa", dp_floor_pa, "must be > 0")
+    sc = np.array(SCALE)
+    qs = _diag("q_diag", q_diag, 6) / sc ** 2
+    p0s = _diag("p0_diag", p0_diag, 6) / sc ** 2
+    rs = _diag("r_diag", r_diag, 3) / sc[[3, 1, 2]] ** 2
+    x0a = np.asarray(x0, dtype=np.float64)
+    if x0a.shape == (6,):
+        x0a = np.broadcast_to(x0a, (k, 6))
+    if x0a.shape != (k, 6):
+        raise ConfigError("ekf.x0", x0a.shape, f"must be (6,) or ({k}, 6)")
+    x0a = np.array(x0a)
+    if n > 0:
+        for col, z in ((3, zx), (1, zp1), (2, zp2)):
+            bad = np.isnan(x0a[:, col])
+            x0a[bad, col] = z[bad, 0]
+    res = np.empty((k, n, 3))
+    est = np.empty((k, n, 6 if return_states else 2))
+    status = np.zeros(k, dtype=np.int8)
+    _ekf_kernel(pack_plant(plant), u, zx, zp1, zp2, float(dt_s), qs, rs, p0s, x0a,
+                float(v0_mps), float(dp_floor_pa), bool(end_stops), res, est, status)
+    return res, est, status
+
+
+def ekf_measurements(plant: PlantParams, data, q_diag=TUNING_B_Q, r_diag=WORKING_R,
+                     p0_diag=WORKING_P0, x0=None, **kwargs):
+    """`ekf_batch` on a `datasets.batch.Measurements`; tuning B and the working x0 by default."""
+    if x0 is None:
+        x0 = working_x0(plant)
+    return ekf_batch(plant, data.u_v, data.x_m, data.p1_pa, data.p2_pa, data.dt_s,
+                     q_diag, r_diag, p0_diag, x0, **kwargs)
