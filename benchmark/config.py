@@ -117,9 +117,12 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
         parent = out.parent if str(out.parent) else Path(".")
         if not parent.is_dir():
             raise ConfigError("out", str(out), f"directory {parent} does not exist")
-        import os
-        if not os.access(parent, os.W_OK):
-            raise ConfigError("out", str(out), f"directory {parent} is not writable")
+        import tempfile
+        try:  # root passes os.access everywhere: try the real thing
+            with tempfile.TemporaryFile(dir=parent):
+                pass
+        except OSError:
+            raise ConfigError("out", str(out), f"directory {parent} is not writable") from None
     else:
         out = Path(out) if out else None
     decision = raw.get("decision")

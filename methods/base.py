@@ -116,6 +116,31 @@ class ResidualDetector(BaseDetector):
         status = np.concatenate([p[2] for p in parts])
         return residual, estimates, status
 
+    def _generator_state(self) -> dict:
+        """What `_fit_generator` learned, as arrays and scalars (nothing by default)."""
+        return {}
+
+    def _set_generator_state(self, state: dict) -> None:
+        pass
+
+    def state(self) -> dict:
+        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
+        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
+        out.update({f"generator.{k}": v for k, v in self._generator_state().items()})
+        out["n_calibration_ok"] = self.n_calibration_ok_
+        return out
+
+    def _set_state(self, state: dict) -> None:
+        def part(prefix):
+            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+        plant = {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()}
+        self.plant_ = PlantParams.from_mapping(plant)
+        rule = self.decision
+        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
+        self._set_generator_state(part("generator."))
+        self.n_calibration_ok_ = int(state["n_calibration_ok"])
+
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
         self.plant_ = plant
         self._fit_generator(calibration)

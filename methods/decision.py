@@ -38,7 +38,8 @@ HEALTHY, EXTERNAL_1, EXTERNAL_2, INTERNAL = (CODES[k] for k in ("none", "externa
                                                                "internal"))
 NO_DECISION = -1
 ISOLATION_RULES = ("default", "paper")
-CALIBRATION_METHODS = ("empirical", "gumbel")
+TAILS = ("gumbel", "gev")
+CALIBRATION_METHODS = ("empirical",) + TAILS
 # Below this many expected exceedances in the calibration set an empirical quantile is mostly
 # the luck of a few trials (PAPER_NOTES finding 19), so the tail is extrapolated instead.
 MIN_EXCEEDANCES = 5
@@ -165,7 +166,8 @@ def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float
     return float(-math.expm1(-float(target_fa_per_h) * float(monitored_h)))
 
 
-def calibrate_threshold(maxima, p: float, min_exceedances: float = MIN_EXCEEDANCES):
+def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
+                        min_exceedances: float = MIN_EXCEEDANCES):
     """Threshold lambda that a fresh healthy trial's maximum exceeds with probability p.
 
     ``maxima`` are the per-trial maxima M_j (over the monitored samples) of a rule's held,
@@ -175,12 +177,17 @@ def calibrate_threshold(maxima, p: float, min_exceedances: float = MIN_EXCEEDANC
     - n * p >= ``min_exceedances``: the empirical quantile, numpy's 'higher' method, i.e. the
       order statistic M_(r) with r = ceil((n - 1)(1 - p)) + 1. A fresh trial exceeds it with
       probability (n + 1 - r) / (n + 1) <= p (for continuous M): conservative by at most 1/(n+1).
-    - otherwise the target lies at or beyond the sample's tail (PAPER_NOTES finding 19): fit a
-      Gumbel distribution (maximum likelihood, `scipy.stats.gumbel_r`) to the M_j, the limit law
-      of maxima of many weakly dependent light-tailed samples, and take its (1 - p) quantile.
-      Its error is the extrapolation's: heavier-than-Gumbel tails give a low threshold.
+    - otherwise the target lies in or beyond the sample's last few points (PAPER_NOTES finding
+      19), where an order statistic is mostly luck: fit an extreme-value law to the M_j by
+      maximum likelihood and take its (1 - p) quantile. ``tail='gumbel'`` (`scipy.stats.gumbel_r`,
+      the limit law of maxima of many weakly dependent light-tailed samples) is stable but
+      conservative when M's tail is lighter than Gumbel's: on maxima of 150-sample moving
+      averages of Gaussian noise it gave 0.3-0.7x the target rate. ``tail='gev'``
+      (`scipy.stats.genextreme`, the shape fitted too) was unbiased there (median 1.0-1.2x)
+      with a wider spread (0.55-2.1x, 90% range); if its fit fails the Gumbel law is used.
 
-    Returns (lambda, method) with method 'empirical' or 'gumbel'. Non-finite maxima are dropped.
+    Returns (lambda, method) with method 'empirical', 'gumbel' or 'gev'. Non-finite maxima are
+    dropped.
     """
     maxima = np.asarray(maxima, dtype=np.float64)
     maxima = maxima[np.isfinite(maxima)]
@@ -189,10 +196,21 @@ def calibrate_threshold(maxima, p: float, min_exceedances: float = MIN_EXCEEDANC
         raise ValueError("no finite per-trial maximum to calibrate a threshold on")
     if not 0.0 < p < 1.0:
         raise ValueError(f"target probability must be in (0, 1), got {p}")
+    if tail not in TAILS:
+        raise ValueError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
     if n * p >= min_exceedances:
         return float(np.quantile(maxima, 1.0 - p, method="higher")), "empirical"
     if np.ptp(maxima) == 0.0:  # a degenerate (constant) sample has no tail to extrapolate
-        return float(maxima[0]), "gumbel"
+        return float(maxima[0]), tail
+    if tail == "gev":
+        try:
+            with np.errstate(all="ignore"):
+                shape, loc, scale = stats.genextreme.fit(maxima)
+                lam = float(stats.genextreme.ppf(1.0 - p, shape, loc=loc, scale=scale))
+            if math.isfinite(lam):
+                return lam, "gev"
+        except (RuntimeError, ValueError, FloatingPointError):
+            pass
     loc, scale = stats.gumbel_r.fit(maxima)
     return float(stats.gumbel_r.ppf(1.0 - p, loc=loc, scale=scale)), "gumbel"
 
@@ -324,6 +342,8 @@ class MovingAverage(DecisionRule):
     hold_s : float          an alarm counts once it holds this long (s); must equal the
                             metrics' hold_s for the calibrated rate to be the counted rate
     two_sided : bool        alarm on rises and falls of the moving average (else rises only)
+    tail : str              extreme-value law for targets beyond the calibration sample:
+                            'gumbel' or 'gev' (see `calibrate_threshold`)
 
     Definitions (per trial, per channel c; Pa unless said)
     -----------
@@ -347,7 +367,8 @@ class MovingAverage(DecisionRule):
                "calibration_method_code_", "target_probability_", "dt_s_")
 
     def __init__(self, window_s=4.0, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
-                 isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True):
+                 isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True,
+                 tail="gumbel"):
         self.window_s = window_s
         self.warmup_s = warmup_s
         self.reference_s = reference_s
@@ -356,6 +377,7 @@ class MovingAverage(DecisionRule):
         self.isolation_ratio = isolation_ratio
         self.hold_s = hold_s
         self.two_sided = two_sided
+        self.tail = tail
         self._validate()
 
     # ---- keywords ---------------------------------------------------------------------------
@@ -370,6 +392,8 @@ class MovingAverage(DecisionRule):
         if self.isolation not in ISOLATION_RULES:
             raise ConfigError(f"{k}.isolation", self.isolation,
                               f"must be one of {', '.join(ISOLATION_RULES)}")
+        if self.tail not in TAILS:
+            raise ConfigError(f"{k}.tail", self.tail, f"must be one of {', '.join(TAILS)}")
         if not isinstance(self.two_sided, (bool, np.bool_)):
             raise ConfigError(f"{k}.two_sided", self.two_sided, "must be true or false")
         ref = self.reference_s
@@ -384,7 +408,7 @@ class MovingAverage(DecisionRule):
 
     @property
     def calibration_method_(self) -> str:
-        """'empirical' or 'gumbel': how `fit` reached the target rate (see `calibrate_threshold`)."""
+        """'empirical', 'gumbel' or 'gev': how `fit` reached the target rate (see `calibrate_threshold`)."""
         return CALIBRATION_METHODS[int(self.calibration_method_code_)]
 
     # ---- pieces -----------------------------------------------------------------------------
@@ -434,17 +458,19 @@ class MovingAverage(DecisionRule):
            at threshold lambda (an alarm that holds hold_s, as `benchmark.metrics` counts it).
         3. A healthy trial is monitored for T_h = (number of samples at t >= t_mon) * dt / 3600 h,
            i.e. (duration - t_mon) / 3600. With false alarms a Poisson process at the target rate,
-           it has a counted alarm with p = 1 - exp(-target_fa_per_h * T_h) (`trial_alarm_probability`),
-           so lambda is the (1 - p) quantile of the distribution of M, estimated from the n
-           finite M_j by `calibrate_threshold`: the empirical 'higher' quantile when n * p >= 5,
-           else the quantile of a Gumbel law fitted to the M_j (the target lies beyond the sample:
-           500 trials of 30 monitored s at 1 per h give n * p = 4.2). The realised rate then
-           scatters around the target by the finite sample (PAPER_NOTES finding 19).
+           it has a counted alarm with p = 1 - exp(-target_fa_per_h * T_h)
+           (`trial_alarm_probability`), so lambda is the (1 - p) quantile of the distribution
+           of M, estimated from the n finite M_j by `calibrate_threshold`: the empirical 'higher'
+           quantile when n * p >= 5,
+           else the quantile of an extreme-value law (``tail``) fitted to the M_j, since the
+           target then lies in the sample's last few points or beyond them (500 trials of 30
+           monitored s at 1 per h give n * p = 4.2). The realised rate scatters around the
+           target by the finite sample (PAPER_NOTES finding 19).
 
         Trials with any non-finite value in their monitored statistic are left out
         (``n_calibration_`` counts the trials used). Learns ``scale_ (c,)``, ``threshold_``
         (lambda), ``per_channel_threshold_ (c,)`` = lambda * s_c (Pa of change),
-        ``n_calibration_``, ``calibration_method_`` ('empirical' | 'gumbel'),
+        ``n_calibration_``, ``calibration_method_`` ('empirical' | 'gumbel' | 'gev'),
         ``target_probability_`` (p) and ``dt_s_``.
         """
         self._validate()
@@ -470,7 +496,7 @@ class MovingAverage(DecisionRule):
             maxima[b] = self._held_peak(self._normalised(self._change(residual[b], win)[2], scale),
                                         win)
         p = trial_alarm_probability(self.target_fa_per_h, win.monitored_h)
-        threshold, method = calibrate_threshold(maxima[finite], p)
+        threshold, method = calibrate_threshold(maxima[finite], p, self.tail)
 
         self.scale_ = scale
         self.threshold_ = threshold

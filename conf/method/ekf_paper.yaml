@@ -1,0 +1,12 @@
+# The EKF with the printed tuning of Section 5, verbatim (Q, R, P0, x0 as printed, read as
+# variances per PAPER_NOTES correction 8). It does not work (finding 6): the position estimate
+# drifts away and the healthy residuals are 1e6-3e6 Pa. Kept so the leaderboard shows it.
+_target_: methods.ekf.EKFDetector
+name: ekf_paper
+q_diag: [1.0e-10, 1.0e+2, 1.0e+2, 1.0e-3, 1.0e-2, 1.0e-10]
+r_diag: [1.0e-2, 1.0e+3, 1.0e+3]
+p0_diag: [1.0e+4, 1.0e+4, 1.0e+4, 1.0e+4, 1.0e+4, 1.0e+4]
+x0: [0.0, 6.8e+6, 6.8e+6, 0.0, 0.0, 0.0]
+v0_mps: 1.0e-3
+dp_floor_pa: 1.0e+4
+end_stops: false

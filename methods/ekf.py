@@ -1,0 +1,57 @@
+"""The paper's detector: the corrected EKF of An & Sepehri (2005) as a residual generator.
+
+Residuals are the a-priori pressure innovations e_k = z_k - H x_k^- (Pa) of chambers 1 and 2;
+the decision rule (`decision=`, default the paper's moving average of |e|) turns them into
+alarms and an isolated kind. The filter holds no leak model: a leak shows only as a persistent
+innovation. The numba kernel is `methods.ekf_kernel`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from datasets.batch import Measurements
+from methods.base import ResidualDetector
+from methods.ekf_kernel import STATUS_NAMES, ekf_batch
+
+
+class EKFDetector(ResidualDetector):
+    """Extended Kalman filter residuals + a shared decision rule.
+
+    Parameters (stored unchanged; SI variances)
+    ----------
+    q_diag : 6 floats   process noise per step, states [xsp, p1, p2, x, v, xsp'] (m^2, Pa^2, ...)
+    r_diag : 3 floats   measurement noise, [x, p1, p2] (m^2, Pa^2, Pa^2)
+    p0_diag : 6 floats  initial covariance
+    x0 : 6 floats       initial state; null entries (NaN) for x, p1, p2 take the first measurement
+    v0_mps : float      stick window of Eq. 8 (m/s)
+    dp_floor_pa : float floor of the signed-sqrt derivative in the Jacobian (Pa)
+    end_stops : bool    project predictions onto the stroke (the truth has inelastic stops)
+    decision : rule     a `methods.decision` rule (the `decision=` config group)
+    name : str          the name in tables
+    """
+
+    supervised = False
+
+    def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
+                 end_stops=False, decision=None, name="ekf"):
+        self.q_diag = q_diag
+        self.r_diag = r_diag
+        self.p0_diag = p0_diag
+        self.x0 = x0
+        self.v0_mps = v0_mps
+        self.dp_floor_pa = dp_floor_pa
+        self.end_stops = end_stops
+        self.decision = decision
+        self.name = name
+
+    def _x0_array(self) -> np.ndarray:
+        return np.array([np.nan if v is None else float(v) for v in self.x0])
+
+    def residuals(self, data: Measurements):
+        res, est, status = ekf_batch(self.plant_, data.u_v, data.x_m, data.p1_pa, data.p2_pa,
+                                     data.dt_s, self.q_diag, self.r_diag, self.p0_diag,
+                                     self._x0_array(), v0_mps=self.v0_mps,
+                                     dp_floor_pa=self.dp_floor_pa, end_stops=self.end_stops)
+        estimates = {"p1_hat_pa": est[:, :, 0].astype(np.float32),
+                     "p2_hat_pa": est[:, :, 1].astype(np.float32)}
+        return res[:, :, 1:3], estimates, np.array(STATUS_NAMES, dtype=object)[status]
