@@ -60,7 +60,7 @@ def sample_period(t_s) -> float:
     """The sample period dt = t[1] - t[0] (s) of uniform sample times; ValueError otherwise."""
     t_s = np.asarray(t_s, dtype=np.float64)
     if t_s.ndim != 1 or t_s.size < 2:
-        raise ValueError(f"t_s must be a 1-d array of at least 2 sample times, got shape {t_s.shape}")
+        raise ValueError(f"t_s must be a 1-d array of >= 2 sample times, got shape {t_s.shape}")
     dt = float(t_s[1] - t_s[0])
     steps = np.diff(t_s)
     # float32-stored times drift by ~1e-7 relative; anything beyond that is a non-uniform grid
@@ -138,7 +138,7 @@ def moving_average(x, n_window: int) -> np.ndarray:
 
 
 def reference_level(statistic, reference) -> np.ndarray:
-    """Per-trial reference level (k, c): mean of ``statistic (k, n, c)`` over the reference samples."""
+    """Per-trial reference level (k, c): mean of ``statistic (k, n, c)`` over reference samples."""
     return statistic[:, reference, :].mean(axis=1)
 
 
@@ -219,7 +219,7 @@ def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
 # Isolation rules: label code per sample from the changes d1, d2 (Pa)
 # --------------------------------------------------------------------------------------------
 def isolate_ratio(change, ratio: float) -> np.ndarray:
-    """The default ratio rule (PAPER_NOTES finding 11) on ``change (..., >=2)`` (Pa), channels d1, d2.
+    """The default ratio rule (PAPER_NOTES finding 11) on the changes ``(..., >=2)`` d1, d2 (Pa).
 
     external_1 if d1 > 0 and d1 > ratio * max(d2, 0); external_2 if d2 > 0 and
     d2 > ratio * max(d1, 0); otherwise internal (both rise comparably, or both fall).
@@ -243,7 +243,7 @@ def isolate_paper(change, per_channel_threshold) -> np.ndarray:
     external_1; only chamber 2 -> external_2; both -> internal. When the combined alarm fired
     but neither chamber rose (a two-sided rule alarmed on a fall) the paper has no answer; we
     say internal, as the default rule does for falls (an internal leak lowers the residuals on
-    the oscillating plant, findings 2 and 20; an external leak never lowers its own chamber's).
+    the oscillating plant, findings 2 and 20).
     """
     up1 = change[..., 0] > per_channel_threshold[0]
     up2 = change[..., 1] > per_channel_threshold[1]
@@ -259,7 +259,7 @@ class DecisionOutput:
     """What a decision rule says about k trials of n samples with c residual channels.
 
     statistic (k, n, c)        the rule's statistic per channel (MovingAverage: the moving average
-                               of |e|, Pa)
+                               of |e|, Pa), in the residual's float dtype (at least float32)
     alarm (k, n) bool          raw alarm (the metrics count it once it holds `hold_s`)
     isolated (k, n) int8       -1 where not alarmed, else the isolated label code at that sample
     fault_size_indicator (k,)  the rule's measure of the leak's size (MovingAverage: Pa, see its
@@ -408,7 +408,7 @@ class MovingAverage(DecisionRule):
 
     @property
     def calibration_method_(self) -> str:
-        """'empirical', 'gumbel' or 'gev': how `fit` reached the target rate (see `calibrate_threshold`)."""
+        """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
         return CALIBRATION_METHODS[int(self.calibration_method_code_)]
 
     # ---- pieces -----------------------------------------------------------------------------

@@ -1,0 +1,102 @@
+"""Build a detector from its config, and fit it once: fitted state is cached by a hash of the
+method's parameters and of the data it was fitted on, as `.npz` of `state()` (no pickle)."""
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from hydra.utils import get_class, instantiate
+
+from benchmark.protocol import ROLE_CALIBRATION, ROLE_TRAINING, ROLE_VALIDATION
+from datasets.errors import ConfigError
+from datasets.simulator import simulate
+
+FIT_VERSION = "1"
+
+
+def build_detector(method_cfg: dict, decision_cfg: dict | None):
+    """Instantiate `conf/method/<name>.yaml` (its `_target_`), handing it the decision rule of
+    the `decision` group when its class takes one."""
+    method_cfg = dict(method_cfg)
+    target = method_cfg.get("_target_")
+    try:
+        cls = get_class(target)
+    except Exception as e:  # noqa: BLE001
+        raise ConfigError("method._target_", target, f"cannot import: {e}") from None
+    params = inspect.signature(cls.__init__).parameters
+    cfg = {k: v for k, v in method_cfg.items() if k != "training"}
+    if "decision" in params and decision_cfg is not None:
+        accepted = getattr(cls, "decision_rules", None)
+        rule_name = decision_cfg.get("_target_", "").rsplit(".", 1)[-1]
+        if accepted is not None and rule_name not in accepted:
+            raise ConfigError("decision", rule_name, f"not usable by {cls.__name__} (one of {', '.join(accepted)})")
+        cfg["decision"] = instantiate(decision_cfg)
+    try:
+        return instantiate(cfg, _convert_="all")
+    except Exception as e:  # noqa: BLE001
+        cause = e.__cause__ if e.__cause__ is not None else e
+        if isinstance(cause, ConfigError):
+            raise cause from None
+        raise ConfigError("method", method_cfg.get("name", target), str(cause).splitlines()[0]) from None
+
+
+def _fit_key(job, detector) -> str:
+    h = hashlib.sha256()
+    h.update(FIT_VERSION.encode())
+    # job.method holds a supervised method's `training:` keys, so they key its fit too
+    h.update(json.dumps({"method": job.method, "decision": job.decision}, sort_keys=True,
+                        default=repr).encode())
+    h.update(job.healthy.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
+    return h.hexdigest()
+
+
+def _save_state(path: Path, state: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **{k: np.asarray(v) for k, v in state.items()})
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_state(path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def fitted_detector(job, cache, training_specs=None):
+    """(detector, fit_s, from_cache): fitted on role-1 healthy calibration trials (and, for a
+    supervised method, on its training/validation specs), or loaded from the fit cache."""
+    detector = build_detector(job.method, job.decision)
+    key = _fit_key(job, detector)
+    path = cache.root / "detectors" / f"{key}.npz"
+    if path.exists():
+        try:
+            det = type(detector).from_state(detector.get_params(), load_state(path))
+            return det, 0.0, True, path
+        except Exception:  # noqa: BLE001 - a bad file is refitted, never used
+            path.unlink(missing_ok=True)
+    log = (lambda m: print(m, file=sys.stderr, flush=True)) if job.progress else (lambda m: None)
+    log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
+        f"({job.calibration_trials * job.healthy.duration_s / 3600:.2f} h)")
+    cal = simulate(job.healthy, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
+                   cache=cache, progress=job.progress)
+    training = validation = None
+    if detector.supervised and training_specs is not None:
+        training, validation = training_specs(job, cache)
+    t0 = time.perf_counter()
+    detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
+    fit_s = time.perf_counter() - t0
+    del cal
+    _save_state(path, detector.state())
+    return detector, fit_s, False, path

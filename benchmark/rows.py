@@ -1,0 +1,101 @@
+"""Per-trial rows of `trials.csv` and the aggregates of `summary.json` (the output contract).
+
+All metric definitions are in `benchmark.metrics`; this module only applies them to a batch.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from benchmark import metrics as M
+from datasets.faults import KINDS
+
+COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
+           "coefficient_m3pspa", "mean_leak_lpm", "seed", "role", "index", "onset_s",
+           "duration_s", "status", "detected", "first_alarm_s", "detection_delay_s",
+           "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm", "change_p1_pa",
+           "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
+
+
+def trial_rows(det, batch, labels: dict, metrics_cfg: dict, warmup_s: float,
+               reference_start_s: float, nominal_onset_s: float | None) -> pd.DataFrame:
+    """One row per trial of `batch` from its `Detections` `det`.
+
+    labels: method, plant, variability, decision, conditions, level (for faulty trials).
+    Healthy trials' change columns use the fault's nominal onset (the same windows as the
+    faulty trials of the job), empty when the job has no fault.
+    """
+    t_s = batch.t_s
+    tr = batch.trials
+    k = batch.n_trials
+    hold = metrics_cfg["hold_s"]
+    duration = float(t_s[-1] + batch.dt_s)
+    onset = tr["onset_s"].to_numpy(dtype=np.float64)
+    healthy = np.isnan(onset)
+    true_code = np.array([KINDS.index(x) for x in tr["fault_kind"]])
+    first_any = M.first_alarm_time(det.alarm, t_s, hold, t_from=warmup_s)
+    first_after = M.first_alarm_time(det.alarm, t_s, hold, t_from=onset)
+    delay = M.detection_delay(first_after, onset)
+    detected = np.isfinite(delay)
+    fa, early = M.false_alarm(det.alarm, t_s, hold, warmup_s, onset)
+    decided_from = np.where(healthy, first_any, first_after)
+    iso = M.majority_isolated_kind(det.isolated, t_s, decided_from)
+    tti = M.time_to_isolate(det.isolated, t_s, true_code, onset)
+    win_onset = np.where(healthy, np.nan if nominal_onset_s is None else nominal_onset_s, onset)
+    change = M.window_change(det.statistic[:, :, :2], t_s, win_onset, reference_start_s, duration,
+                             metrics_cfg["settle_s"], metrics_cfg["before_s"])
+    lvl = np.where(healthy, "none", labels["level"])
+    rows = {
+        "method": labels["method"], "plant": labels["plant"], "variability": labels["variability"],
+        "decision": labels["decision"], "conditions": labels["conditions"],
+        "fault_kind": tr["fault_kind"].to_numpy(), "level": lvl,
+        "coefficient_m3pspa": np.where(healthy, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
+        "mean_leak_lpm": np.where(healthy, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
+        "seed": tr["seed"].to_numpy(), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
+        "onset_s": onset, "duration_s": duration, "status": det.status,
+        "detected": np.where(healthy, None, detected).astype(object),
+        "first_alarm_s": first_any, "detection_delay_s": delay,
+        "isolated_kind": np.array([KINDS[c] if c >= 0 else "" for c in iso], dtype=object),
+        "time_to_isolate_s": tti,
+        "false_alarm": np.where(healthy, fa, None).astype(object),
+        "early_alarm": np.where(healthy, None, early).astype(object),
+        "change_p1_pa": change[:, 0], "change_p2_pa": change[:, 1],
+        "fault_size_indicator": det.fault_size_indicator,
+        "estimated_leak_lpm": (det.estimated_leak_lpm if det.estimated_leak_lpm is not None
+                               else np.full(k, np.nan)),
+        "score": det.score if det.score is not None else np.full(k, np.nan),
+        "end_stop_s": tr["end_stop_s"].to_numpy(float),
+    }
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _flag(col) -> np.ndarray:
+    return np.array([bool(v) if v is not None and v == v and v != "" else False for v in col])
+
+
+def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
+    """The aggregates of `summary.json` over one job's rows (faulty and healthy trials)."""
+    healthy = rows["fault_kind"].to_numpy() == "none"
+    faulty = ~healthy
+    det = _flag(rows["detected"])
+    fa = _flag(rows["false_alarm"])
+    early = _flag(rows["early_alarm"])
+    true_code = np.array([KINDS.index(x) for x in rows["fault_kind"]])
+    iso_code = np.array([KINDS.index(x) if x else -1 for x in rows["isolated_kind"].fillna("")])
+    delays = rows["detection_delay_s"].to_numpy(float)[faulty & det]
+    n_h = int(healthy.sum())
+    out = {
+        "n_trials": int(len(rows)),
+        "n_faulty": int(faulty.sum()),
+        "n_healthy": n_h,
+        "n_not_ok": int((rows["status"] != "ok").sum()),
+        "detection_rate": M.detection_rate(det, faulty) if faulty.any() else None,
+        "false_alarm_rate": M.false_alarm_rate(fa, healthy) if n_h else None,
+        "false_alarms_per_h": M.false_alarms_per_h(int(fa[healthy].sum()), n_h * monitored_h_per_trial) if n_h else None,
+        "early_alarm_rate": float(early[faulty].mean()) if faulty.any() else None,
+        "median_detection_delay_s": float(np.median(delays)) if delays.size else None,
+        "isolation_accuracy": M.isolation_accuracy(true_code[faulty], iso_code[faulty], det[faulty]) if faulty.any() else None,
+        "mean_change_p1_pa": float(np.nanmean(rows["change_p1_pa"][faulty])) if faulty.any() else None,
+        "mean_change_p2_pa": float(np.nanmean(rows["change_p2_pa"][faulty])) if faulty.any() else None,
+    }
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}

@@ -1,0 +1,124 @@
+"""task=evaluate: calibrate a method on healthy trials, run it on N faulty and N healthy
+evaluation trials, and write `trials.csv`, `summary.json`, `detector.npz` and `figures/`."""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmark import figures
+from benchmark.fitted import fitted_detector
+from benchmark.paper import TABLE2
+from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY
+from benchmark.rows import summarize, trial_rows
+from benchmark.metrics import us_per_sample_per_trial
+from datasets.batch import TrialBatch
+from datasets.cache import TrialCache
+from datasets.simulator import simulate
+
+
+def config_hash(raw: dict) -> str:
+    return hashlib.sha256(json.dumps(raw, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+
+
+def _safe_run(detector, data):
+    """Run the detector; a method that raises marks every trial `error` (never a crash)."""
+    from methods.base import Detections
+
+    try:
+        return detector.run(data)
+    except Exception as e:  # noqa: BLE001
+        print(f"warning: {detector.name}.run failed: {type(e).__name__}: {e}", file=sys.stderr)
+        k, n = data.n_trials, data.n_samples
+        return Detections(residual=np.full((k, n, 2), np.nan), statistic=np.full((k, n, 2), np.nan),
+                          alarm=np.zeros((k, n), bool), isolated=np.full((k, n), -1, np.int8),
+                          fault_size_indicator=np.full(k, np.nan),
+                          status=np.array(["error"] * k, dtype=object), score=np.full(k, np.nan))
+
+
+def run_evaluate(job, choices: dict, hydra_cfg):
+    out_dir = Path(hydra_cfg.runtime.output_dir)
+    chash = config_hash(job.raw)
+    summary_path = out_dir / "summary.json"
+    if summary_path.exists():
+        try:
+            if json.loads(summary_path.read_text()).get("config_hash") == chash:
+                print(f"skip: {out_dir} already has this job's summary.json", file=sys.stderr)
+                return json.loads(summary_path.read_text())
+        except (OSError, ValueError):
+            pass
+    cache = TrialCache(job.cache_dir)
+    detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
+    fault_kind = job.fault.get("kind", "none")
+    parts = []
+    if fault_kind != "none":
+        parts.append(simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), cache=cache))
+    parts.append(simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(job.trials), cache=cache))
+    batch = TrialBatch.concat(parts) if len(parts) > 1 else parts[0]
+    data = batch.measurements()
+    t0 = time.perf_counter()
+    det = _safe_run(detector, data)
+    run_s = time.perf_counter() - t0
+
+    rule = job.decision or {}
+    warmup = float(rule.get("warmup_s", 0.0))
+    ref_start = float((rule.get("reference_s") or [0.0])[0])
+    nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
+    labels = {"method": detector.name, "plant": choices.get("plant", job.plant.name),
+              "variability": choices.get("variability", "custom"),
+              "decision": choices.get("decision", "none") if job.decision else "none",
+              "conditions": "default", "level": job.level}
+    rows = trial_rows(det, batch, labels, job.metrics, warmup, ref_start, nominal_onset)
+    duration = job.scenario.duration_s
+    agg = summarize(rows, (duration - warmup) / 3600.0)
+    coefficient = rows["coefficient_m3pspa"].dropna()
+    summary = {
+        "method": detector.name, "fault_kind": fault_kind, "level": job.level,
+        "coefficient_m3pspa": float(coefficient.iloc[0]) if len(coefficient) else None,
+        **agg,
+        "fit_s": fit_s, "fit_from_cache": from_cache, "run_s": run_s,
+        "us_per_sample_per_trial": us_per_sample_per_trial(run_s, data.n_trials, data.n_samples),
+        "config_hash": chash, "config": job.raw,
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows.to_csv(out_dir / "trials.csv", index=False)
+    shutil.copyfile(state_path, out_dir / "detector.npz")
+    figures.paper_style(batch, det, out_dir / "figures", rule, job.metrics)
+    tmp = summary_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, default=str))
+    tmp.replace(summary_path)  # written last: its presence marks a finished job
+    print_summary(summary, rows)
+    print(f"wrote {out_dir}/trials.csv, summary.json, figures/", file=sys.stderr)
+    return summary
+
+
+def _fmt(v, scale=1.0, digits=3):
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v / scale:.{digits}f}"
+
+
+def print_summary(s: dict, rows) -> None:
+    print(f"\n{s['method']} on {s['fault_kind']} ({s['level']}): {s['n_faulty']} faulty, "
+          f"{s['n_healthy']} healthy trials; fit {s['fit_s']:.1f} s"
+          f"{' (cached)' if s['fit_from_cache'] else ''}, run {s['run_s']:.2f} s "
+          f"({s['us_per_sample_per_trial']:.2f} us/sample/trial)")
+    print(f"  detection rate {_fmt(s['detection_rate'])}, median delay {_fmt(s['median_detection_delay_s'])} s, "
+          f"isolation accuracy {_fmt(s['isolation_accuracy'])}, false-alarm rate {_fmt(s['false_alarm_rate'])} "
+          f"({_fmt(s['false_alarms_per_h'], digits=2)} per h), early alarms {_fmt(s['early_alarm_rate'])}")
+    paper = TABLE2.get((s["fault_kind"], s["level"]))
+    if s["n_faulty"]:
+        line = (f"  change of the moving average (1e5 Pa): p1 {_fmt(s['mean_change_p1_pa'], 1e5)}, "
+                f"p2 {_fmt(s['mean_change_p2_pa'], 1e5)}")
+        if paper:
+            line += f"   paper: p1 {paper[2] / 1e5:.3f}, p2 {paper[3] / 1e5:.3f}"
+        print(line)
+        f = rows[rows.fault_kind != "none"]
+        print("  trial  detected  delay_s  isolated     change_p1  change_p2  end_stop_s  status")
+        for _, r in f.iterrows():
+            print(f"  {r['index']:5d}  {str(r['detected']):8s}  {_fmt(r['detection_delay_s']):>7s}  "
+                  f"{r['isolated_kind'] or '-':11s}  {_fmt(r['change_p1_pa'], 1e5):>9s}  "
+                  f"{_fmt(r['change_p2_pa'], 1e5):>9s}  {_fmt(r['end_stop_s'], digits=1):>10s}  {r['status']}")

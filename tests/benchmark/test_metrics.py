@@ -1,0 +1,194 @@
+"""Metric definitions on hand-made alarm sequences."""
+import numpy as np
+import pytest
+
+from benchmark import metrics as M
+
+DT = 0.1
+T = np.arange(20) * DT  # 0.0 .. 1.9 s
+HOLD = 0.3  # 3 samples
+
+
+def runs(*spans, n=T.size):
+    """One alarm row, True on each [start, stop) sample span."""
+    a = np.zeros(n, dtype=bool)
+    for start, stop in spans:
+        a[start:stop] = True
+    return a
+
+
+def test_held_alarm():
+    a = np.array([runs((2, 4), (6, 10)), runs()])
+    held = M.held_alarm(a, DT, HOLD)
+    np.testing.assert_array_equal(np.flatnonzero(held[0]), [8, 9])
+    assert not held[1].any()
+    np.testing.assert_array_equal(M.held_alarm(a, DT, 0.0), a)  # m = max(1, 0)
+
+
+def test_first_alarm_time_counts_the_start_of_a_held_run():
+    a = np.array([runs((2, 4), (6, 10)),  # blip of 2 samples is not counted; run at 0.6 s is
+                  runs(),  # no alarm at all
+                  runs((0, 20))])
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD), [0.6, np.nan, 0.0])
+    # a run that began before t_from counts at t_from if it holds from there
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=0.7), [0.7, np.nan, 0.7])
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=0.8), [np.nan, np.nan, 0.8])
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=[0.0, 0.0, np.nan]),
+                               [0.6, np.nan, np.nan])
+    # a run ending exactly at the last sample still counts if it has m samples
+    assert M.first_alarm_time(runs((17, 20))[None], T, HOLD)[0] == pytest.approx(1.7)
+    assert np.isnan(M.first_alarm_time(runs((18, 20))[None], T, HOLD)[0])
+
+
+def test_detection_and_false_alarms():
+    onset = np.array([1.0, 1.0, 1.0, 1.0, np.nan, np.nan, np.nan])
+    a = np.array([
+        runs((10, 14)),           # alarm exactly at onset: delay 0
+        runs((5, 9), (12, 16)),   # early alarm, then detected at 1.2 s
+        runs((8, 13)),            # early alarm running into the onset: counted at onset
+        runs((11, 12)),           # blip after onset: missed
+        runs(),                   # healthy, quiet
+        runs((1, 5)),             # healthy, alarm only during warm-up (0.0 .. 0.5 s)
+        runs((15, 19)),           # healthy, false alarm
+    ])
+    first = M.first_alarm_time(a, T, HOLD, t_from=onset)
+    delay = M.detection_delay(first, onset)
+    np.testing.assert_allclose(delay, [0.0, 0.2, 0.0, np.nan, np.nan, np.nan, np.nan], atol=1e-12)
+    fa, early = M.false_alarm(a, T, HOLD, warmup_s=0.5, onset_s=onset)
+    np.testing.assert_array_equal(fa, [0, 0, 0, 0, 0, 0, 1])
+    np.testing.assert_array_equal(early, [0, 1, 1, 0, 0, 0, 0])
+    faulty = ~np.isnan(onset)
+    detected = np.isfinite(first)
+    assert M.detection_rate(detected, faulty) == pytest.approx(0.75)
+    assert M.missed_detection_rate(detected, faulty) == pytest.approx(0.25)
+    assert M.false_alarm_rate(fa, ~faulty) == pytest.approx(1 / 3)
+    assert M.false_alarms_per_h(1, 0.5) == 2.0 and np.isnan(M.false_alarms_per_h(0, 0.0))
+    np.testing.assert_array_equal(M.detected_within(delay, 0.1), [1, 0, 1, 0, 0, 0, 0])
+
+
+def test_all_trials_missed():
+    a = np.zeros((4, T.size), dtype=bool)
+    onset = np.full(4, 1.0)
+    first = M.first_alarm_time(a, T, HOLD, t_from=onset)
+    assert np.isnan(M.detection_delay(first, onset)).all()
+    assert M.detection_rate(np.isfinite(first)) == 0.0
+    assert M.missed_detection_rate(np.isfinite(first)) == 1.0
+    assert np.isnan(M.detection_rate(np.isfinite(first), np.zeros(4, bool)))
+    iso = np.full((4, T.size), -1, dtype=np.int8)
+    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first, HOLD), [-1] * 4)
+    assert np.isnan(M.isolation_accuracy([1, 1, 2, 3], [-1] * 4, np.isfinite(first)))
+
+
+def test_isolated_kind_at_detection_and_final():
+    iso = np.full((3, T.size), -1, dtype=np.int8)
+    iso[0, 10:16] = [3, 3, 1, 1, 1, 1]  # counted at 1.0 s, held at sample 12: external_1
+    iso[1, 5:8] = 2
+    first = np.array([1.0, 0.5, np.nan])
+    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first, HOLD), [1, 2, -1])
+    np.testing.assert_array_equal(M.final_isolated_kind(iso), [1, 2, -1])
+    np.testing.assert_array_equal(M.majority_isolated_kind(iso, T, first), [1, 2, -1])
+    iso[0, 10:16] = [3, 3, 3, 1, 1, 1]  # a tie goes to the lower code
+    np.testing.assert_array_equal(M.majority_isolated_kind(iso, T, first), [1, 2, -1])
+    np.testing.assert_array_equal(M.majority_isolated_kind(iso, T, [1.3, 0.0, 0.0]), [1, 2, -1])
+    np.testing.assert_array_equal(M.majority_isolated_kind(iso, T, 1.0), [1, -1, -1])
+
+
+def test_time_to_isolate_with_flip_flop():
+    iso = np.full((5, T.size), -1, dtype=np.int8)
+    iso[0, 10:] = [3, 1, 3, 1, 1, -1, -1, 1, 1, 1]  # settles on 1 at 1.3 s (gaps don't break)
+    iso[1, 10:] = [1, 1, 1, 1, 1, 1, 1, 1, 1, 3]  # last word wrong: never isolated
+    iso[2, 4:] = 2  # wrong before onset is ignored; right from onset (1.0 s)
+    iso[2, 4:10] = 3
+    iso[3] = -1  # never decided
+    iso[4, 12:] = 1  # healthy trial
+    onset = np.array([1.0, 1.0, 1.0, 1.0, np.nan])
+    ttl = M.time_to_isolate(iso, T, [1, 1, 2, 1, 0], onset)
+    np.testing.assert_allclose(ttl, [0.3, np.nan, 0.0, np.nan, np.nan], atol=1e-12)
+
+
+def test_isolation_accuracy_and_confusion_with_a_confounder():
+    true = np.array([0, 1, 1, 2, 3, 3, 4, 4])
+    pred = np.array([-1, 1, 3, 2, 3, 1, 1, -1])
+    detected = pred >= 0
+    # leak trials detected: 1->1, 1->3, 2->2, 3->3, 3->1: 3 of 5; the confounder is left out
+    assert M.isolation_accuracy(true, pred, detected) == pytest.approx(0.6)
+    cm, labels = M.confusion_matrix_4x4(true, pred, detected)
+    assert labels == [0, 1, 2, 3, 4]
+    expected = np.zeros((5, 5), dtype=int)
+    for t, p in [(0, 0), (1, 1), (1, 3), (2, 2), (3, 3), (3, 1), (4, 1), (4, 0)]:
+        expected[t, p] += 1
+    np.testing.assert_array_equal(cm, expected)
+    cm, labels = M.confusion_matrix_4x4([0, 1], [0, 2])
+    assert labels == [0, 1, 2, 3] and cm.shape == (4, 4)
+
+
+def test_window_change():
+    t = np.arange(400) * 0.1  # 0 .. 39.9 s
+    stat = np.zeros((3, t.size, 2))
+    stat[:, :, 0] = np.where(t >= 18.0, 5.0, 1.0)
+    stat[:, :, 1] = t  # a ramp: windows' means are their mid-times
+    stat[2, 50, 1] = np.nan  # at 5 s, outside both windows of trial 2: harmless
+    onset = np.array([18.0, 18.0, 18.0])
+    ch = M.window_change(stat, t, onset, reference_start_s=4.0, duration_s=40.0)
+    np.testing.assert_allclose(ch[:, 0], 4.0)
+    np.testing.assert_allclose(ch[:, 1], (22.0 + 39.9) / 2 - (8.0 + 17.9) / 2)
+    # reference start clips the before-window; until_s ends the after-window
+    ch = M.window_change(stat, t, onset, reference_start_s=12.0, duration_s=40.0,
+                         until_s=[30.0, np.nan, 30.0])
+    np.testing.assert_allclose(ch[:, 1], [(22 + 30) / 2 - (12 + 17.9) / 2,
+                                          (22 + 39.9) / 2 - (12 + 17.9) / 2,
+                                          (22 + 30) / 2 - (12 + 17.9) / 2])
+    assert np.isnan(M.window_change(stat, t, np.nan, 4.0, 40.0)).all()
+    stat[1, 300, 0] = np.nan  # a diverged sample inside the after-window
+    assert np.isnan(M.window_change(stat, t, onset, 4.0, 40.0)[1, 0])
+
+
+def test_level_monotonicity():
+    c = np.repeat([1.0, 2.0, 3.0, 4.0], 3)
+    ind = c * 10 + np.tile([0.0, 1.0, -1.0], 4)
+    delays = np.repeat([2.0, 1.0, 0.5, 0.5], 3)
+    tr = M.level_monotonicity(c, ind, delays)
+    assert tr.spearman_rho > 0.9 and tr.delay_nonincreasing is True
+    np.testing.assert_array_equal(tr.median_delay_s, [2.0, 1.0, 0.5, 0.5])
+    delays[:3] = [np.nan, np.nan, 3.0]  # lowest level mostly missed: slowest
+    delays[6:9] = 1.5  # level 3 slower than level 2
+    assert M.level_monotonicity(c, ind, delays).delay_nonincreasing is False
+    few = M.level_monotonicity(c[:9], ind[:9], delays[:9])
+    assert np.isnan(few.spearman_rho) and few.delay_nonincreasing is None
+
+
+def test_minimum_detectable_leak():
+    c = np.repeat([0.0, 1.0, 2.0, 3.0, 4.0], 20)
+    lpm = c * 0.2 + np.tile(np.linspace(-0.01, 0.01, 20), 5)
+    hit = np.ones(c.size, dtype=bool)
+    hit[20:40][:5] = False   # level 1: 75%
+    hit[40:60][:1] = False   # level 2: 95% passes
+    hit[60:80][:2] = False   # level 3: 90% fails, so level 2 is not the MDL
+    mdl, flow = M.minimum_detectable_leak(c, lpm, hit)
+    assert mdl == 4.0 and flow == pytest.approx(0.8)
+    hit[60:80] = True
+    mdl, flow = M.minimum_detectable_leak(c, lpm, hit)
+    assert mdl == 2.0 and flow == pytest.approx(0.4)
+    hit[80:] = False  # no level passes at the top
+    assert np.isnan(M.minimum_detectable_leak(c, lpm, hit)).all()
+    assert np.isnan(M.minimum_detectable_leak(c, lpm, np.zeros(c.size, bool))).all()
+
+
+def test_auroc():
+    assert M.auroc([0.1, 0.2, np.nan], [0.5, np.inf]) == 1.0
+    assert M.auroc([1.0, 2.0], [1.5, 2.5]) == pytest.approx(0.75)
+    assert np.isnan(M.auroc([], [1.0]))
+
+
+def test_bootstrap_ci():
+    v = np.random.default_rng(0).normal(10.0, 1.0, 200)
+    lo, hi = M.bootstrap_ci(np.append(v, np.nan))
+    assert lo < v.mean() < hi and hi - lo == pytest.approx(2 * 1.96 / np.sqrt(200), rel=0.25)
+    assert M.bootstrap_ci(v, seed=3) == M.bootstrap_ci(v, seed=3)
+    lo, hi = M.bootstrap_ci(v, statistic=lambda x: float(np.median(x)), n_boot=200)
+    assert lo < np.median(v) < hi
+    assert np.isnan(M.bootstrap_ci([np.nan])).all()
+
+
+def test_us_per_sample_per_trial():
+    assert M.us_per_sample_per_trial(2.0, 10, 40000) == pytest.approx(5.0)
