@@ -75,7 +75,10 @@ def run_evaluate(job, choices: dict, hydra_cfg):
               "conditions": "default", "level": job.level}
     rows = trial_rows(det, batch, labels, job.metrics, warmup, ref_start, nominal_onset)
     duration = job.scenario.duration_s
-    agg = summarize(rows, (duration - warmup) / 3600.0)
+    # A rule cannot alarm before its reference window is complete (methods.decision), so the
+    # monitored healthy time per trial starts at max(warm-up, reference end).
+    ref_end = float((rule.get("reference_s") or [0.0, 0.0])[1])
+    agg = summarize(rows, (duration - max(warmup, ref_end)) / 3600.0)
     coefficient = rows["coefficient_m3pspa"].dropna()
     summary = {
         "method": detector.name, "fault_kind": fault_kind, "level": job.level,
@@ -86,7 +89,7 @@ def run_evaluate(job, choices: dict, hydra_cfg):
         "config_hash": chash, "config": job.raw,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows.to_csv(out_dir / "trials.csv", index=False)
+    rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
     shutil.copyfile(state_path, out_dir / "detector.npz")
     figures.paper_style(batch, det, out_dir / "figures", rule, job.metrics)
     tmp = summary_path.with_suffix(".json.tmp")

@@ -9,3 +9,4 @@ isolation: default       # default (ratio rule) | paper (as printed)
 isolation_ratio: 3.0     # default rule: external i when chamber i's change > ratio x the other's
 hold_s: ${metrics.hold_s}
 two_sided: true
+tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
