@@ -392,22 +392,3 @@ def bootstrap_ci(values, statistic=np.mean, n_boot: int = 1000, alpha: float = 0
 def us_per_sample_per_trial(run_s: float, n_trials: int, n_samples: int) -> float:
     """Cost in microseconds per sample per trial: run_s * 1e6 / (n_trials * n_samples)."""
     return float(run_s) * 1e6 / (int(n_trials) * int(n_samples))
-
-
-def majority_isolated_kind(isolated, t_s, decided_from_s) -> np.ndarray:
-    """(k,) int: the reported isolated kind = the most frequent code over the decided samples
-    (isolated != -1) at or after ``decided_from_s`` (the first counted alarm); -1 if none.
-
-    The vote over the whole alarmed stretch is the method's final word: at the first alarm a
-    4 s moving average has only begun to respond, and the other chamber's change is still at
-    noise level. `time_to_isolate` says when the decision became right and stayed so. Ties go
-    to the smaller code.
-    """
-    isolated = np.asarray(isolated)
-    t_s = np.asarray(t_s, dtype=np.float64)
-    k = isolated.shape[0]
-    start = _per_trial(decided_from_s, k)
-    ok = (isolated >= 0) & (t_s[None, :] >= start[:, None])
-    top = int(isolated.max(initial=0)) + 1
-    counts = np.stack([(ok & (isolated == c)).sum(axis=1) for c in range(top)], axis=1)
-    return np.where(ok.any(axis=1), counts.argmax(axis=1), -1).astype(np.int64)
