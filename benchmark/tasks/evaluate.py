@@ -7,9 +7,11 @@ import json
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from benchmark import figures
 from benchmark.fitted import fitted_detector
@@ -41,18 +43,22 @@ def _safe_run(detector, data):
                           status=np.array(["error"] * k, dtype=object), score=np.full(k, np.nan))
 
 
-def run_evaluate(job, choices: dict, hydra_cfg):
-    out_dir = Path(hydra_cfg.runtime.output_dir)
-    chash = config_hash(job.raw)
-    summary_path = out_dir / "summary.json"
-    if summary_path.exists():
-        try:
-            if json.loads(summary_path.read_text()).get("config_hash") == chash:
-                print(f"skip: {out_dir} already has this job's summary.json", file=sys.stderr)
-                return json.loads(summary_path.read_text())
-        except (OSError, ValueError):
-            pass
-    cache = TrialCache(job.cache_dir)
+@dataclass
+class Evaluation:
+    """What one evaluation produced: the rows of trials.csv, the summary, and for figures the
+    evaluated batch and the detections."""
+
+    rows: pd.DataFrame
+    summary: dict
+    batch: TrialBatch
+    detections: object
+    state_path: Path
+
+
+def evaluate(job, choices: dict, cache=None) -> Evaluation:
+    """Calibrate (or load) the job's detector, run it on N faulty (role 2) and N healthy (role 5)
+    evaluation trials, and score every trial."""
+    cache = cache if cache is not None else TrialCache(job.cache_dir)
     detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
     fault_kind = job.fault.get("kind", "none")
     parts = []
@@ -67,18 +73,16 @@ def run_evaluate(job, choices: dict, hydra_cfg):
 
     rule = job.decision or {}
     warmup = float(rule.get("warmup_s", 0.0))
-    ref_start = float((rule.get("reference_s") or [0.0])[0])
+    ref = rule.get("reference_s") or [0.0, 0.0]
     nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
     labels = {"method": detector.name, "plant": choices.get("plant", job.plant.name),
               "variability": choices.get("variability", "custom"),
               "decision": choices.get("decision", "none") if job.decision else "none",
               "conditions": "default", "level": job.level}
-    rows = trial_rows(det, batch, labels, job.metrics, warmup, ref_start, nominal_onset)
-    duration = job.scenario.duration_s
+    rows = trial_rows(det, batch, labels, job.metrics, warmup, float(ref[0]), nominal_onset)
     # A rule cannot alarm before its reference window is complete (methods.decision), so the
     # monitored healthy time per trial starts at max(warm-up, reference end).
-    ref_end = float((rule.get("reference_s") or [0.0, 0.0])[1])
-    agg = summarize(rows, (duration - max(warmup, ref_end)) / 3600.0)
+    agg = summarize(rows, (job.scenario.duration_s - max(warmup, float(ref[1]))) / 3600.0)
     coefficient = rows["coefficient_m3pspa"].dropna()
     summary = {
         "method": detector.name, "fault_kind": fault_kind, "level": job.level,
@@ -86,18 +90,33 @@ def run_evaluate(job, choices: dict, hydra_cfg):
         **agg,
         "fit_s": fit_s, "fit_from_cache": from_cache, "run_s": run_s,
         "us_per_sample_per_trial": us_per_sample_per_trial(run_s, data.n_trials, data.n_samples),
-        "config_hash": chash, "config": job.raw,
+        "config_hash": config_hash(job.raw), "config": job.raw,
     }
+    return Evaluation(rows, summary, batch, det, state_path)
+
+
+def run_evaluate(job, choices: dict, hydra_cfg):
+    out_dir = Path(hydra_cfg.runtime.output_dir)
+    summary_path = out_dir / "summary.json"
+    if summary_path.exists():
+        try:
+            done = json.loads(summary_path.read_text())
+            if done.get("config_hash") == config_hash(job.raw):
+                print(f"skip: {out_dir} already has this job's summary.json", file=sys.stderr)
+                return done
+        except (OSError, ValueError):
+            pass
+    ev = evaluate(job, choices)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
-    shutil.copyfile(state_path, out_dir / "detector.npz")
-    figures.paper_style(batch, det, out_dir / "figures", rule, job.metrics)
+    ev.rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
+    shutil.copyfile(ev.state_path, out_dir / "detector.npz")
+    figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {}, job.metrics)
     tmp = summary_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
+    tmp.write_text(json.dumps(ev.summary, indent=2, default=str))
     tmp.replace(summary_path)  # written last: its presence marks a finished job
-    print_summary(summary, rows)
+    print_summary(ev.summary, ev.rows)
     print(f"wrote {out_dir}/trials.csv, summary.json, figures/", file=sys.stderr)
-    return summary
+    return ev.summary
 
 
 def _fmt(v, scale=1.0, digits=3):
