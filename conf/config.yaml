@@ -11,8 +11,8 @@ defaults:
   - decision: ma
   - metrics: default
   - task: evaluate
-  - sweep: null
   - _self_
+  - sweep: null   # after _self_: a named sweep (conf/sweep/) overrides the root values
 
 seed: 0                 # base of every trial seed: SeedSequence([seed, role, index])
 trials: 10              # evaluate: N faulty and N healthy trials; export: exactly N trials
@@ -29,3 +29,6 @@ hydra:
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  callbacks:
+    leaderboard:  # on_multirun_end: leaderboard.csv/.md in the sweep dir (benchmark/leaderboard.py)
+      _target_: benchmark.callbacks.LeaderboardCallback

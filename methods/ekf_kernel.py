@@ -309,7 +309,10 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
             c01 = s02 * s12 - s01 * s22
             c02 = s01 * s12 - s02 * s11
             det = s00 * c00 + s01 * c01 + s02 * c02
-            if not (det > 0.0) or not math.isfinite(det):
+            # Only an exactly singular or non-finite S stops the filter: with the printed tuning
+            # (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the
+            # state is still finite; filterpy's LU inverse carries on there, and so do we.
+            if det == 0.0 or not math.isfinite(det):
                 st = STATUS_DIVERGED
                 last = j + 1
                 break
@@ -429,8 +432,8 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
     xhat : (k, n, 6) float64 prior states x_k^- (SI) if return_states, else (k, n, 2) prior
         [p1, p2] (Pa).
     status : (k,) int8
-        0 ok, 1 diverged (state or P non-finite, |p| > 1e3*ps, or a singular innovation
-        covariance); a diverged trial's outputs are NaN from the sample after it happened.
+        0 ok, 1 diverged (state or P non-finite, |p| > 1e3*ps, or an exactly singular
+        innovation covariance); a diverged trial's outputs are NaN from the sample after it happened.
     """
     arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
     u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]

@@ -1,0 +1,81 @@
+"""Hydra callbacks (registered in conf/config.yaml under `hydra.callbacks`).
+
+`LeaderboardCallback`:
+- `on_job_start` / `on_job_end` run in the job's own process (whatever the launcher). A job
+  whose task function raised gets `job_error.txt` (the traceback) in its directory, and its
+  `JobReturn` is marked completed so that Hydra's sweeper does not abort the sweep at the first
+  failure and `on_multirun_end` still runs: the failure is reported there instead (the job shows
+  `status=error` in the leaderboard and the process exits with status 1). A previous run's
+  `job_error.txt` is removed when the job starts again.
+- `on_multirun_end` (the launching process) aggregates every job of the sweep into
+  `leaderboard.csv`, `leaderboard_cases.csv`, `leaderboard_jobs.csv` and `leaderboard.md` in the
+  sweep directory (`benchmark.leaderboard`), prints the Markdown on stdout, and exits with
+  status 1 when any job errored or the leaderboard itself could not be built. Hydra turns an
+  exception of a callback into a warning, so the failure is signalled with `sys.exit(1)`.
+"""
+from __future__ import annotations
+
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+from hydra.core.utils import JobReturn, JobStatus
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+JOB_ERROR_FILE = "job_error.txt"
+
+
+def _job_dir(config: DictConfig) -> Path | None:
+    try:
+        return Path(str(config.hydra.runtime.output_dir))
+    except Exception:  # noqa: BLE001
+        return None
+
+
+class LeaderboardCallback(Callback):
+    def __init__(self, fail_on_error: bool = True) -> None:
+        self.fail_on_error = fail_on_error
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        d = _job_dir(config)
+        if d is not None:
+            (d / JOB_ERROR_FILE).unlink(missing_ok=True)
+
+    def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        if job_return.status != JobStatus.FAILED:
+            return
+        exc = job_return._return_value
+        text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)) \
+            if isinstance(exc, BaseException) else repr(exc)
+        d = _job_dir(config)
+        if d is not None:
+            d.mkdir(parents=True, exist_ok=True)
+            (d / JOB_ERROR_FILE).write_text(text)
+        print(f"error: job {d} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if str(config.hydra.get("mode", "")) == "RunMode.MULTIRUN":
+            # keep the sweep going; on_multirun_end reports it (status=error, exit status 1)
+            job_return.status = JobStatus.COMPLETED
+            job_return.return_value = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            from benchmark import leaderboard
+
+            sweep_dir = Path(str(config.hydra.sweep.dir))
+            board = leaderboard.build(sweep_dir, multirun_cfg=config)
+            if board is None:  # not an evaluation sweep (e.g. task=export)
+                return
+            leaderboard.write(board, sweep_dir)
+            print(leaderboard.to_markdown(board), flush=True)
+            print(f"wrote {sweep_dir}/leaderboard.csv, leaderboard.md", file=sys.stderr)
+        except Exception:  # noqa: BLE001 - a broken leaderboard must fail the run, not warn
+            traceback.print_exc()
+            print("error: the leaderboard could not be built", file=sys.stderr)
+            sys.exit(1)
+        bad = board.failed_jobs()
+        if bad and self.fail_on_error:
+            print(f"error: {len(bad)} of {len(board.jobs)} jobs failed: "
+                  + ", ".join(f"{j} ({s})" for j, s in bad), file=sys.stderr)
+            sys.exit(1)

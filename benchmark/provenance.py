@@ -1,0 +1,40 @@
+"""Provenance stamp for committed tables: commit, package versions, date, command."""
+from __future__ import annotations
+
+import datetime as _dt
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+PACKAGES = ("numpy", "scipy", "numba", "pandas", "control", "filterpy", "torch", "scikit-learn",
+            "hydra-core")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def commit() -> str:
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return rev + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def versions() -> str:
+    out = []
+    for p in PACKAGES:
+        try:
+            out.append(f"{p} {metadata.version(p)}")
+        except metadata.PackageNotFoundError:
+            pass
+    return ", ".join(out)
+
+
+def stamp(command: str) -> str:
+    """Markdown lines: the regenerating command, commit, date, Python and package versions."""
+    return (f"Regenerate with `{command}`.\n\n"
+            f"Commit {commit()}, {_dt.date.today().isoformat()}, Python {sys.version.split()[0]}; "
+            f"{versions()}.\n")
