@@ -22,7 +22,8 @@ from typing import Any
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
 
 JOB_ERROR_FILE = "job_error.txt"
 
@@ -54,7 +55,7 @@ class LeaderboardCallback(Callback):
             d.mkdir(parents=True, exist_ok=True)
             (d / JOB_ERROR_FILE).write_text(text)
         print(f"error: job {d} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        if str(config.hydra.get("mode", "")) == "RunMode.MULTIRUN":
+        if OmegaConf.select(config, "hydra.mode") == RunMode.MULTIRUN:
             # keep the sweep going; on_multirun_end reports it (status=error, exit status 1)
             job_return.status = JobStatus.COMPLETED
             job_return.return_value = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}

@@ -1,0 +1,311 @@
+"""A linear Kalman filter on the actuator linearised about one operating point (python-control).
+
+The model
+---------
+`plant_nlsys` is the continuous nonlinear plant of Eq. 1-6 (no leak) as a `control.nlsys` with
+one input (valve voltage u, V), three outputs (ram position, p1, p2) and six states, in scaled
+units so that python-control's finite-difference linearisation is well conditioned:
+
+    state  [xsp, xsp', p1, p2, x, v]   in  [mm, mm/s, MPa, MPa, mm, mm/s]
+    xsp''  = wn^2 (k_sp u - xsp) - 2 d_m wn xsp'                      (Eq. 4)
+    p1'    = beta/V1(x) (q1 - A v),   p2' = beta/V2(x) (A v - q2)     (Eq. 1-3, signed sqrt)
+    x'     = v,   m v' = A (p1 - p2) - Fc(v)                          (Eq. 5)
+    Fc(v)  = (f_sl + (f_st - f_sl) exp(-|v|/a)) tanh(v / v_s) + d v   (Eq. 6, slipping branch,
+                                                                        smoothed at v = 0)
+
+Stick/slip is a discrete mode that no linear model holds; its slipping branch with the sign
+function smoothed by tanh(v / v_s) is the friction a linearisation can see.
+
+The operating point (`operating_point`) is steady motion at a documented spool opening:
+    xsp = xsp_op = k_sp * u_op (u_op = `u_op_v`; 6/pi V = the mean |u| of the 3 V sine),
+    xsp' = 0, p1 = p2 = ps/2 (no load pressure: the mean of the forward and reverse strokes),
+    x = `x_op_m` (0.303 m = mid-stroke, where V1 = V2), v = v_op = Kq xsp_op / A (so p1' = p2' = 0).
+`control.linearize(sys, xeq, ueq)` there gives the textbook valve coefficients
+    Kq = Cd w sqrt(2/rho) sqrt(ps/2)                  (flow gain, m^2/s)
+    Kc = Cd w sqrt(2/rho) xsp_op / (2 sqrt(ps/2))     (flow-pressure coefficient, m^3/(s Pa)),
+no volume-change terms (q1 = A v there) and the friction slope d - (f_st - f_sl)/a exp(-v_op/a)
+(tanh(v_op / v_s) is saturated). At the centred spool Kc would be zero (a critically lapped
+valve has no pressure sensitivity at null), which is why the Jacobian is taken at an opening.
+The linear model is this Jacobian about the centre c = [0, 0, ps/2, ps/2, x_op, 0], u = 0, an
+equilibrium of the linear model: s' = A_c (s - c) + B_c u. It is discretised with
+`control.c2d(..., dt, method='zoh')`. The ram position is a pure integrator (an eigenvalue 1
+of A_d); the model drifts from the truth, and the position measurement keeps the filter on it.
+
+The filter
+----------
+A standard linear Kalman filter on the deviations from c, a-priori form per sample k
+(P_0^- = P0, s_0^- = [0, 0, z_p1[0], z_p2[0], z_x[0], 0] - c, i.e. the first measurements):
+    e_k = z_k - H s_k^-;  S_k = H P_k^- H^T + R;  K_k = P_k^- H^T S_k^-1
+    s_k^+ = s_k^- + K_k e_k;  P_k^+ = (I - K_k H) P_k^- (I - K_k H)^T + K_k R K_k^T  (Joseph)
+    s_{k+1}^- = A_d s_k^+ + B_d u_k;  P_{k+1}^- = A_d P_k^+ A_d^T + Q
+The covariances and gains do not depend on the data, so they are computed once per trial length
+(`gain_sequence`, serial numba) and shared by the batch; `lkf_batch` is a numba kernel parallel
+over trials. Residuals: the a-priori innovations of p1 and p2 (Pa). `innovation_covariance`
+gives S_k (SI), for a chi-square rule.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from datasets.batch import Measurements
+from datasets.errors import ConfigError
+from datasets.plant import PlantParams
+from methods.base import ResidualDetector
+
+STATE_NAMES = ("xsp", "xspd", "p1", "p2", "x", "v")
+# SI value of one scaled unit per state: mm, mm/s, MPa, MPa, mm, mm/s.
+SCALE = np.array([1e-3, 1e-3, 1e6, 1e6, 1e-3, 1e-3])
+MEAS_STATE = (4, 2, 3)  # z = [x, p1, p2] picks these states
+MEAS_SCALE = SCALE[list(MEAS_STATE)]
+
+
+# --------------------------------------------------------------------------- nonlinear plant
+
+def _ssqrt(y):
+    return math.copysign(math.sqrt(abs(y)), y)
+
+
+def _rhs_si(x, u, plant: PlantParams, v_smooth_mps: float) -> np.ndarray:
+    """Continuous right-hand side of Eq. 1-6 (no leak, slipping friction smoothed), SI."""
+    xsp, xspd, p1, p2, pos, v = x
+    A = plant.area_m2
+    vc = plant.valve_coeff
+    if xsp >= 0.0:
+        q1 = vc * xsp * _ssqrt(plant.ps_pa - p1)
+        q2 = vc * xsp * _ssqrt(p2 - plant.pe_pa)
+    else:
+        q1 = vc * xsp * _ssqrt(p1 - plant.pe_pa)
+        q2 = vc * xsp * _ssqrt(plant.ps_pa - p2)
+    V1 = plant.v1_0_m3 + A * (pos - plant.x_min_m)
+    V2 = plant.v2_0_m3 + A * (plant.x_max_m - pos)
+    fc = ((plant.f_slip_n + (plant.f_stick_n - plant.f_slip_n) * math.exp(-abs(v) / plant.stribeck_mps))
+          * math.tanh(v / v_smooth_mps) + plant.viscous_nspm * v)
+    wn = plant.wn_radps
+    return np.array([
+        xspd,
+        wn * wn * (plant.valve_gain_mpv * u - xsp) - 2.0 * plant.damping * wn * xspd,
+        plant.beta_pa / V1 * (q1 - A * v),
+        plant.beta_pa / V2 * (A * v - q2),
+        v,
+        (A * (p1 - p2) - fc) / plant.mass_kg,
+    ])
+
+
+def plant_nlsys(plant: PlantParams, v_smooth_mps: float):
+    """The continuous nonlinear plant as a `control.nlsys` in scaled units (see module doc)."""
+    import control
+
+    def updfcn(t, s, u, params):
+        x = np.asarray(s, dtype=float) * SCALE
+        return _rhs_si(x, float(np.atleast_1d(u)[0]), plant, v_smooth_mps) / SCALE
+
+    def outfcn(t, s, u, params):
+        return np.asarray(s, dtype=float)[list(MEAS_STATE)]
+
+    return control.nlsys(updfcn, outfcn, inputs=["u_v"], outputs=["x_mm", "p1_mpa", "p2_mpa"],
+                         states=list(STATE_NAMES), name="actuator")
+
+
+def operating_point(plant: PlantParams, x_op_m: float, u_op_v: float):
+    """(x_eq SI (6,), u_eq V, centre SI (6,)) of the module doc: steady motion at xsp = k_sp u_op."""
+    xsp = plant.valve_gain_mpv * u_op_v
+    p_mid = 0.5 * (plant.ps_pa + plant.pe_pa)
+    kq = plant.valve_coeff * math.sqrt(p_mid - plant.pe_pa)
+    v_op = kq * xsp / plant.area_m2
+    x_eq = np.array([xsp, 0.0, p_mid, p_mid, x_op_m, v_op])
+    centre = np.array([0.0, 0.0, p_mid, p_mid, x_op_m, 0.0])
+    return x_eq, u_op_v, centre
+
+
+def valve_coefficients(plant: PlantParams, u_op_v: float) -> tuple[float, float]:
+    """(Kq m^2/s, Kc m^3/(s Pa)) at the operating point, in closed form (for tests and docs)."""
+    dp = 0.5 * (plant.ps_pa - plant.pe_pa)
+    kq = plant.valve_coeff * math.sqrt(dp)
+    kc = plant.valve_coeff * plant.valve_gain_mpv * abs(u_op_v) / (2.0 * math.sqrt(dp))
+    return kq, kc
+
+
+def _check_op(plant, x_op_m, u_op_v, v_smooth_mps):
+    if not (math.isfinite(x_op_m) and plant.x_min_m < x_op_m < plant.x_max_m):
+        raise ConfigError("method.x_op_m", x_op_m,
+                          f"must lie inside the stroke ({plant.x_min_m}, {plant.x_max_m}) m")
+    if not (math.isfinite(u_op_v) and u_op_v > 0):
+        raise ConfigError("method.u_op_v", u_op_v, "must be > 0 (the spool opening of Kc)")
+    if not (math.isfinite(v_smooth_mps) and v_smooth_mps > 0):
+        raise ConfigError("method.v_smooth_mps", v_smooth_mps, "must be > 0")
+
+
+def linear_model(plant: PlantParams, dt_s: float, x_op_m: float, u_op_v: float,
+                 v_smooth_mps: float) -> dict:
+    """The linearisation and its ZOH discretisation (scaled units, state order `STATE_NAMES`).
+
+    Returns a dict: Ac, Bc (continuous Jacobian), Ad, Bd (c2d 'zoh' at dt_s), H (3, 6),
+    centre (SI, (6,)), x_eq (SI), u_eq (V).
+    """
+    import control
+
+    _check_op(plant, x_op_m, u_op_v, v_smooth_mps)
+    x_eq, u_eq, centre = operating_point(plant, x_op_m, u_op_v)
+    sys = plant_nlsys(plant, v_smooth_mps)
+    lin = control.linearize(sys, x_eq / SCALE, [u_eq])
+    # The linear model is the Jacobian about the centre (an equilibrium of it): D = 0, C = H.
+    cont = control.ss(lin.A, lin.B, lin.C, np.zeros((3, 1)))
+    disc = control.c2d(cont, dt_s, method="zoh")
+    return {"Ac": np.asarray(lin.A), "Bc": np.asarray(lin.B), "Ad": np.asarray(disc.A),
+            "Bd": np.asarray(disc.B), "H": np.asarray(lin.C), "centre": centre, "x_eq": x_eq,
+            "u_eq": u_eq}
+
+
+def scaled_noise(q_diag, r_diag, p0_diag, key="linear_kf"):
+    """Q, R, P0 (SI variances, state order `STATE_NAMES`, R order [x, p1, p2]) in scaled units."""
+    out = []
+    for name, values, size, scale in (("q_diag", q_diag, 6, SCALE), ("r_diag", r_diag, 3, MEAS_SCALE),
+                                      ("p0_diag", p0_diag, 6, SCALE)):
+        arr = np.asarray(values, dtype=np.float64).reshape(-1)
+        if arr.shape != (size,):
+            raise ConfigError(f"{key}.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ConfigError(f"{key}.{name}", arr.tolist(), "variances must be finite and >= 0")
+        out.append(np.diag(arr / scale ** 2))
+    if np.any(np.diag(out[1]) <= 0):
+        raise ConfigError(f"{key}.r_diag", list(r_diag), "must be > 0")
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------- the filter
+
+@njit(cache=True)
+def gain_sequence(Ad, H, Q, R, P0, n):
+    """Kalman gains K (n, 6, 3) and innovation covariances S (n, 3, 3) of the a-priori filter.
+
+    Joseph-form update, then P^- = Ad P^+ Ad^T + Q; scaled units. Identical for every trial.
+    """
+    nx = Ad.shape[0]
+    nz = H.shape[0]
+    K = np.empty((n, nx, nz))
+    S = np.empty((n, nz, nz))
+    P = P0.copy()
+    eye = np.eye(nx)
+    for j in range(n):
+        PHt = P @ H.T
+        Sj = H @ PHt + R
+        Kj = PHt @ np.linalg.inv(Sj)
+        IKH = eye - Kj @ H
+        P = IKH @ P @ IKH.T + Kj @ R @ Kj.T
+        P = Ad @ P @ Ad.T + Q
+        P = 0.5 * (P + P.T)
+        K[j] = Kj
+        S[j] = Sj
+    return K, S
+
+
+@njit(parallel=True, cache=True)
+def lkf_batch(Ad, Bd, K, zx, zp1, zp2, u, s0, res, est):
+    """The filter on k trials (scaled deviations): res (k, n, 3) a-priori innovations and est
+    (k, n, 2) prior [p1, p2], both scaled; s0 (k, 6) the initial priors. Parallel over trials."""
+    k, n = u.shape
+    nx = Ad.shape[0]
+    for i in prange(k):
+        s = s0[i].copy()
+        sn = np.empty(nx)
+        for j in range(n):
+            e0 = zx[i, j] - s[4]
+            e1 = zp1[i, j] - s[2]
+            e2 = zp2[i, j] - s[3]
+            res[i, j, 0] = e0
+            res[i, j, 1] = e1
+            res[i, j, 2] = e2
+            est[i, j, 0] = s[2]
+            est[i, j, 1] = s[3]
+            for a in range(nx):
+                s[a] += K[j, a, 0] * e0 + K[j, a, 1] * e1 + K[j, a, 2] * e2
+            uj = u[i, j]
+            for a in range(nx):
+                acc = Bd[a, 0] * uj
+                for b in range(nx):
+                    acc += Ad[a, b] * s[b]
+                sn[a] = acc
+            for a in range(nx):
+                s[a] = sn[a]
+
+
+class LinearKFDetector(ResidualDetector):
+    """Linear Kalman filter residuals (model of the module doc) + a shared decision rule.
+
+    Parameters (stored unchanged; SI variances; state order [xsp, xsp', p1, p2, x, v])
+    ----------
+    q_diag : 6 floats   process noise per step (m^2, m^2/s^2, Pa^2, Pa^2, m^2, m^2/s^2)
+    r_diag : 3 floats   measurement noise, [x, p1, p2] (m^2, Pa^2, Pa^2)
+    p0_diag : 6 floats  initial covariance
+    x_op_m : float      ram position of the operating point (m)
+    u_op_v : float      input whose spool opening k_sp*u_op sets Kc (V)
+    v_smooth_mps : float  velocity of the tanh smoothing of the friction sign (m/s)
+    decision : rule     a `methods.decision` rule (the `decision=` config group)
+    name : str          the name in tables
+    """
+
+    supervised = False
+
+    def __init__(self, q_diag, r_diag, p0_diag, x_op_m=0.303, u_op_v=1.9099, v_smooth_mps=1e-3,
+                 decision=None, name="linear_kf"):
+        self.q_diag = q_diag
+        self.r_diag = r_diag
+        self.p0_diag = p0_diag
+        self.x_op_m = x_op_m
+        self.u_op_v = u_op_v
+        self.v_smooth_mps = v_smooth_mps
+        self.decision = decision
+        self.name = name
+
+    # the model and the gains are functions of the plant, the parameters and (n, dt): derived,
+    # not learned, so `state()` holds nothing of them and they are rebuilt on demand
+    def _model(self, dt_s: float) -> dict:
+        key = (float(dt_s), self.plant_)
+        cached = getattr(self, "_model_cache", None)
+        if cached is None or cached[0] != key:
+            model = linear_model(self.plant_, dt_s, float(self.x_op_m), float(self.u_op_v),
+                                 float(self.v_smooth_mps))
+            Q, R, P0 = scaled_noise(self.q_diag, self.r_diag, self.p0_diag)
+            model.update(Q=Q, R=R, P0=P0)
+            self._model_cache = (key, model)
+            self._gain_cache = None
+        return self._model_cache[1]
+
+    def _gains(self, n: int, dt_s: float):
+        model = self._model(dt_s)
+        cached = getattr(self, "_gain_cache", None)
+        if cached is None or cached[0] < n:
+            K, S = gain_sequence(model["Ad"], model["H"], model["Q"], model["R"], model["P0"], n)
+            self._gain_cache = (n, K, S)
+        _, K, S = self._gain_cache
+        return K[:n], S[:n]
+
+    def innovation_covariance(self, n_samples: int, dt_s: float) -> np.ndarray:
+        """S_k (n, 3, 3) in SI ([x, p1, p2]: m^2, Pa^2), the same for every trial."""
+        _, S = self._gains(n_samples, dt_s)
+        return S * np.outer(MEAS_SCALE, MEAS_SCALE)
+
+    def residuals(self, data: Measurements):
+        model = self._model(data.dt_s)
+        k, n = data.n_trials, data.n_samples
+        K, _ = self._gains(n, data.dt_s)
+        c = model["centre"]
+        zx = (np.asarray(data.x_m, dtype=np.float64) - c[4]) / SCALE[4]
+        zp1 = (np.asarray(data.p1_pa, dtype=np.float64) - c[2]) / SCALE[2]
+        zp2 = (np.asarray(data.p2_pa, dtype=np.float64) - c[3]) / SCALE[3]
+        u = np.ascontiguousarray(data.u_v, dtype=np.float64)
+        s0 = np.zeros((k, 6))
+        if n > 0:
+            s0[:, 4], s0[:, 2], s0[:, 3] = zx[:, 0], zp1[:, 0], zp2[:, 0]
+        res = np.empty((k, n, 3))
+        est = np.empty((k, n, 2))
+        lkf_batch(model["Ad"], model["Bd"], np.ascontiguousarray(K), zx, zp1, zp2, u, s0, res, est)
+        residual = res[:, :, 1:3] * SCALE[2]
+        finite = np.isfinite(residual).all(axis=(1, 2))
+        status = np.where(finite, "ok", "diverged").astype(object)
+        estimates = {"p1_hat_pa": (est[:, :, 0] * SCALE[2] + c[2]).astype(np.float32),
+                     "p2_hat_pa": (est[:, :, 1] * SCALE[3] + c[3]).astype(np.float32)}
+        return residual, estimates, status

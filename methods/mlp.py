@@ -1,0 +1,559 @@
+"""A supervised detector: a small torch MLP that classifies sliding windows of the measurements.
+
+Not a residual method: it has no plant model and does not use the `decision` group's moving
+average. It learns, from labelled training trials (`benchmark.training`), to tell healthy
+windows from windows of an external_1, external_2 or internal leak, and calibrates its alarm
+threshold on the healthy calibration trials at the target false-alarm rate, with the same
+helpers as the residual methods (`methods.decision`).
+
+Features (per window, computed vectorised over the batch)
+--------
+1. The four measured signals u (V), x (m), p1, p2 (Pa) are averaged over blocks of ``block_s``
+   (10 ms: 10 samples at 1 kHz), which cuts the pressure noise by sqrt(10) and the work by 10.
+2. Eight block series: the four block means and their rates (difference of consecutive block
+   means / block_s: du/dt, the ram velocity dx/dt, dp1/dt, dp2/dt).
+3. A window of ``window_s`` (one or more periods of the input) every ``hop_s``; over each window
+   of the eight series: the 8 means, the 8 standard deviations and the 28 pairwise
+   correlations (44 features; a correlation is 0 where a series is constant). Window sums come
+   from cumulative sums, so every window of every trial costs O(1).
+4. With ``reference_s`` = [r0, r1] (the decision group's reference window by default), the
+   44 features minus their mean over the windows that lie inside [r0, r1) of the same trial
+   (its own healthy level, as the moving-average rule uses) are appended: 88 inputs. A plant
+   deviation or an operating point (input amplitude) then largely cancels. ``reference_s:
+   null`` uses the 44 absolute features only.
+5. Each input is standardised by its mean and standard deviation over the training windows
+   (learned in `fit`, never on calibration or evaluation data).
+
+Network: inputs -> ``hidden`` ReLU layers -> 5 outputs: 4 class logits (healthy, external_1,
+external_2, internal; the label codes 0-3) and a regression head for s = log10(k / 1e-12), k the
+leak coefficient (m^3/(s Pa)). Loss: cross-entropy on every training window whose samples all
+carry one label (windows straddling the onset are left out) and whose end is monitored
+(t >= t_monitor), plus ``size_weight`` x mean squared error of s on the faulty windows. Adam
+(``lr``, ``weight_decay``), minibatches of ``batch_size``, at most ``epochs`` epochs, early
+stopping when the validation loss has not improved for ``patience`` epochs (the best epoch's
+weights are kept). Deterministic for a ``seed`` on the CPU: `torch.manual_seed`,
+`torch.use_deterministic_algorithms(True)` and ``n_threads`` threads during fit (the previous
+torch settings are restored afterwards), and a numpy generator of ``seed`` for the minibatches.
+
+Decision
+--------
+- P_c(j): the class probabilities of window j; Pbar_c: their causal moving average over the
+  last round(smooth_s / hop_s) windows; q(j) = log(Pbar_1 + Pbar_2 + Pbar_3) - log(Pbar_0),
+  the log-odds of "not healthy" (computed without cancellation; its sigmoid is 1 - Pbar_0).
+- Per sample: the value of the latest complete window (zero-order hold at the full rate; before
+  the first window is complete, the first window's value; no alarm is possible there).
+- t_monitor = max(warmup_s, window_s, r1 when a reference is used): the first time an alarm is
+  possible. Threshold: on each HEALTHY CALIBRATION trial j, M_j = max over monitored samples
+  of `held_minimum`(q, round(hold_s / dt)), so M_j > lambda iff the trial has an alarm that holds
+  ``hold_s`` (as `benchmark.metrics` counts it); lambda = `calibrate_threshold`(M, p, ``tail``)
+  with p = `trial_alarm_probability`(``target_fa_per_h``, monitored hours of one trial).
+  The threshold on the probability is sigmoid(lambda) (the extreme-value tail is fitted on the
+  log-odds scale, where it is not squeezed against 1).
+- alarm = q > lambda at monitored samples (i.e. smoothed P(not healthy) > sigmoid(lambda));
+  isolated = the most probable leak class argmax_{c=1..3} Pbar_c where alarmed, else -1.
+
+Detections
+----------
+residual (k, n, 4)    the unsmoothed class probabilities P_0..P_3 (healthy, external_1,
+                      external_2, internal), held at the full rate
+statistic (k, n, 5)   channel 0: smoothed P(not healthy) = 1 - Pbar_0 (the alarm statistic);
+                      channel 1: the smoothed size output s = log10(k / 1e-12); channels 2-4:
+                      Pbar_1, Pbar_2, Pbar_3. The evaluation's change columns read channels
+                      0 and 1: the change of P(not healthy) and of the estimated log10 size.
+fault_size_indicator  (k,) the estimated leak coefficient 1e-12 * 10**s at the trial's last
+                      window (m^3/(s Pa)); meaningful on faulty trials only (trained on faulty
+                      windows)
+score (k,)            max over monitored t of the held smoothed P(not healthy) / sigmoid(lambda)
+                      (> 1 iff a counted alarm)
+status                'ok', or 'error' for a trial with a non-finite measurement
+estimated_leak_lpm    NaN (the MLP estimates no flow)
+threshold             None (the level is absolute, sigmoid(lambda) on channel 0, not a change
+                      from a reference as the residual methods' figures assume)
+
+Fitted state (`state()`): the network weights as numpy arrays (``w.<state_dict name>``), the
+standardisation, the threshold and the calibration facts; `from_state` rebuilds the network with
+`load_state_dict` (no pickle, no torch.load).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from datasets.batch import Measurements
+from datasets.errors import ConfigError
+from methods.base import BaseDetector, Detections
+from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS, calibrate_threshold,
+                              held_minimum, moving_average, sample_period, samples_in,
+                              trial_alarm_probability)
+
+SIGNALS = ("u_v", "x_m", "p1_pa", "p2_pa")
+SERIES = ("u", "x", "p1", "p2", "du", "dx", "dp1", "dp2")  # block means, then their rates
+N_CLASSES = 4  # healthy, external_1, external_2, internal (label codes 0..3)
+SIZE_UNIT = 1e-12  # m^3/(s Pa): the size head regresses log10(k / SIZE_UNIT)
+CHUNK_TRIALS = 64  # trials per feature/network pass: bounds memory on long calibrations
+_IU = np.triu_indices(len(SERIES))
+_OFF = _IU[0] != _IU[1]  # off-diagonal pairs of the upper triangle (the 28 correlations)
+_DIAG = np.flatnonzero(~_OFF)
+
+
+def feature_names(relative: bool) -> list:
+    """Names of the network's inputs, in order."""
+    names = ([f"mean_{s}" for s in SERIES] + [f"std_{s}" for s in SERIES]
+             + [f"corr_{SERIES[a]}_{SERIES[b]}" for a, b in zip(*_IU) if a != b])
+    return names + [f"{n}-ref" for n in names] if relative else names
+
+
+def _torch():
+    import torch
+
+    return torch
+
+
+def _network(n_in: int, hidden):
+    torch = _torch()
+    layers, d = [], n_in
+    for h in hidden:
+        layers += [torch.nn.Linear(d, int(h)), torch.nn.ReLU()]
+        d = int(h)
+    layers.append(torch.nn.Linear(d, N_CLASSES + 1))
+    return torch.nn.Sequential(*layers)
+
+
+def _check(key, value, why, ok, integer=False):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ConfigError(key, value, "must be a number")
+    if integer and (not float(value).is_integer()):
+        raise ConfigError(key, value, "must be an integer")
+    if not math.isfinite(float(value)) or not ok(float(value)):
+        raise ConfigError(key, value, why)
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+class MLPDetector(BaseDetector):
+    """Sliding-window MLP classifier with a calibrated alarm threshold (see the module doc).
+
+    Parameters (stored unchanged; conf/method/mlp.yaml holds the values)
+    ----------
+    window_s, hop_s, block_s : float  window length, hop between windows, block averaging (s);
+                                      window and hop are whole numbers of blocks
+    reference_s : [r0, r1] or None    each trial's reference window for the relative features
+    hidden : list of int              hidden layer widths
+    epochs, patience : int            most epochs; early-stopping patience (epochs)
+    lr, weight_decay : float          Adam learning rate and L2 weight decay
+    batch_size : int                  minibatch (windows)
+    size_weight : float               weight of the size regression loss
+    seed, n_threads : int             torch/numpy seed and CPU threads of the training
+    smooth_s : float                  moving average of the window outputs (s)
+    hold_s : float                    an alarm counts once it holds this long (metrics.hold_s)
+    warmup_s : float                  no alarm before (s)
+    target_fa_per_h : float           false alarms per hour of healthy operation
+    tail : str                        'gumbel' | 'gev', `calibrate_threshold`'s tail
+    verbose : bool                    progress lines on stderr (per epoch)
+    name : str                        the name in tables
+    """
+
+    supervised = True
+    _FITTED = ("feature_mean_", "feature_std_", "threshold_", "threshold_probability_",
+               "n_calibration_", "calibration_method_code_", "target_probability_", "dt_s_",
+               "n_features_", "best_epoch_", "best_validation_loss_")
+
+    def __init__(self, window_s=2.0, hop_s=0.1, block_s=0.01, reference_s=(4.0, 10.0),
+                 hidden=(64, 64), epochs=60, patience=8, lr=1e-3, weight_decay=1e-4,
+                 batch_size=256, size_weight=0.1, seed=0, n_threads=2, smooth_s=1.0,
+                 hold_s=0.5, warmup_s=4.0, target_fa_per_h=1.0, tail="gumbel", verbose=True,
+                 name="mlp"):
+        self.window_s = window_s
+        self.hop_s = hop_s
+        self.block_s = block_s
+        self.reference_s = reference_s
+        self.hidden = hidden
+        self.epochs = epochs
+        self.patience = patience
+        self.lr = lr
+        self.weight_decay = weight_decay
+        self.batch_size = batch_size
+        self.size_weight = size_weight
+        self.seed = seed
+        self.n_threads = n_threads
+        self.smooth_s = smooth_s
+        self.hold_s = hold_s
+        self.warmup_s = warmup_s
+        self.target_fa_per_h = target_fa_per_h
+        self.tail = tail
+        self.verbose = verbose
+        self.name = name
+        self._validate()
+
+    # ---- keywords ---------------------------------------------------------------------------
+    def _validate(self) -> None:
+        pos = ("must be > 0", lambda v: v > 0)
+        nonneg = ("must be >= 0", lambda v: v >= 0)
+        for key, (why, ok) in {"window_s": pos, "hop_s": pos, "block_s": pos, "lr": pos,
+                               "weight_decay": nonneg, "size_weight": nonneg, "smooth_s": nonneg,
+                               "hold_s": nonneg, "warmup_s": nonneg, "target_fa_per_h": pos}.items():
+            _check(f"method.{key}", getattr(self, key), why, ok)
+        for key, minimum in {"epochs": 1, "patience": 1, "batch_size": 1, "seed": 0,
+                             "n_threads": 1}.items():
+            _check(f"method.{key}", getattr(self, key), f"must be an integer >= {minimum}",
+                   lambda v, m=minimum: v >= m, integer=True)
+        for key in ("window_s", "hop_s"):
+            ratio = float(getattr(self, key)) / float(self.block_s)
+            if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or round(ratio) < 1:
+                raise ConfigError(f"method.{key}", getattr(self, key),
+                                  f"must be a whole number of method.block_s={self.block_s:g} s")
+        if round(float(self.window_s) / float(self.block_s)) < 3:
+            raise ConfigError("method.window_s", self.window_s, "must span at least 3 blocks")
+        h = self.hidden
+        if isinstance(h, (str, bytes)) or not hasattr(h, "__len__") or not all(
+                isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in h):
+            raise ConfigError("method.hidden", h, "must be a list of layer widths >= 1")
+        if self.tail not in TAILS:
+            raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
+        if not isinstance(self.verbose, (bool, np.bool_)):
+            raise ConfigError("method.verbose", self.verbose, "must be true or false")
+        ref = self.reference_s
+        if ref is not None:
+            if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
+                raise ConfigError("method.reference_s", ref, "must be null or a pair [start, end] in s")
+            _check("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
+            _check("method.reference_s", ref[1], "must be increasing: end > start",
+                   lambda v: v > float(ref[0]))
+
+    # ---- timing -----------------------------------------------------------------------------
+    def _layout(self, t_s, n_samples: int) -> dict:
+        """Sample counts of blocks and windows for trials sampled at t_s (ConfigError if the
+        trials are too short or the block is not a whole number of samples)."""
+        dt = sample_period(t_s)
+        bn = samples_in(self.block_s, dt)
+        if abs(bn * dt - float(self.block_s)) > 1e-6 * float(self.block_s):
+            raise ConfigError("method.block_s", self.block_s,
+                              f"must be a whole number of samples (dt = {dt:g} s)")
+        wb = int(round(float(self.window_s) / float(self.block_s)))
+        hb = int(round(float(self.hop_s) / float(self.block_s)))
+        nb = n_samples // bn
+        if nb < wb:
+            raise ConfigError("method.window_s", self.window_s,
+                              f"is longer than the trial ({n_samples * dt:g} s)")
+        nw = (nb - wb) // hb + 1
+        starts = np.arange(nw) * hb * bn              # first sample of each window's data
+        ends = (np.arange(nw) * hb + wb) * bn         # one past its last sample
+        t_mon = max(float(self.warmup_s), float(self.window_s))
+        reference = None
+        if self.reference_s is not None:
+            r0, r1 = (float(v) for v in self.reference_s)
+            t_mon = max(t_mon, r1)
+            tol = 1e-9 + 1e-6 * dt
+            reference = (starts * dt >= r0 - tol) & (ends * dt <= r1 + tol)
+            if not reference.any():
+                raise ConfigError("method.reference_s", list(self.reference_s),
+                                  f"holds no complete window of method.window_s={self.window_s:g} s")
+        t = np.arange(n_samples) * dt
+        monitored = t >= t_mon - 1e-9
+        if monitored.sum() < samples_in(self.hold_s, dt):
+            raise ConfigError("scenario.duration_s", n_samples * dt,
+                              f"must be at least t_monitor + hold = {t_mon:g} + {float(self.hold_s):g} s")
+        # per sample: the latest window complete at it (the first window before that)
+        sample_window = np.clip(((np.arange(n_samples) + 1) // bn - wb) // hb, 0, nw - 1)
+        return {"dt": dt, "bn": bn, "wb": wb, "hb": hb, "nb": nb, "nw": nw, "starts": starts,
+                "ends": ends, "reference": reference, "t_mon": t_mon, "monitored": monitored,
+                "monitored_h": float(monitored.sum()) * dt / 3600.0,
+                "sample_window": sample_window,
+                "window_monitored": (ends - 1) * dt >= t_mon - 1e-9,
+                "smooth_n": max(1, int(round(float(self.smooth_s) / float(self.hop_s))))}
+
+    # ---- features ---------------------------------------------------------------------------
+    def _features(self, data: Measurements, lay: dict) -> np.ndarray:
+        """(k, nw, F) float64 window features of every trial (see the module doc)."""
+        k = data.n_trials
+        bn, nb, wb, hb, nw = lay["bn"], lay["nb"], lay["wb"], lay["hb"], lay["nw"]
+        blocks = np.stack([np.asarray(getattr(data, s))[:, :nb * bn].reshape(k, nb, bn)
+                           .mean(axis=2, dtype=np.float64) for s in SIGNALS], axis=-1)
+        rates = np.diff(blocks, axis=1) / float(self.block_s)
+        z = np.concatenate([blocks[:, 1:], rates], axis=-1)  # (k, nb - 1, 8)
+        offset = z[:, :1, :].copy()  # a per-trial constant keeps the cumulative sums small
+        z -= offset
+        L = wb - 1  # points per window of each series
+        lo = np.arange(nw) * hb
+        hi = lo + L
+
+        def window_mean(y):
+            c = np.zeros((k, y.shape[1] + 1, y.shape[2]))
+            np.cumsum(y, axis=1, out=c[:, 1:])
+            return (c[:, hi] - c[:, lo]) / L
+
+        m1 = window_mean(z)
+        m2 = window_mean(z[:, :, _IU[0]] * z[:, :, _IU[1]])
+        cov = m2 - m1[:, :, _IU[0]] * m1[:, :, _IU[1]]
+        var = np.maximum(cov[:, :, _DIAG], 0.0)
+        std = np.sqrt(var)
+        denom = std[:, :, _IU[0][_OFF]] * std[:, :, _IU[1][_OFF]]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = np.where(denom > 0, cov[:, :, _OFF] / np.where(denom > 0, denom, 1.0), 0.0)
+        corr = np.clip(corr, -1.0, 1.0)
+        feats = np.concatenate([m1 + offset, std, corr], axis=-1)
+        if lay["reference"] is not None:
+            ref = feats[:, lay["reference"], :].mean(axis=1, keepdims=True)
+            feats = np.concatenate([feats, feats - ref], axis=-1)
+        return feats
+
+    def _features_chunked(self, data: Measurements, lay: dict) -> np.ndarray:
+        return np.concatenate([self._features(data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), lay)
+                               for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
+
+    # ---- network ----------------------------------------------------------------------------
+    def _forward(self, feats: np.ndarray):
+        """(log-probabilities (k, nw, 4) float64, size output (k, nw) float64) of raw features."""
+        torch = _torch()
+        k, nw, f = feats.shape
+        x = ((feats.reshape(-1, f) - self.feature_mean_) / self.feature_std_).astype(np.float32)
+        x = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)  # bad trials are masked anyway
+        with torch.inference_mode():
+            out = self.net_(torch.from_numpy(x))
+            logp = torch.log_softmax(out[:, :N_CLASSES], dim=1).numpy().astype(np.float64)
+            size = out[:, N_CLASSES].numpy().astype(np.float64)
+        return logp.reshape(k, nw, N_CLASSES), size.reshape(k, nw)
+
+    def _window_outputs(self, data: Measurements, lay: dict) -> dict:
+        """Per window: probabilities, smoothed probabilities, smoothed log-odds and size."""
+        feats = self._features(data, lay)
+        ok = np.isfinite(feats).all(axis=(1, 2))
+        logp, size = self._forward(feats)
+        prob = np.exp(logp)
+        sm = lay["smooth_n"]
+        pbar = moving_average(prob, sm)
+        sbar = moving_average(size[:, :, None], sm)[:, :, 0]
+        q = np.log(pbar[:, :, 1:].sum(axis=-1)) - np.log(pbar[:, :, 0])
+        bad = ~ok
+        for a in (prob, pbar):
+            a[bad] = np.nan
+        q[bad] = np.nan
+        sbar[bad] = np.nan
+        return {"prob": prob, "pbar": pbar, "q": q, "size": sbar, "ok": ok}
+
+    def _held_peak(self, q_samples: np.ndarray, lay: dict) -> np.ndarray:
+        """M (k,): max over monitored samples of the held log-odds (-inf if none is finite)."""
+        z = np.where(lay["monitored"], q_samples, -np.inf)
+        return held_minimum(z, samples_in(self.hold_s, lay["dt"])).max(axis=-1)
+
+    # ---- fit --------------------------------------------------------------------------------
+    def _training_windows(self, batch, lay: dict):
+        """(features (N, F), class (N,), size target (N,), faulty (N,)) of a labelled batch:
+        monitored windows whose samples all carry one label."""
+        feats = self._features_chunked(batch.measurements(), lay)
+        label = np.asarray(batch.label)
+        first = label[:, lay["starts"]]
+        last = label[:, lay["ends"] - 1]
+        use = (first == last) & lay["window_monitored"][None, :] & np.isfinite(feats).all(axis=-1)
+        coef = batch.trials["coefficient_m3pspa"].to_numpy(dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            s = np.where(coef > 0, np.log10(np.where(coef > 0, coef, 1.0) / SIZE_UNIT), 0.0)
+        y = last[use].astype(np.int64)
+        size = np.broadcast_to(s[:, None], use.shape)[use]
+        return feats[use], y, size, y > 0
+
+    def _train(self, training, validation, lay: dict) -> None:
+        torch = _torch()
+        log = _log if self.verbose else (lambda m: None)
+        t0 = time.perf_counter()
+        xt, yt, st, ft = self._training_windows(training, lay)
+        xv, yv, sv, fv = self._training_windows(validation, lay)
+        if xt.shape[0] == 0 or xv.shape[0] == 0:
+            raise ValueError("no usable training or validation window (trials too short?)")
+        present = np.unique(yt)
+        if present.size < N_CLASSES:
+            raise ValueError(f"training windows hold only classes {present.tolist()}; need all 4")
+        mean = xt.mean(axis=0)
+        std = xt.std(axis=0)
+        self.feature_mean_ = mean
+        self.feature_std_ = np.where(std > 0, std, 1.0)
+        self.n_features_ = int(xt.shape[1])
+        log(f"{self.name}: {xt.shape[0]} training and {xv.shape[0]} validation windows of "
+            f"{self.n_features_} features ({time.perf_counter() - t0:.1f} s)")
+
+        def tensors(x, y, s, f):
+            return (torch.from_numpy(((x - self.feature_mean_) / self.feature_std_).astype(np.float32)),
+                    torch.from_numpy(y), torch.from_numpy(s.astype(np.float32)),
+                    torch.from_numpy(f))
+
+        Xt, Yt, St, Ft = tensors(xt, yt, st, ft)
+        Xv, Yv, Sv, Fv = tensors(xv, yv, sv, fv)
+        torch.manual_seed(int(self.seed))
+        net = _network(self.n_features_, self.hidden)
+        opt = torch.optim.Adam(net.parameters(), lr=float(self.lr),
+                               weight_decay=float(self.weight_decay))
+        rng = np.random.default_rng(int(self.seed))
+        ce = torch.nn.functional.cross_entropy
+        w = float(self.size_weight)
+
+        def loss_of(out, y, s, f):
+            loss = ce(out[:, :N_CLASSES], y)
+            nf = int(f.sum())
+            if w > 0 and nf:
+                loss = loss + w * ((out[f, N_CLASSES] - s[f]) ** 2).sum() / nf
+            return loss
+
+        best, best_epoch, best_state, since = math.inf, -1, None, 0
+        n, bs = Xt.shape[0], int(self.batch_size)
+        for epoch in range(1, int(self.epochs) + 1):
+            net.train()
+            perm = torch.from_numpy(rng.permutation(n))
+            total = 0.0
+            for i in range(0, n, bs):
+                idx = perm[i:i + bs]
+                opt.zero_grad()
+                loss = loss_of(net(Xt[idx]), Yt[idx], St[idx], Ft[idx])
+                loss.backward()
+                opt.step()
+                total += float(loss) * idx.shape[0]
+            net.eval()
+            with torch.no_grad():
+                out = net(Xv)
+                vloss = float(loss_of(out, Yv, Sv, Fv))
+                vacc = float((out[:, :N_CLASSES].argmax(dim=1) == Yv).float().mean())
+            improved = vloss < best
+            if improved:
+                best, best_epoch, since = vloss, epoch, 0
+                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+            else:
+                since += 1
+            log(f"  {self.name} epoch {epoch}/{self.epochs}: training loss {total / n:.4f}, "
+                f"validation loss {vloss:.4f}, accuracy {vacc:.3f}{' *' if improved else ''} "
+                f"({time.perf_counter() - t0:.1f} s)")
+            if since >= int(self.patience):
+                log(f"  {self.name}: early stop, best epoch {best_epoch}")
+                break
+        net.load_state_dict(best_state)
+        net.eval()
+        self.net_ = net
+        self.best_epoch_ = int(best_epoch)
+        self.best_validation_loss_ = float(best)
+
+    def _calibrate(self, calibration: Measurements, lay: dict) -> None:
+        """The threshold from the HEALTHY calibration trials only (see the module doc)."""
+        maxima = self.calibration_maxima(calibration, lay)
+        finite = np.isfinite(maxima)
+        if not finite.any():
+            raise RuntimeError(f"{self.name}: no calibration trial with a finite statistic")
+        p = trial_alarm_probability(self.target_fa_per_h, lay["monitored_h"])
+        lam, method = calibrate_threshold(maxima[finite], p, self.tail)
+        self.threshold_ = float(lam)
+        self.threshold_probability_ = float(1.0 / (1.0 + math.exp(-lam))) if lam > -700 else 0.0
+        self.n_calibration_ = int(finite.sum())
+        self.calibration_method_code_ = CALIBRATION_METHODS.index(method)
+        self.target_probability_ = p
+
+    def calibration_maxima(self, data: Measurements, lay: dict | None = None) -> np.ndarray:
+        """M (k,): per trial, the max over monitored samples of the held log-odds q (NaN on a
+        trial with a non-finite measurement); a trial alarms at lambda iff M > lambda."""
+        lay = lay if lay is not None else self._layout(data.t_s, data.n_samples)
+        out = np.empty(data.n_trials)
+        for i in range(0, data.n_trials, CHUNK_TRIALS):
+            part = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
+            w = self._window_outputs(part, lay)
+            q = w["q"][:, lay["sample_window"]]
+            out[i:i + part.n_trials] = np.where(w["ok"], self._held_peak(q, lay), np.nan)
+        return out
+
+    def fit(self, calibration: Measurements, plant=None, training=None, validation=None):
+        """Train on `training` (early stopping on `validation`), then calibrate the threshold on
+        the healthy `calibration` trials. `plant` is not used (the MLP has no plant model)."""
+        if training is None or validation is None:
+            raise ValueError(f"{self.name} is supervised: fit needs training and validation trials")
+        self._validate()
+        torch = _torch()
+        lay = self._layout(training.t_s, training.n_samples)
+        threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+        torch.set_num_threads(int(self.n_threads))
+        torch.use_deterministic_algorithms(True)
+        try:
+            self._train(training, validation, lay)
+            self.dt_s_ = lay["dt"]
+            t0 = time.perf_counter()
+            cal_lay = self._layout(calibration.t_s, calibration.n_samples)
+            self._check_dt(cal_lay["dt"])
+            self._calibrate(calibration, cal_lay)
+        finally:
+            torch.set_num_threads(threads)
+            torch.use_deterministic_algorithms(deterministic)
+        if self.verbose:
+            _log(f"{self.name}: threshold P(not healthy) > {self.threshold_probability_:.4g} "
+                 f"(log-odds {self.threshold_:.3f}, {self.calibration_method_}) from "
+                 f"{self.n_calibration_} healthy calibration trials "
+                 f"({time.perf_counter() - t0:.1f} s)")
+        return self
+
+    @property
+    def calibration_method_(self) -> str:
+        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+
+    def _check_dt(self, dt: float) -> None:
+        if not math.isclose(dt, self.dt_s_, rel_tol=1e-6):
+            raise ValueError(f"sample period {dt:g} s differs from the training's {self.dt_s_:g} s")
+
+    # ---- run --------------------------------------------------------------------------------
+    def run(self, data: Measurements) -> Detections:
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError(f"{self.name}.run before fit")
+        lay = self._layout(data.t_s, data.n_samples)
+        self._check_dt(lay["dt"])
+        k, n = data.n_trials, data.n_samples
+        residual = np.empty((k, n, N_CLASSES), dtype=np.float32)
+        statistic = np.empty((k, n, 2 + N_CLASSES - 1), dtype=np.float32)
+        alarm = np.zeros((k, n), dtype=bool)
+        isolated = np.full((k, n), NO_DECISION, dtype=np.int8)
+        size = np.empty(k)
+        score = np.empty(k)
+        status = np.empty(k, dtype=object)
+        lam, lam_p = self.threshold_, self.threshold_probability_
+        sw = lay["sample_window"]
+        for i in range(0, k, CHUNK_TRIALS):
+            sl = slice(i, min(i + CHUNK_TRIALS, k))
+            w = self._window_outputs(data.select(np.arange(sl.start, sl.stop)), lay)
+            q = w["q"][:, sw]
+            with np.errstate(invalid="ignore"):
+                a = (q > lam) & lay["monitored"]
+            alarm[sl] = a
+            iso = (w["pbar"][:, :, 1:].argmax(axis=-1) + 1).astype(np.int8)[:, sw]
+            isolated[sl] = np.where(a, iso, NO_DECISION)
+            residual[sl] = w["prob"][:, sw]
+            pbar = w["pbar"][:, sw]
+            statistic[sl, :, 0] = 1.0 - pbar[:, :, 0]
+            statistic[sl, :, 1] = w["size"][:, sw]
+            statistic[sl, :, 2:] = pbar[:, :, 1:]
+            peak = self._held_peak(q, lay)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                score[sl] = np.where(w["ok"], 1.0 / (1.0 + np.exp(-peak)) / lam_p, np.nan)
+                size[sl] = SIZE_UNIT * 10.0 ** w["size"][:, -1]
+            status[sl] = np.where(w["ok"], "ok", "error")
+        return Detections(residual=residual, statistic=statistic, alarm=alarm, isolated=isolated,
+                          fault_size_indicator=size, status=status, score=score,
+                          estimates={}, estimated_leak_lpm=np.full(k, np.nan), threshold=None)
+
+    # ---- state ------------------------------------------------------------------------------
+    def state(self) -> dict:
+        """Weights (``w.<name>``) as numpy arrays, the standardisation and the calibration."""
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError(f"{self.name} is not fitted")
+        out = {f"w.{k}": v.detach().cpu().numpy().copy() for k, v in self.net_.state_dict().items()}
+        out.update({name: np.array(getattr(self, name)) for name in self._FITTED})
+        return out
+
+    def _set_state(self, state: dict) -> None:
+        torch = _torch()
+        for name in self._FITTED:
+            v = np.asarray(state[name])
+            setattr(self, name, v.item() if v.ndim == 0 else v.astype(np.float64).copy())
+        for name in ("n_calibration_", "calibration_method_code_", "n_features_", "best_epoch_"):
+            setattr(self, name, int(getattr(self, name)))
+        net = _network(self.n_features_, self.hidden)
+        weights = {k[2:]: torch.from_numpy(np.array(v, dtype=np.float32))
+                   for k, v in state.items() if k.startswith("w.")}
+        net.load_state_dict(weights, strict=True)
+        net.eval()
+        self.net_ = net
