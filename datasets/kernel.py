@@ -47,8 +47,10 @@ def ssqrt(y):
 
 
 @njit(cache=True)
-def leak_flows(y, t, P, leaks, out):
-    """Leak flows (m^3/s) at state y and time t into out[0..2] = (q_el1, q_el2, q_i)."""
+def leak_flows(y, t, t_on, P, leaks, out):
+    """Leak flows (m^3/s) at state y and time t into out[0..2] = (q_el1, q_el2, q_i); a leak is
+    on when t_on >= its onset (t_on: a time inside the current step, so a step ending at an
+    onset has the leak off at all its stages)."""
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
@@ -57,11 +59,11 @@ def leak_flows(y, t, P, leaks, out):
     pe = P[P_PE]
     for j in range(leaks.shape[0]):
         kind = int(leaks[j, L_KIND])
-        if kind == 0 or t < leaks[j, L_ONSET]:
+        if kind == 0 or t_on < leaks[j, L_ONSET]:
             continue
         act = 1.0
         if leaks[j, L_PROFILE] == 1.0:
-            act = min(1.0, (t - leaks[j, L_ONSET]) / leaks[j, L_RAMP])
+            act = min(1.0, max(0.0, (t - leaks[j, L_ONSET]) / leaks[j, L_RAMP]))
         if kind == 1:
             dp = p1 - pe
         elif kind == 2:
@@ -76,7 +78,7 @@ def leak_flows(y, t, P, leaks, out):
 
 
 @njit(cache=True)
-def deriv(y, u, mode, t, P, leaks, dy, ql):
+def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
     """dy/dt of the truth model (PAPER_NOTES section 1) for friction mode `mode`."""
     xsp = y[0]
     xspd = y[1]
@@ -94,7 +96,7 @@ def deriv(y, u, mode, t, P, leaks, dy, ql):
     else:
         q1 = kv * ssqrt(p1 - pe)
         q2 = kv * ssqrt(ps - p2)
-    leak_flows(y, t, P, leaks, ql)
+    leak_flows(y, t, t_on, P, leaks, ql)
     V1 = P[P_V10] + A * (x - P[P_XMIN])
     V2 = P[P_V20] + A * (P[P_XMAX] - x)
     beta = P[P_BETA]
@@ -117,16 +119,17 @@ def deriv(y, u, mode, t, P, leaks, dy, ql):
 
 @njit(cache=True)
 def rk4(y, u, mode, t, h, P, leaks, out, k1, k2, k3, k4, tmp, ql):
-    deriv(y, u, mode, t, P, leaks, k1, ql)
+    t_on = t + 0.5 * h
+    deriv(y, u, mode, t, t_on, P, leaks, k1, ql)
     for i in range(6):
         tmp[i] = y[i] + 0.5 * h * k1[i]
-    deriv(tmp, u, mode, t + 0.5 * h, P, leaks, k2, ql)
+    deriv(tmp, u, mode, t + 0.5 * h, t_on, P, leaks, k2, ql)
     for i in range(6):
         tmp[i] = y[i] + 0.5 * h * k2[i]
-    deriv(tmp, u, mode, t + 0.5 * h, P, leaks, k3, ql)
+    deriv(tmp, u, mode, t + 0.5 * h, t_on, P, leaks, k3, ql)
     for i in range(6):
         tmp[i] = y[i] + h * k3[i]
-    deriv(tmp, u, mode, t + h, P, leaks, k4, ql)
+    deriv(tmp, u, mode, t + h, t_on, P, leaks, k4, ql)
     for i in range(6):
         out[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     if mode == 0:
@@ -299,7 +302,7 @@ def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
         rec[2, k] = y[3]
         rec[3, k] = y[4]
         rec[4, k] = y[5]
-        leak_flows(y, t0, P, leaks, ql)
+        leak_flows(y, t0, t0, P, leaks, ql)
         flows[0, k] = ql[0]
         flows[1, k] = ql[1]
         flows[2, k] = ql[2]

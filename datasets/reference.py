@@ -20,8 +20,12 @@ leak ramp (where the leak flow has a kink), so LSODA never steps across a discon
 
 Parameters are the scenario plant's nominal values (what `simulate` draws when the scenario's
 `Variability` is all zero), or a trial's drawn deviations passed as `deviations`; the start state
-is the simulator's (spool at rest, p1 = p2 = ps/2, x = x0, v = 0). Slow (about a millisecond of
-CPU per sample) but accurate to rtol 1e-10.
+is the simulator's (spool at rest, p1 = p2 = ps/2, x = x0, v = 0). The one change to the model:
+the signed square root of the orifice laws is smoothed within 1e-2 Pa of zero (`SSQRT_DELTA_PA`),
+which moves a pressure by at most ~1e-2 Pa and keeps LSODA fast where a chamber drains to tank or
+fills to supply. Slow (0.5-1 ms of CPU per sample: 30-40 s per 40 s trial) but self-converged:
+rtol 1e-10 against 1e-12 differs by 0.013 Pa and 5e-12 m on the stable plant over 2 s (0.17 Pa
+and 1e-10 m on the limit-cycle plant `paper`).
 """
 from __future__ import annotations
 
@@ -34,10 +38,11 @@ from .scenario import Scenario
 from .signals import make_input
 
 RTOL = 1e-10
-# Absolute tolerances per state [xsp (m), xsp' (m/s), p1, p2 (Pa), x (m), v (m/s)]: about
-# 1e-9 of each state's typical magnitude (1e-4 m, 0.1 m/s, 1e7 Pa, 0.3 m, 0.3 m/s).
+# Absolute tolerances per state [xsp (m), xsp' (m/s), p1, p2 (Pa), x (m), v (m/s)]: 1e-10 or less
+# of each state's typical magnitude (1e-4 m, 0.1 m/s, 1e7 Pa, 0.3 m, 0.3 m/s).
 ATOL = np.array([1e-14, 1e-11, 1e-4, 1e-4, 1e-11, 1e-11])
 MAX_EVENTS_PER_SEGMENT = 200
+BREAK_TOL_S = 1e-12
 
 _KIND_CODE = {"external_1": 1, "external_2": 2, "internal": 3}
 
@@ -59,20 +64,38 @@ def _params(scenario: Scenario, deviations: dict | None) -> dict:
     }
 
 
+# Below this pressure drop (Pa) the signed square root of the orifice laws is replaced by the
+# odd cubic that meets it with the same value and slope at +-SSQRT_DELTA_PA (set 0 for the exact
+# law). A chamber drained to tank or filled to supply through an open metering edge (a stuck ram,
+# an end-stop contact) sits at the square root's infinitely stiff zero, where LSODA crawls; the
+# cubic bounds the slope of the law at 1.25/sqrt(delta) and changes a pressure by at most about
+# delta (1e-2 Pa): far below the errors this reference is meant to measure.
+SSQRT_DELTA_PA = 1.0e-2
+
+
 def _signed_sqrt(y: float) -> float:
-    return math.sqrt(y) if y >= 0.0 else -math.sqrt(-y)
+    if y >= SSQRT_DELTA_PA:
+        return math.sqrt(y)
+    if y <= -SSQRT_DELTA_PA:
+        return -math.sqrt(-y)
+    if SSQRT_DELTA_PA <= 0.0:
+        return math.copysign(math.sqrt(abs(y)), y)
+    s = y / SSQRT_DELTA_PA
+    return math.sqrt(SSQRT_DELTA_PA) * (1.25 * s - 0.25 * s * s * s)
 
 
-def _segment_leaks(leaks, ta: float, tb: float):
-    """The leaks active on the open interval (ta, tb), which contains no onset or ramp end:
-    tuples (code, gain, law_orifice, sqrt_dp_nom, onset, ramp_s or None)."""
-    mid = 0.5 * (ta + tb)
+def _active_leaks(leaks, t_on: float):
+    """The leaks on at time t_on (on from their onset on; a ramp still rising when
+    t_on < onset + ramp_s): tuples (code, gain, law_orifice, sqrt_dp_nom, onset, ramp_s or None).
+
+    Each integration segment contains no onset and no ramp end, so its leaks are those active at
+    its midpoint."""
     out = []
     for lk in leaks:
-        if mid < lk.onset_s:
+        if t_on < lk.onset_s:
             continue
         ramp = None
-        if lk.profile == "ramp" and mid < lk.onset_s + lk.ramp_s:
+        if lk.profile == "ramp" and t_on < lk.onset_s + lk.ramp_s:
             ramp = lk.ramp_s
         out.append((_KIND_CODE[lk.kind], lk.coefficient_m3pspa, lk.law == "orifice",
                     math.sqrt(lk.orifice_dp_pa) if lk.law == "orifice" else 0.0,
@@ -81,7 +104,7 @@ def _segment_leaks(leaks, ta: float, tb: float):
 
 
 def leak_flows(active, t: float, p1: float, p2: float, pe: float):
-    """(q_el1, q_el2, q_i) in m^3/s for the leaks `active` (from `_segment_leaks`)."""
+    """(q_el1, q_el2, q_i) in m^3/s for the leaks `active` (from `_active_leaks`)."""
     q = [0.0, 0.0, 0.0]
     for code, k, orifice, sqdp, onset, ramp in active:
         dp = p1 - pe if code == 1 else (p2 - pe if code == 2 else p1 - p2)
@@ -142,9 +165,15 @@ def _make_events(par: dict, mode: int, stop: int):
 
     if mode != 0:
         s = float(mode)
-        ev(lambda t, y: y[5], -s, "v_zero")                  # v crosses 0 against s
-        ev(lambda t, y: y[4] - xmin, -1.0, "stop_low")
-        ev(lambda t, y: y[4] - xmax, 1.0, "stop_high")
+        # v crosses 0 against s. The tiny offset keeps a start at v = 0 (a break-away) from
+        # counting as a crossing: solve_ivp treats g = 0 at both ends of a step as one.
+        ev(lambda t, y: s * y[5] + 1e-300, -1.0, "v_zero")
+        # While slipping, x moves monotonically along s: only the stop ahead can be hit (a ram
+        # leaving a stop starts exactly on it, which must not count as a contact).
+        if mode < 0:
+            ev(lambda t, y: y[4] - xmin, -1.0, "stop_low")
+        else:
+            ev(lambda t, y: y[4] - xmax, 1.0, "stop_high")
     else:
         if stop != 1:   # forward break-away possible unless held at x_max
             ev(lambda t, y: A * (y[2] - y[3]) - fst, 1.0, "break_fwd")
@@ -171,7 +200,9 @@ def reference_trajectory(scenario: Scenario, horizon_s: float, deviations: dict 
     deviations: optional drawn trial deviations (x0_m, beta_pa, friction_factor, ps_pa) as in
     `simulate`'s `trials` table; default the nominal plant (Variability(0,0,0,0)).
     u: optional input samples (V) to use instead of `make_input` (needed for signal=random,
-    whose input comes from the trial's seed); at least as many as the horizon's samples.
+    whose input comes from the trial's seed: `make_input(kind, params, t_s,
+    simulator.trial_streams(seed, role, i)[1])`; a batch's `u_v` is rounded to float32, the
+    kernel's input is not); at least as many as the horizon's samples.
 
     Returns arrays t_s, xsp_true_m, p1_true_pa, p2_true_pa, x_true_m, v_true_mps, q_el1_m3ps,
     q_el2_m3ps, q_i_m3ps (at t_k = k dt, k < round(horizon_s * sample_rate)) and 0-d arrays
@@ -183,6 +214,9 @@ def reference_trajectory(scenario: Scenario, horizon_s: float, deviations: dict 
         raise ValueError(f"horizon_s={horizon_s} must give 1..{scenario.n_samples} samples")
     t_all = np.arange(scenario.n_samples) * dt
     if u is None:
+        if scenario.signal_kind == "random":
+            raise ValueError("signal=random draws its input from the trial's seed: pass u, "
+                             "make_input('random', params, t_s, trial_streams(seed, role, i)[1])")
         u = make_input(scenario.signal_kind, dict(scenario.signal_params), t_all, None)
     u = np.asarray(u, dtype=float)
     if u.shape[0] < n:
@@ -212,14 +246,16 @@ def reference_trajectory(scenario: Scenario, horizon_s: float, deviations: dict 
         out["x_true_m"][k] = y[4]
         out["v_true_mps"][k] = y[5]
         # Leak flows at t_k as the label defines them: on from the onset on.
-        q = leak_flows(_segment_leaks(leaks, tk, tk + 1e-9 * dt), tk, y[2], y[3], par["pe"])
+        q = leak_flows(_active_leaks(leaks, tk), tk, y[2], y[3], par["pe"])
         out["q_el1_m3ps"][k], out["q_el2_m3ps"][k], out["q_i_m3ps"][k] = q
         if k == n - 1:
             break
         t_end = (k + 1) * dt
-        cuts = [tk] + [b for b in breaks if tk < b < t_end] + [t_end]
+        # Split at onsets and ramp ends strictly inside the period (not within BREAK_TOL_S of
+        # its ends: a 1e-16 s segment only costs a restart).
+        cuts = [tk] + [b for b in breaks if tk + BREAK_TOL_S < b < t_end - BREAK_TOL_S] + [t_end]
         for ta, tb in zip(cuts[:-1], cuts[1:]):
-            active = _segment_leaks(leaks, ta, tb)
+            active = _active_leaks(leaks, 0.5 * (ta + tb))
             t = ta
             count = 0
             while t < tb:
@@ -231,8 +267,10 @@ def reference_trajectory(scenario: Scenario, horizon_s: float, deviations: dict 
                                 events=events, first_step=first)
                 if not sol.success:
                     raise RuntimeError(f"solve_ivp failed at t={t}: {sol.message}")
-                if sol.t.shape[0] >= 2:
-                    h_hint = max(float(sol.t[-1] - sol.t[-2]), 1e-9)
+                if sol.t.shape[0] >= 3:
+                    # The last full step (the final one is cut short by the segment's end) seeds
+                    # the next solve, which saves LSODA's start-up from a tiny first step.
+                    h_hint = max(float(sol.t[-2] - sol.t[-3]), 1e-9)
                 if sol.status != 1:
                     y = sol.y[:, -1].copy()
                     t = tb

@@ -14,7 +14,7 @@ from .errors import ConfigError
 from .faults import Leak
 from .plant import PlantParams
 
-SIMULATOR_VERSION = "1"
+SIMULATOR_VERSION = "2"  # 2: a leak switches on at its onset exactly (no early RK4 stage)
 
 
 def _finite(key, v, positive=False, nonneg=False):
