@@ -107,7 +107,11 @@ def validate(argv) -> None:
             HydraConfig.instance().set_config(cfg)
             choice_map = OmegaConf.to_container(cfg.hydra.runtime.choices)
             sweep_params = OmegaConf.select(cfg, "hydra.sweeper.params")
-            build_job(_without_hydra(cfg), choice_map)
+            job = build_job(_without_hydra(cfg), choice_map)
+            if job.task == "evaluate" and job.method is not None:
+                from benchmark.fitted import build_detector
+
+                build_detector(job.method, job.decision)  # a bad method/rule pair exits 2 here
             return sweep_params
 
         sweep_params = check(base)
@@ -116,7 +120,9 @@ def validate(argv) -> None:
                 check(base[:i] + [v] + base[i + 1:])
         if sweep_params:
             # A named sweep's grid: each value of each axis, the others at their first value.
-            grid = [f"{k}={v}" for k, v in sweep_params.items()]
+            # An axis the command line also sets is replaced by it (as Hydra's sweeper does).
+            given = {o.get_key_element() for o in hydra_free}
+            grid = [f"{k}={v}" for k, v in sweep_params.items() if k not in given]
             gchoices = _sweep_values(parser.parse_overrides(grid))
             gbase = [c[0] for c in gchoices]
             for i, vals in enumerate(gchoices):

@@ -22,26 +22,46 @@ The operating point (`operating_point`) is steady motion at a documented spool o
     x = `x_op_m` (0.303 m = mid-stroke, where V1 = V2), v = v_op = Kq xsp_op / A (so p1' = p2' = 0).
 `control.linearize(sys, xeq, ueq)` there gives the textbook valve coefficients
     Kq = Cd w sqrt(2/rho) sqrt(ps/2)                  (flow gain, m^2/s)
-    Kc = Cd w sqrt(2/rho) xsp_op / (2 sqrt(ps/2))     (flow-pressure coefficient, m^3/(s Pa)),
+    Kc = Cd w sqrt(2/rho) xsp_op / (2 sqrt(ps/2))     (flow-pressure coefficient, m^3/(s Pa))
+(1.589 m^2/s and 8.9e-12 m^3/(s Pa) on Table 1 with the default u_op = 6/pi V, v_op = 0.195 m/s),
 no volume-change terms (q1 = A v there) and the friction slope d - (f_st - f_sl)/a exp(-v_op/a)
-(tanh(v_op / v_s) is saturated). At the centred spool Kc would be zero (a critically lapped
+(tanh(v_op / v_s) is saturated): +173 N s/m on the default plant, -976 N s/m on `plant=paper`,
+whose linear model is then unstable (the limit cycle of PAPER_NOTES finding 2; the filter is
+still stable, the measurements hold it). At the centred spool Kc would be zero (a critically lapped
 valve has no pressure sensitivity at null), which is why the Jacobian is taken at an opening.
 The linear model is this Jacobian about the centre c = [0, 0, ps/2, ps/2, x_op, 0], u = 0, an
-equilibrium of the linear model: s' = A_c (s - c) + B_c u. It is discretised with
-`control.c2d(..., dt, method='zoh')`. The ram position is a pure integrator (an eigenvalue 1
-of A_d); the model drifts from the truth, and the position measurement keeps the filter on it.
+equilibrium of the linear model, augmented with one state: a force disturbance fd (kN scaled)
+that the ram's force balance subtracts, m v' = A (p1 - p2) - (linearised friction) - fd, and
+that is a random walk (fd' = 0, driven by its entry of Q):
+
+    s' = A_c (s - c) + B_c u,   s = [xsp, xsp', p1, p2, x, v, fd]
+
+Why the force state: the friction of the default plant is about f_st = 2.2 kN whatever the
+speed (a = 6 m/s), sign(v) times that in every stroke, i.e. a load pressure of about 3.5 MPa.
+A linear model without it predicts 220 m/s^2 of acceleration that is not there; over one 1 ms
+step that is 0.2 m/s of velocity and, through A*v in the chamber equations, 2e5 Pa of pressure
+error from the true state, and the six-state filter then holds both pressure estimates 0.4-0.8
+MPa off the measurements (healthy innovations of 4e5-7e5 Pa, whatever the velocity noise).
+With fd the filter estimates the friction's offset (and each trial's friction deviation) as a
+slowly varying load and its healthy innovations are about 3e4 Pa (the EKF's: 4.5e4 Pa).
+It is discretised with `control.c2d(..., dt, method='zoh')`. The ram position is a pure
+integrator (an eigenvalue 1 of A_d, as is fd); the model drifts from the truth (Kq and the
+chamber volumes change along the stroke, the friction is not linear), and the position and
+pressure measurements keep the filter on it.
 
 The filter
 ----------
 A standard linear Kalman filter on the deviations from c, a-priori form per sample k
-(P_0^- = P0, s_0^- = [0, 0, z_p1[0], z_p2[0], z_x[0], 0] - c, i.e. the first measurements):
+(P_0^- = P0, s_0^- = [0, 0, z_p1[0], z_p2[0], z_x[0], 0, 0] - c, i.e. the first measurements):
     e_k = z_k - H s_k^-;  S_k = H P_k^- H^T + R;  K_k = P_k^- H^T S_k^-1
     s_k^+ = s_k^- + K_k e_k;  P_k^+ = (I - K_k H) P_k^- (I - K_k H)^T + K_k R K_k^T  (Joseph)
     s_{k+1}^- = A_d s_k^+ + B_d u_k;  P_{k+1}^- = A_d P_k^+ A_d^T + Q
 The covariances and gains do not depend on the data, so they are computed once per trial length
-(`gain_sequence`, serial numba) and shared by the batch; `lkf_batch` is a numba kernel parallel
-over trials. Residuals: the a-priori innovations of p1 and p2 (Pa). `innovation_covariance`
-gives S_k (SI), for a chi-square rule.
+(`gain_sequence`, serial numba, in the scaled units) and shared by the batch; `lkf_batch` is a
+numba kernel parallel over trials. Residuals: the a-priori innovations of p1 and p2 (Pa), no
+leak model (a leak shows as a persistent innovation). `innovation_covariance` gives S_k (SI),
+and a rule that needs the context ``nis`` (`methods.decision.Chi2`) gets e_k^T S_k^-1 e_k of the
+full innovation [x, p1, p2], as from the EKF. Nothing is learned from data: `fit` only calibrates the decision rule.
 """
 from __future__ import annotations
 
@@ -55,9 +75,12 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.base import ResidualDetector
 
-STATE_NAMES = ("xsp", "xspd", "p1", "p2", "x", "v")
-# SI value of one scaled unit per state: mm, mm/s, MPa, MPa, mm, mm/s.
-SCALE = np.array([1e-3, 1e-3, 1e6, 1e6, 1e-3, 1e-3])
+PLANT_STATES = ("xsp", "xspd", "p1", "p2", "x", "v")
+STATE_NAMES = PLANT_STATES + ("fd",)
+N_X = len(STATE_NAMES)
+# SI value of one scaled unit per state: mm, mm/s, MPa, MPa, mm, mm/s, kN.
+SCALE = np.array([1e-3, 1e-3, 1e6, 1e6, 1e-3, 1e-3, 1e3])
+PLANT_SCALE = SCALE[:6]
 MEAS_STATE = (4, 2, 3)  # z = [x, p1, p2] picks these states
 MEAS_SCALE = SCALE[list(MEAS_STATE)]
 
@@ -99,14 +122,14 @@ def plant_nlsys(plant: PlantParams, v_smooth_mps: float):
     import control
 
     def updfcn(t, s, u, params):
-        x = np.asarray(s, dtype=float) * SCALE
-        return _rhs_si(x, float(np.atleast_1d(u)[0]), plant, v_smooth_mps) / SCALE
+        x = np.asarray(s, dtype=float) * PLANT_SCALE
+        return _rhs_si(x, float(np.atleast_1d(u)[0]), plant, v_smooth_mps) / PLANT_SCALE
 
     def outfcn(t, s, u, params):
         return np.asarray(s, dtype=float)[list(MEAS_STATE)]
 
     return control.nlsys(updfcn, outfcn, inputs=["u_v"], outputs=["x_mm", "p1_mpa", "p2_mpa"],
-                         states=list(STATE_NAMES), name="actuator")
+                         states=list(PLANT_STATES), name="actuator")
 
 
 def operating_point(plant: PlantParams, x_op_m: float, u_op_v: float):
@@ -140,30 +163,41 @@ def _check_op(plant, x_op_m, u_op_v, v_smooth_mps):
 
 def linear_model(plant: PlantParams, dt_s: float, x_op_m: float, u_op_v: float,
                  v_smooth_mps: float) -> dict:
-    """The linearisation and its ZOH discretisation (scaled units, state order `STATE_NAMES`).
+    """The linearisation, its disturbance augmentation and its ZOH discretisation.
 
-    Returns a dict: Ac, Bc (continuous Jacobian), Ad, Bd (c2d 'zoh' at dt_s), H (3, 6),
-    centre (SI, (6,)), x_eq (SI), u_eq (V).
+    Scaled units, state order `STATE_NAMES`. Returns a dict: A6, B6 (the continuous Jacobian of
+    `plant_nlsys` from `control.linearize`), Ac, Bc (augmented with the force state), Ad, Bd
+    (`control.c2d` 'zoh' at dt_s), H (3, 7), centre (SI, (7,)), x_eq (SI, (6,)), u_eq (V).
     """
     import control
 
     _check_op(plant, x_op_m, u_op_v, v_smooth_mps)
     x_eq, u_eq, centre = operating_point(plant, x_op_m, u_op_v)
     sys = plant_nlsys(plant, v_smooth_mps)
-    lin = control.linearize(sys, x_eq / SCALE, [u_eq])
-    # The linear model is the Jacobian about the centre (an equilibrium of it): D = 0, C = H.
-    cont = control.ss(lin.A, lin.B, lin.C, np.zeros((3, 1)))
-    disc = control.c2d(cont, dt_s, method="zoh")
-    return {"Ac": np.asarray(lin.A), "Bc": np.asarray(lin.B), "Ad": np.asarray(disc.A),
-            "Bd": np.asarray(disc.B), "H": np.asarray(lin.C), "centre": centre, "x_eq": x_eq,
+    lin = control.linearize(sys, x_eq / PLANT_SCALE, [u_eq])
+    A6, B6 = np.asarray(lin.A), np.asarray(lin.B)
+    # The linear model is this Jacobian about the centre (an equilibrium of it), plus the force
+    # state: m v' = ... - fd, fd' = 0 (a random walk through Q).
+    Ac = np.zeros((N_X, N_X))
+    Ac[:6, :6] = A6
+    Ac[5, 6] = -(SCALE[6] / SCALE[5]) / plant.mass_kg
+    Bc = np.zeros((N_X, 1))
+    Bc[:6] = B6
+    H = np.zeros((3, N_X))
+    for row, col in enumerate(MEAS_STATE):
+        H[row, col] = 1.0
+    disc = control.c2d(control.ss(Ac, Bc, H, np.zeros((3, 1))), dt_s, method="zoh")
+    return {"A6": A6, "B6": B6, "Ac": Ac, "Bc": Bc, "Ad": np.asarray(disc.A),
+            "Bd": np.asarray(disc.B), "H": H, "centre": np.append(centre, 0.0), "x_eq": x_eq,
             "u_eq": u_eq}
 
 
 def scaled_noise(q_diag, r_diag, p0_diag, key="linear_kf"):
     """Q, R, P0 (SI variances, state order `STATE_NAMES`, R order [x, p1, p2]) in scaled units."""
     out = []
-    for name, values, size, scale in (("q_diag", q_diag, 6, SCALE), ("r_diag", r_diag, 3, MEAS_SCALE),
-                                      ("p0_diag", p0_diag, 6, SCALE)):
+    for name, values, size, scale in (("q_diag", q_diag, N_X, SCALE),
+                                      ("r_diag", r_diag, 3, MEAS_SCALE),
+                                      ("p0_diag", p0_diag, N_X, SCALE)):
         arr = np.asarray(values, dtype=np.float64).reshape(-1)
         if arr.shape != (size,):
             raise ConfigError(f"{key}.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
@@ -235,11 +269,11 @@ def lkf_batch(Ad, Bd, K, zx, zp1, zp2, u, s0, res, est):
 class LinearKFDetector(ResidualDetector):
     """Linear Kalman filter residuals (model of the module doc) + a shared decision rule.
 
-    Parameters (stored unchanged; SI variances; state order [xsp, xsp', p1, p2, x, v])
+    Parameters (stored unchanged; SI variances; state order [xsp, xsp', p1, p2, x, v, fd])
     ----------
-    q_diag : 6 floats   process noise per step (m^2, m^2/s^2, Pa^2, Pa^2, m^2, m^2/s^2)
+    q_diag : 7 floats   process noise per step (m^2, m^2/s^2, Pa^2, Pa^2, m^2, m^2/s^2, N^2)
     r_diag : 3 floats   measurement noise, [x, p1, p2] (m^2, Pa^2, Pa^2)
-    p0_diag : 6 floats  initial covariance
+    p0_diag : 7 floats  initial covariance
     x_op_m : float      ram position of the operating point (m)
     u_op_v : float      input whose spool opening k_sp*u_op sets Kc (V)
     v_smooth_mps : float  velocity of the tanh smoothing of the friction sign (m/s)
@@ -248,9 +282,10 @@ class LinearKFDetector(ResidualDetector):
     """
 
     supervised = False
+    context_provided = ("dp_sign", "nis")
 
-    def __init__(self, q_diag, r_diag, p0_diag, x_op_m=0.303, u_op_v=1.9099, v_smooth_mps=1e-3,
-                 decision=None, name="linear_kf"):
+    def __init__(self, q_diag, r_diag, p0_diag, x_op_m, u_op_v, v_smooth_mps, decision=None,
+                 name="linear_kf"):
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag
@@ -289,6 +324,12 @@ class LinearKFDetector(ResidualDetector):
         return S * np.outer(MEAS_SCALE, MEAS_SCALE)
 
     def residuals(self, data: Measurements):
+        return self.residuals_with_context(data)[:3]
+
+    def residuals_with_context(self, data: Measurements, needs=()):
+        """(residual (k, n, 2) Pa, estimates, status, context): context['nis'] (k, n) float32,
+        the normalised innovation squared e_k^T S_k^-1 e_k of the full innovation [x, p1, p2]
+        with the filter's own S_k, if ``needs`` holds 'nis' (as the EKF's)."""
         model = self._model(data.dt_s)
         k, n = data.n_trials, data.n_samples
         K, _ = self._gains(n, data.dt_s)
@@ -297,7 +338,7 @@ class LinearKFDetector(ResidualDetector):
         zp1 = (np.asarray(data.p1_pa, dtype=np.float64) - c[2]) / SCALE[2]
         zp2 = (np.asarray(data.p2_pa, dtype=np.float64) - c[3]) / SCALE[3]
         u = np.ascontiguousarray(data.u_v, dtype=np.float64)
-        s0 = np.zeros((k, 6))
+        s0 = np.zeros((k, N_X))
         if n > 0:
             s0[:, 4], s0[:, 2], s0[:, 3] = zx[:, 0], zp1[:, 0], zp2[:, 0]
         res = np.empty((k, n, 3))
@@ -308,4 +349,9 @@ class LinearKFDetector(ResidualDetector):
         status = np.where(finite, "ok", "diverged").astype(object)
         estimates = {"p1_hat_pa": (est[:, :, 0] * SCALE[2] + c[2]).astype(np.float32),
                      "p2_hat_pa": (est[:, :, 1] * SCALE[3] + c[3]).astype(np.float32)}
-        return residual, estimates, status
+        context = {}
+        if "nis" in needs:
+            _, S = self._gains(n, data.dt_s)
+            Sinv = np.linalg.inv(S)  # scaled units, like res
+            context["nis"] = np.einsum("knc,ncd,knd->kn", res, Sinv, res).astype(np.float32)
+        return residual, estimates, status, context
