@@ -112,6 +112,10 @@ def validate(argv) -> None:
                 from benchmark.fitted import build_detector
 
                 build_detector(job.method, job.decision)  # a bad method/rule pair exits 2 here
+                if job.method.get("training"):
+                    from benchmark.training import training_config
+
+                    training_config(job)  # a supervised method's training keys, likewise
             return sweep_params
 
         sweep_params = check(base)

@@ -47,14 +47,37 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
         raise ConfigError("method", method_cfg.get("name", target), str(cause).splitlines()[0]) from None
 
 
+NOT_KEYED = ("verbose", "progress")  # presentation only: never changes a fit
+
+
+def _code_digest() -> str:
+    """sha256 of every module under methods/: a change to any detector's code refits it."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent / "methods"
+    for f in sorted(root.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def _fit_key(job, detector) -> str:
     h = hashlib.sha256()
     h.update(FIT_VERSION.encode())
+    h.update(_code_digest().encode())
+    method = {k: v for k, v in job.method.items() if k not in NOT_KEYED}
     # job.method holds a supervised method's `training:` keys, so they key its fit too
-    h.update(json.dumps({"method": job.method, "decision": job.decision}, sort_keys=True,
-                        default=repr).encode())
+    h.update(json.dumps({"method": method, "decision": job.decision if takes_decision(detector) else None},
+                        sort_keys=True, default=repr).encode())
     h.update(job.healthy.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
+    if detector.supervised:
+        from benchmark.training import table2_low_levels
+
+        h.update(json.dumps(table2_low_levels(), sort_keys=True, default=repr).encode())
     return h.hexdigest()
+
+
+def takes_decision(detector) -> bool:
+    return "decision" in inspect.signature(type(detector).__init__).parameters
 
 
 def _save_state(path: Path, state: dict) -> None:
@@ -87,13 +110,15 @@ def fitted_detector(job, cache, training_specs=None):
         except Exception:  # noqa: BLE001 - a bad file is refitted, never used
             path.unlink(missing_ok=True)
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if job.progress else (lambda m: None)
+    training = validation = None
+    if detector.supervised:  # first: a bad `training:` key fails before any calibration work
+        if training_specs is None:  # the default: the method YAML's `training:` keys
+            from benchmark.training import training_specs
+        training, validation = training_specs(job, cache)
     log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
         f"({job.calibration_trials * job.healthy.duration_s / 3600:.2f} h)")
     cal = simulate(job.healthy, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
                    cache=cache, progress=job.progress)
-    training = validation = None
-    if detector.supervised and training_specs is not None:
-        training, validation = training_specs(job, cache)
     t0 = time.perf_counter()
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.protocol import ROLE_TRAINING, ROLE_VALIDATION
+from benchmark.protocol import ROLE_NAMES, ROLE_TRAINING, ROLE_VALIDATION
 from datasets.batch import TrialBatch
 from datasets.errors import ConfigError
 from datasets.faults import KINDS, Leak
@@ -138,11 +138,10 @@ def split(job, cache, role: int, n: int, cfg: dict, log=lambda m: None) -> Trial
         if i not in parts:
             parts[i] = simulate(trial_scenario(job, role, i, cfg), job.seed, role, [i], cache=cache)
         if (i + 1) % step == 0 or i + 1 == n:
-            log(f"  {ROLE_LABEL[role]} trials {i + 1}/{n} ({time.perf_counter() - t0:.1f} s)")
+            log(f"  {ROLE_NAMES.get(role, role)} trials {i + 1}/{n} ({time.perf_counter() - t0:.1f} s)")
     return TrialBatch.concat([parts[i] for i in range(n)])
 
 
-ROLE_LABEL = {ROLE_TRAINING: "training", ROLE_VALIDATION: "validation"}
 
 
 def training_specs(job, cache):

@@ -16,11 +16,15 @@ Features (per window, computed vectorised over the batch)
    of the eight series: the 8 means, the 8 standard deviations and the 28 pairwise
    correlations (44 features; a correlation is 0 where a series is constant). Window sums come
    from cumulative sums, so every window of every trial costs O(1).
-4. With ``reference_s`` = [r0, r1] (the decision group's reference window by default), the
-   44 features minus their mean over the windows that lie inside [r0, r1) of the same trial
-   (its own healthy level, as the moving-average rule uses) are appended: 88 inputs. A plant
-   deviation or an operating point (input amplitude) then largely cancels. ``reference_s:
-   null`` uses the 44 absolute features only.
+4. ``features`` picks the inputs: ``relative`` (the default) is the 44 features minus their
+   mean over the windows that lie inside the reference window ``reference_s`` = [r0, r1) of the
+   same trial (its own healthy level, as the moving-average rule uses; the decision group's
+   window by default), so that a plant deviation or an operating point (input amplitude) largely
+   cancels; ``absolute`` is the 44 features as they are (no reference needed); ``both`` is the
+   two side by side (88 inputs). Trained on the default 3 V sine, ``relative`` detected the
+   smallest leaks fastest, and was the only one of the three that still detected and isolated
+   every kind on a 2 V sine (even without re-calibration); none of them transfers to a chirp
+   input without retraining (its healthy windows are unlike any training window).
 5. Each input is standardised by its mean and standard deviation over the training windows
    (learned in `fit`, never on calibration or evaluation data).
 
@@ -42,7 +46,7 @@ Decision
   the log-odds of "not healthy" (computed without cancellation; its sigmoid is 1 - Pbar_0).
 - Per sample: the value of the latest complete window (zero-order hold at the full rate; before
   the first window is complete, the first window's value; no alarm is possible there).
-- t_monitor = max(warmup_s, window_s, r1 when a reference is used): the first time an alarm is
+- t_monitor = max(warmup_s, window_s, r1 unless features='absolute'): the first time an alarm is
   possible. Threshold: on each HEALTHY CALIBRATION trial j, M_j = max over monitored samples
   of `held_minimum`(q, round(hold_s / dt)), so M_j > lambda iff the trial has an alarm that holds
   ``hold_s`` (as `benchmark.metrics` counts it); lambda = `calibrate_threshold`(M, p, ``tail``)
@@ -81,6 +85,7 @@ import sys
 import time
 
 import numpy as np
+from scipy.special import logsumexp
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
@@ -99,11 +104,15 @@ _OFF = _IU[0] != _IU[1]  # off-diagonal pairs of the upper triangle (the 28 corr
 _DIAG = np.flatnonzero(~_OFF)
 
 
-def feature_names(relative: bool) -> list:
-    """Names of the network's inputs, in order."""
+FEATURE_SETS = ("relative", "absolute", "both")
+
+
+def feature_names(features: str = "relative") -> list:
+    """Names of the network's inputs, in order, for a ``features`` choice."""
     names = ([f"mean_{s}" for s in SERIES] + [f"std_{s}" for s in SERIES]
              + [f"corr_{SERIES[a]}_{SERIES[b]}" for a, b in zip(*_IU) if a != b])
-    return names + [f"{n}-ref" for n in names] if relative else names
+    relative = [f"{n}-ref" for n in names]
+    return {"relative": relative, "absolute": names, "both": names + relative}[features]
 
 
 def _torch():
@@ -131,6 +140,19 @@ def _check(key, value, why, ok, integer=False):
         raise ConfigError(key, value, why)
 
 
+def log_moving_mean(logx, n_window: int) -> np.ndarray:
+    """log of the causal moving mean of exp(logx) along axis 1 of ``logx (k, m, c)`` over the
+    last ``n_window`` entries (the first ones average over what is available), computed with
+    logsumexp: exact for probabilities of any size (a cumulative sum would cancel a 1e-12
+    probability that follows a 1)."""
+    k, m, c = logx.shape
+    n_window = max(1, min(int(n_window), m))
+    padded = np.concatenate([np.full((k, n_window - 1, c), -np.inf), logx], axis=1)
+    win = np.lib.stride_tricks.sliding_window_view(padded, n_window, axis=1)  # (k, m, c, n)
+    count = np.minimum(np.arange(1, m + 1), n_window).astype(np.float64)
+    return logsumexp(win, axis=-1) - np.log(count)[None, :, None]
+
+
 def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
@@ -142,7 +164,9 @@ class MLPDetector(BaseDetector):
     ----------
     window_s, hop_s, block_s : float  window length, hop between windows, block averaging (s);
                                       window and hop are whole numbers of blocks
-    reference_s : [r0, r1] or None    each trial's reference window for the relative features
+    features : str                    'relative' | 'absolute' | 'both' (see the module doc)
+    reference_s : [r0, r1]            each trial's reference window for the relative features
+                                      (may be null with features='absolute')
     hidden : list of int              hidden layer widths
     epochs, patience : int            most epochs; early-stopping patience (epochs)
     lr, weight_decay : float          Adam learning rate and L2 weight decay
@@ -163,14 +187,15 @@ class MLPDetector(BaseDetector):
                "n_calibration_", "calibration_method_code_", "target_probability_", "dt_s_",
                "n_features_", "best_epoch_", "best_validation_loss_")
 
-    def __init__(self, window_s=2.0, hop_s=0.1, block_s=0.01, reference_s=(4.0, 10.0),
-                 hidden=(64, 64), epochs=60, patience=8, lr=1e-3, weight_decay=1e-4,
-                 batch_size=256, size_weight=0.1, seed=0, n_threads=2, smooth_s=1.0,
+    def __init__(self, window_s=2.0, hop_s=0.1, block_s=0.01, features="relative",
+                 reference_s=(4.0, 10.0), hidden=(64, 64), epochs=40, patience=6, lr=1e-3, weight_decay=1e-5,
+                 batch_size=256, size_weight=0.1, seed=0, n_threads=1, smooth_s=1.0,
                  hold_s=0.5, warmup_s=4.0, target_fa_per_h=1.0, tail="gumbel", verbose=True,
                  name="mlp"):
         self.window_s = window_s
         self.hop_s = hop_s
         self.block_s = block_s
+        self.features = features
         self.reference_s = reference_s
         self.hidden = hidden
         self.epochs = epochs
@@ -217,10 +242,14 @@ class MLPDetector(BaseDetector):
             raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
         if not isinstance(self.verbose, (bool, np.bool_)):
             raise ConfigError("method.verbose", self.verbose, "must be true or false")
+        if self.features not in FEATURE_SETS:
+            raise ConfigError("method.features", self.features,
+                              f"must be one of {', '.join(FEATURE_SETS)}")
         ref = self.reference_s
-        if ref is not None:
+        if ref is not None or self.features != "absolute":
             if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
-                raise ConfigError("method.reference_s", ref, "must be null or a pair [start, end] in s")
+                raise ConfigError("method.reference_s", ref,
+                                  f"must be a pair [start, end] in s for features={self.features}")
             _check("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
             _check("method.reference_s", ref[1], "must be increasing: end > start",
                    lambda v: v > float(ref[0]))
@@ -245,7 +274,7 @@ class MLPDetector(BaseDetector):
         ends = (np.arange(nw) * hb + wb) * bn         # one past its last sample
         t_mon = max(float(self.warmup_s), float(self.window_s))
         reference = None
-        if self.reference_s is not None:
+        if self.features != "absolute":
             r0, r1 = (float(v) for v in self.reference_s)
             t_mon = max(t_mon, r1)
             tol = 1e-9 + 1e-6 * dt
@@ -297,10 +326,10 @@ class MLPDetector(BaseDetector):
             corr = np.where(denom > 0, cov[:, :, _OFF] / np.where(denom > 0, denom, 1.0), 0.0)
         corr = np.clip(corr, -1.0, 1.0)
         feats = np.concatenate([m1 + offset, std, corr], axis=-1)
-        if lay["reference"] is not None:
-            ref = feats[:, lay["reference"], :].mean(axis=1, keepdims=True)
-            feats = np.concatenate([feats, feats - ref], axis=-1)
-        return feats
+        if self.features == "absolute":
+            return feats
+        rel = feats - feats[:, lay["reference"], :].mean(axis=1, keepdims=True)
+        return rel if self.features == "relative" else np.concatenate([feats, rel], axis=-1)
 
     def _features_chunked(self, data: Measurements, lay: dict) -> np.ndarray:
         return np.concatenate([self._features(data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), lay)
@@ -326,9 +355,10 @@ class MLPDetector(BaseDetector):
         logp, size = self._forward(feats)
         prob = np.exp(logp)
         sm = lay["smooth_n"]
-        pbar = moving_average(prob, sm)
+        log_pbar = log_moving_mean(logp, sm)
+        pbar = np.exp(log_pbar)
         sbar = moving_average(size[:, :, None], sm)[:, :, 0]
-        q = np.log(pbar[:, :, 1:].sum(axis=-1)) - np.log(pbar[:, :, 0])
+        q = logsumexp(log_pbar[:, :, 1:], axis=-1) - log_pbar[:, :, 0]
         bad = ~ok
         for a in (prob, pbar):
             a[bad] = np.nan
@@ -410,7 +440,7 @@ class MLPDetector(BaseDetector):
                 loss = loss_of(net(Xt[idx]), Yt[idx], St[idx], Ft[idx])
                 loss.backward()
                 opt.step()
-                total += float(loss) * idx.shape[0]
+                total += float(loss.detach()) * idx.shape[0]
             net.eval()
             with torch.no_grad():
                 out = net(Xv)
@@ -431,6 +461,8 @@ class MLPDetector(BaseDetector):
         net.load_state_dict(best_state)
         net.eval()
         self.net_ = net
+        self.epochs_run_ = epoch  # diagnostics of this fit (not part of the state)
+        self.train_s_ = time.perf_counter() - t0
         self.best_epoch_ = int(best_epoch)
         self.best_validation_loss_ = float(best)
 
@@ -474,13 +506,22 @@ class MLPDetector(BaseDetector):
         try:
             self._train(training, validation, lay)
             self.dt_s_ = lay["dt"]
-            t0 = time.perf_counter()
-            cal_lay = self._layout(calibration.t_s, calibration.n_samples)
-            self._check_dt(cal_lay["dt"])
-            self._calibrate(calibration, cal_lay)
+            self.calibrate(calibration)
         finally:
             torch.set_num_threads(threads)
             torch.use_deterministic_algorithms(deterministic)
+        return self
+
+    def calibrate(self, calibration: Measurements) -> "MLPDetector":
+        """(Re)set the alarm threshold from HEALTHY calibration trials, keeping the network
+        (`fit` calls it; also to re-calibrate a trained model on another scenario)."""
+        if not hasattr(self, "net_"):
+            raise RuntimeError(f"{self.name}.calibrate before the network is trained")
+        t0 = time.perf_counter()
+        lay = self._layout(calibration.t_s, calibration.n_samples)
+        self._check_dt(lay["dt"])
+        self._calibrate(calibration, lay)
+        self.calibrate_s_ = time.perf_counter() - t0
         if self.verbose:
             _log(f"{self.name}: threshold P(not healthy) > {self.threshold_probability_:.4g} "
                  f"(log-odds {self.threshold_:.3f}, {self.calibration_method_}) from "

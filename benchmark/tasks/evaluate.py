@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import figures
-from benchmark.fitted import fitted_detector
+from benchmark.fitted import takes_decision, fitted_detector
 from benchmark.paper import TABLE2
 from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY
 from benchmark.rows import summarize, trial_rows
@@ -77,7 +77,8 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
     nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
     labels = {"method": detector.name, "plant": choices.get("plant", job.plant.name),
               "variability": choices.get("variability", "custom"),
-              "decision": choices.get("decision", "none") if job.decision else "none",
+              "decision": (choices.get("decision", "none")
+                           if job.decision and takes_decision(detector) else "none"),
               "conditions": "default", "level": job.level}
     rows = trial_rows(det, batch, labels, job.metrics, warmup, float(ref[0]), nominal_onset)
     # A rule cannot alarm before its reference window is complete (methods.decision), so the
@@ -133,8 +134,8 @@ def print_summary(s: dict, rows) -> None:
           f"({_fmt(s['false_alarms_per_h'], digits=2)} per h), early alarms {_fmt(s['early_alarm_rate'])}")
     paper = TABLE2.get((s["fault_kind"], s["level"]))
     if s["n_faulty"]:
-        line = (f"  change of the moving average (1e5 Pa): p1 {_fmt(s['mean_change_p1_pa'], 1e5)}, "
-                f"p2 {_fmt(s['mean_change_p2_pa'], 1e5)}")
+        line = (f"  change of the statistic, channels 0 / 1 (x 1e5; Pa for residual methods): "
+                f"{_fmt(s['mean_change_p1_pa'], 1e5)} / {_fmt(s['mean_change_p2_pa'], 1e5)}")
         if paper:
             line += f"   paper: p1 {paper[2] / 1e5:.3f}, p2 {paper[3] / 1e5:.3f}"
         print(line)
