@@ -17,7 +17,7 @@ import sys
 import tempfile
 import time
 
-SECTIONS = ("perf_sim", "perf_ekf", "perf_baselines", "perf_mlp")
+SECTIONS = ("perf_sim", "perf_ekf", "perf_baselines", "perf_mlp", "perf_rules", "perf_monitor")
 
 
 def warm_evaluate() -> dict:

@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from datasets.batch import Measurements, TrialBatch
+from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 
 STATUS = ("ok", "diverged", "error")
@@ -91,16 +92,57 @@ class BaseDetector:
         return det
 
 
+def _rule_name(rule) -> str:
+    return getattr(rule, "name", type(rule).__name__)
+
+
 class ResidualDetector(BaseDetector):
     """A residual generator plus a decision rule (`decision`, a `methods.decision` rule).
 
     Subclasses implement `residuals(data) -> (residual (k, n, c), estimates dict, status (k,))`
     and may implement `_fit_generator(calibration)` to learn the generator itself. `fit`
     calibrates the rule's thresholds on the residuals of healthy calibration trials only.
+
+    Context: a rule may need per-sample side information beyond the residual (its ``needs``,
+    keys of `methods.decision.CONTEXT`). ``context_provided`` lists what a generator can give;
+    every residual method gives ``dp_sign`` = sign(p1 - p2) of the measured pressures (made
+    here from the measurements). A generator that gives more (the EKF: ``nis``) lists it and
+    overrides `residuals_with_context`. Assigning a rule whose needs the class cannot meet
+    raises `ConfigError("decision", <rule name>, "needs ...")`, so a bad method/rule pair fails
+    when the detector is built, before any calibration trial is simulated.
     """
+
+    context_provided: tuple = ("dp_sign",)
 
     def __init__(self, decision):
         self.decision = decision
+
+    @property
+    def decision(self):
+        """The (unfitted) decision rule; assignment checks that its needs can be met."""
+        return self.__dict__.get("_decision")
+
+    @decision.setter
+    def decision(self, rule) -> None:
+        self._check_rule(rule)
+        self.__dict__["_decision"] = rule
+
+    @classmethod
+    def _check_rule(cls, rule) -> None:
+        if rule is None:
+            return
+        missing = [k for k in getattr(rule, "needs", ()) if k not in cls.context_provided]
+        if missing:
+            from methods.decision import CONTEXT
+
+            what = "; ".join(f"{k}: {CONTEXT.get(k, '?')}" for k in missing)
+            raise ConfigError("decision", _rule_name(rule),
+                              f"needs {', '.join(missing)} ({what}), which {cls.__name__} does "
+                              f"not provide (it provides {', '.join(cls.context_provided)})")
+
+    def _context_needs(self) -> tuple:
+        """The context keys the decision rule needs (what `residuals_with_context` must give)."""
+        return tuple(getattr(self.decision, "needs", ()))
 
     def _fit_generator(self, calibration: Measurements) -> None:
         """Learn what the residual generator needs from healthy data (nothing by default)."""
@@ -108,13 +150,36 @@ class ResidualDetector(BaseDetector):
     def residuals(self, data: Measurements):
         raise NotImplementedError
 
-    def _residuals_chunked(self, data: Measurements):
-        parts = [self.residuals(data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))))
+    def residuals_with_context(self, data: Measurements, needs=()):
+        """(residual, estimates, status, context): `residuals` plus the context keys in
+        ``needs`` that only the generator can make (none by default; ``dp_sign`` is added by
+        `_residuals_chunked` from the measurements)."""
+        return (*self.residuals(data), {})
+
+    def _residuals_chunked(self, data: Measurements, needs=()):
+        """(residual, estimates, status, context) over all trials, CHUNK_TRIALS at a time;
+        context holds exactly the keys in ``needs``, each (k, n)."""
+        needs = tuple(needs)
+        gen_needs = tuple(k for k in needs if k != "dp_sign")
+        parts = [self.residuals_with_context(
+                     data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), gen_needs)
                  for i in range(0, data.n_trials, CHUNK_TRIALS)]
         residual = np.concatenate([p[0] for p in parts], axis=0)
         estimates = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
         status = np.concatenate([p[2] for p in parts])
-        return residual, estimates, status
+        context = {}
+        for key in gen_needs:
+            if any(key not in p[3] for p in parts):
+                raise ConfigError("decision", _rule_name(self.decision),
+                                  f"needs {key}, which {type(self).__name__} did not give")
+            context[key] = np.concatenate([p[3][key] for p in parts], axis=0)
+        if "dp_sign" in needs:
+            # chunked, in the measurements' own dtype: a float difference never flips its sign
+            context["dp_sign"] = np.concatenate(
+                [np.sign(np.asarray(data.p1_pa[i:i + CHUNK_TRIALS])
+                         - np.asarray(data.p2_pa[i:i + CHUNK_TRIALS])).astype(np.int8)
+                 for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
+        return residual, estimates, status, context
 
     def _generator_state(self) -> dict:
         """What `_fit_generator` learned, as arrays and scalars (nothing by default)."""
@@ -142,19 +207,30 @@ class ResidualDetector(BaseDetector):
         self.n_calibration_ok_ = int(state["n_calibration_ok"])
 
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
+        self._check_rule(self.decision)
         self.plant_ = plant
         self._fit_generator(calibration)
-        residual, _, status = self._residuals_chunked(calibration)
+        needs = self._context_needs()
+        residual, _, status, context = self._residuals_chunked(calibration, needs)
         ok = status == "ok"
         if not ok.any():
             raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
-        self.decision_ = copy.deepcopy(self.decision).fit(residual[ok].astype(np.float32), calibration.t_s)
+        rule = copy.deepcopy(self.decision)
+        if needs:  # a rule without needs is called exactly as before contexts existed
+            self.decision_ = rule.fit(residual[ok].astype(np.float32), calibration.t_s,
+                                      context={k: v[ok] for k, v in context.items()})
+        else:
+            self.decision_ = rule.fit(residual[ok].astype(np.float32), calibration.t_s)
         self.n_calibration_ok_ = int(ok.sum())
         return self
 
     def run(self, data: Measurements) -> Detections:
-        residual, estimates, status = self._residuals_chunked(data)
-        out = self.decision_.apply(residual, data.t_s)
+        needs = self._context_needs()
+        residual, estimates, status, context = self._residuals_chunked(data, needs)
+        if needs:
+            out = self.decision_.apply(residual, data.t_s, context=context)
+        else:
+            out = self.decision_.apply(residual, data.t_s)
         bad = status != "ok"
         out.alarm[bad] = False
         out.isolated[bad] = -1

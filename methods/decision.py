@@ -4,15 +4,29 @@ A residual method hands its pressure residuals ``residual (k, n, c)`` (Pa; chann
 chamber-1 residual e1, channel 1 the chamber-2 residual e2) and the sample times ``t_s (n,)``
 (s, uniform) to a decision rule, which turns them into raw alarms and isolated fault kinds.
 
-As in TimeEval (``timeeval/metrics/thresholding.py``) the pieces are kept apart, so a later rule
-(CUSUM, GLR, chi-square) is a sibling class that reuses all but its statistic:
+As in TimeEval (``timeeval/metrics/thresholding.py``) the pieces are kept apart, so each rule is
+a sibling class that reuses all but its statistic:
 
 - the *time windows* every rule shares (`monitor_windows`): each trial's own reference window,
   and the monitored part of the trial where alarms are possible;
-- the *statistic* (the scorer), e.g. `moving_average` in `MovingAverage`;
+- the *statistic* (the scorer): `moving_average` of |e| in `MovingAverage` (the paper's rule,
+  ``decision=ma``); two-sided CUSUMs in `Cusum` (``decision=cusum``); a mean-change GLR in
+  `GLR` (``decision=glr``); the windowed normalised innovation squared in `Chi2`
+  (``decision=chi2``). The last three work on the signed channels [e1, e2, e1 sgn, e2 sgn],
+  sgn = sign(p1 - p2) of the measured pressures, each in its trial's reference-window units
+  (`signed_channels`, `reference_normalise`), and share `_SignedRule`;
 - the *threshold* (`calibrate_threshold`): from the per-trial maxima of a rule's held,
-  normalised statistic on healthy calibration trials, at a target false-alarm rate per hour;
-- the *isolation rules* (`isolate_ratio`, `isolate_paper`): a label code per alarmed sample.
+  normalised statistic on healthy calibration trials, at a target false-alarm rate per hour
+  (the same machinery for every rule, so rules compare at one false-alarm rate);
+- the *isolation rules* (`isolate_ratio`, `isolate_paper`, and the signed rule
+  `isolate_signed` / `signed_evidence` of PAPER_NOTES finding 11): a label code per alarmed
+  sample.
+
+Rules may need per-sample *context* beyond the residual (`CONTEXT`: ``dp_sign``, ``nis``),
+named by their class attribute ``needs`` and passed as ``fit/apply(..., context={...})``;
+`methods.base.ResidualDetector` supplies it and refuses a rule whose needs its generator cannot
+meet. `MovingAverage` needs none and ignores a context. `RULES` maps config names to classes.
+The recursive and windowed statistics are numba kernels parallel over trials (below).
 
 Timing conventions shared with `benchmark.metrics`: a duration ``T`` in seconds is
 ``samples_in(T, dt) = max(1, round(T / dt))`` samples, and an alarm is counted once it has held
@@ -28,6 +42,7 @@ from dataclasses import dataclass
 from numbers import Real
 
 import numpy as np
+from numba import njit, prange
 from scipy import stats
 from scipy.ndimage import minimum_filter1d
 
@@ -298,11 +313,21 @@ def _blocks(k: int, n: int, c: int):
 
 class DecisionRule:
     """Base of decision rules: constructor keywords stored unchanged (scikit-learn style),
-    `fit(residual, t_s) -> self` on healthy calibration residuals, `apply(residual, t_s)`,
-    and the fitted state as a flat dict of numbers and arrays (no pickle)."""
+    `fit(residual, t_s, context=None) -> self` on healthy calibration residuals,
+    `apply(residual, t_s, context=None)`, and the fitted state as a flat dict of numbers and
+    arrays (no pickle).
+
+    ``context`` is a dict of per-sample side information, each ``(k, n)`` over the same trials
+    as the residual, that a rule may need beyond the residual (`CONTEXT` lists the keys); the
+    class attribute ``needs`` names the keys a rule uses, and `methods.base.ResidualDetector`
+    hands over exactly those (and refuses, with a `ConfigError`, a rule whose needs its
+    generator cannot meet). ``name`` is the rule's name in the ``decision`` config group.
+    """
 
     _key = "decision"
     _fitted: tuple = ()  # names of the learned attributes that `state` holds
+    name = "rule"
+    needs: tuple = ()    # context keys the rule uses (see `CONTEXT`)
 
     def get_params(self) -> dict:
         import inspect
@@ -365,6 +390,7 @@ class MovingAverage(DecisionRule):
 
     _fitted = ("scale_", "threshold_", "per_channel_threshold_", "n_calibration_",
                "calibration_method_code_", "target_probability_", "dt_s_")
+    name = "ma"
 
     def __init__(self, window_s=4.0, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
                  isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True,
@@ -449,7 +475,7 @@ class MovingAverage(DecisionRule):
         return isolate_ratio(change, float(self.isolation_ratio))
 
     # ---- fit / apply ------------------------------------------------------------------------
-    def fit(self, residual, t_s) -> "MovingAverage":
+    def fit(self, residual, t_s, context=None) -> "MovingAverage":
         """Calibrate the scales and the threshold on HEALTHY calibration residuals (k, n, c).
 
         1. s_c = median over trials of max_{t >= t_mon} |d_c(t)| (Pa): puts the channels on one
@@ -468,8 +494,8 @@ class MovingAverage(DecisionRule):
            target by the finite sample (PAPER_NOTES finding 19).
 
         Trials with any non-finite value in their monitored statistic are left out
-        (``n_calibration_`` counts the trials used). Learns ``scale_ (c,)``, ``threshold_``
-        (lambda), ``per_channel_threshold_ (c,)`` = lambda * s_c (Pa of change),
+        (``n_calibration_`` counts the trials used). ``context`` is accepted and not used.
+        Learns ``scale_ (c,)``, ``threshold_`` (lambda), ``per_channel_threshold_ (c,)`` = lambda * s_c (Pa of change),
         ``n_calibration_``, ``calibration_method_`` ('empirical' | 'gumbel' | 'gev'),
         ``target_probability_`` (p) and ``dt_s_``.
         """
@@ -507,8 +533,9 @@ class MovingAverage(DecisionRule):
         self.dt_s_ = win.dt_s
         return self
 
-    def apply(self, residual, t_s) -> DecisionOutput:
+    def apply(self, residual, t_s, context=None) -> DecisionOutput:
         """Alarms and isolated kinds on residuals (k, n, c) sampled at t_s, with the fitted rule.
+        ``context`` is accepted and not used.
 
         alarm = (z(t) > lambda) & (t >= t_mon); isolated = the isolation rule's code on (d1, d2)
         at each alarmed sample, -1 elsewhere; score = M / lambda (> 1 iff a counted alarm);
@@ -547,3 +574,843 @@ class MovingAverage(DecisionRule):
                               fault_size_indicator=size, score=score,
                               threshold=np.asarray(self.per_channel_threshold_, dtype=np.float64),
                               reference=reference)
+
+
+# ============================================================================================
+# Rules on the signed residual channels: CUSUM, GLR, chi-square
+# ============================================================================================
+# Context keys a rule may need (`DecisionRule.needs`), each a (k, n) array over the trials:
+CONTEXT = {
+    "dp_sign": "sign(p1 - p2) of the MEASURED pressures (-1, 0, 1), per sample",
+    "nis": "the filter's normalised innovation squared e^T S^-1 e, with its own innovation "
+           "covariance S, per sample",
+}
+# The four channels of the signed rules, in this order: the pressure residuals e1, e2 (Pa) and
+# the sign-corrected residuals s_i = e_i * sign(p1 - p2) (PAPER_NOTES finding 11).
+SIGNED_CHANNELS = ("e1", "e2", "s1", "s2")
+SIGNED_ISOLATION_RULES = ("signed", "ratio")
+
+
+def signed_channels(residual, dp_sign) -> np.ndarray:
+    """x (k, n, 4) float64: [e1, e2, e1 * sgn, e2 * sgn] from ``residual (k, n, >=2)`` (Pa) and
+    ``dp_sign (k, n)`` = sign(p1 - p2) of the measured pressures."""
+    residual = np.asarray(residual)
+    sgn = np.asarray(dp_sign, dtype=np.float64)
+    if sgn.shape != residual.shape[:2]:
+        raise ValueError(f"context['dp_sign'] must be (k, n) = {residual.shape[:2]}, "
+                         f"got {sgn.shape}")
+    k, n = sgn.shape
+    x = np.empty((k, n, 4))
+    x[:, :, 0] = residual[:, :, 0]
+    x[:, :, 1] = residual[:, :, 1]
+    np.multiply(x[:, :, 0], sgn, out=x[:, :, 2])
+    np.multiply(x[:, :, 1], sgn, out=x[:, :, 3])
+    return x
+
+
+def reference_normalise(x, reference):
+    """(z, mean, std): ``x (k, n, c)`` per trial and channel in units of its reference window.
+
+    mean, std (k, c): over the samples where ``reference (n,)`` is True; z = (x - mean) / std.
+    A channel with std 0 (or non-finite) over its reference gets std 1 (its own unit), as
+    `MovingAverage` does for a channel that never moved: a constant channel then stays at
+    z = 0 and a step on it still shows. A NaN in the reference makes the trial's z NaN.
+    """
+    ref = x[:, reference, :]
+    mean = ref.mean(axis=1)
+    std = ref.std(axis=1)
+    std = np.where(std > 0, std, np.where(np.isnan(std), np.nan, 1.0))
+    z = (x - mean[:, None, :]) / std[:, None, :]
+    return z, mean, std
+
+
+def signed_evidence(change) -> np.ndarray:
+    """(..., 3) evidence for [external_1, external_2, internal] from signed changes (..., 4) of
+    the channels [e1, e2, s1, s2] (any unit common to the four, e.g. reference stds).
+
+    With the falls a1 = -d_e1, a2 = -d_e2, b1 = -d_s1 and the rise b2 = +d_s2:
+    internal = min(b1, b2); external_1 = a1 - max(b2, 0); external_2 = a2 - max(b1, 0).
+
+    Why (finding 11): the residual is measurement minus the filter's prediction, and a leak
+    takes flow the filter does not know of. An external leak lowers its chamber's pressure
+    below the prediction, so that chamber's residual falls (at every sample: the drop p_i - pe
+    never changes sign). An internal leak moves flow k_i (p1 - p2) from chamber 1 into chamber
+    2: it lowers p1 and raises p2 along sign(p1 - p2), so s1 = e1 * sign falls and s2 = e2 *
+    sign rises, while e1, e2 alternate with the sign of the drop. Where the sign stays put over
+    the window, an internal leak also lowers e1 (or e2) as an external leak would; what tells
+    them apart is the other chamber's sign-corrected rise (s2 rising: internal, not
+    external_1; s1 falling: internal, not external_2), hence the penalties.
+    """
+    change = np.asarray(change, dtype=np.float64)
+    a1, a2 = -change[..., 0], -change[..., 1]
+    b1, b2 = -change[..., 2], change[..., 3]
+    return np.stack([a1 - np.maximum(b2, 0.0), a2 - np.maximum(b1, 0.0),
+                     np.minimum(b1, b2)], axis=-1)
+
+
+def isolate_signed(change) -> np.ndarray:
+    """The signed rule: the label code of the largest `signed_evidence` (ties: the lower code).
+
+    ``change (..., 4)``: signed changes of [e1, e2, s1, s2]. Codes 1, 2, 3 = external_1,
+    external_2, internal; a pattern that fits none (e.g. a rise of e1) still gets the kind
+    whose evidence is least negative, so every alarmed sample has a decision.
+    """
+    return (np.argmax(signed_evidence(change), axis=-1) + 1).astype(np.int8)
+
+
+# --------------------------------------------------------------------------------------------
+# numba kernels of the recursive / windowed statistics (parallel over trials)
+# --------------------------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def _signed_code(a1, a2, b1, b2):
+    """The code of the largest `signed_evidence` from the falls a1 (e1), a2 (e2), b1 (s1) and
+    the rise b2 (s2); ties go to the lower code."""
+    code = 1
+    top = a1 - (b2 if b2 > 0.0 else 0.0)
+    ev = a2 - (b1 if b1 > 0.0 else 0.0)
+    if ev > top:
+        code = 2
+        top = ev
+    ev = b1 if b1 < b2 else b2
+    if ev > top:
+        code = 3
+    return code
+
+
+@njit(cache=True, inline="always")
+def _lindley(s, v):
+    """max(0, s + v) that keeps NaN (Python's max(0, nan) would drop it)."""
+    a = s + v
+    if a > 0.0:
+        return a
+    if a == a:
+        return 0.0
+    return np.nan
+
+
+@njit(parallel=True, cache=True)
+def _signed_z_kernel(res, sgn, i0, i1, z, mean, std):
+    """`reference_normalise(signed_channels(res, sgn), reference)` in one pass per trial:
+    reference = samples [i0, i1); z (k, n, 4) float64, mean and std (k, 4) float64."""
+    k, n = sgn.shape
+    cnt = i1 - i0
+    for i in prange(k):
+        for ch in range(4):
+            acc = 0.0
+            for j in range(i0, i1):
+                v = res[i, j, ch % 2] * (1.0 if ch < 2 else sgn[i, j])
+                acc += v
+            mu = acc / cnt
+            acc = 0.0
+            for j in range(i0, i1):
+                v = res[i, j, ch % 2] * (1.0 if ch < 2 else sgn[i, j]) - mu
+                acc += v * v
+            sd = math.sqrt(acc / cnt)
+            if not (sd > 0.0):
+                sd = 1.0 if sd == sd else np.nan
+            mean[i, ch] = mu
+            std[i, ch] = sd
+        m0, m1, m2, m3 = mean[i, 0], mean[i, 1], mean[i, 2], mean[i, 3]
+        d0, d1, d2, d3 = 1.0 / std[i, 0], 1.0 / std[i, 1], 1.0 / std[i, 2], 1.0 / std[i, 3]
+        for j in range(n):
+            e1 = float(res[i, j, 0])
+            e2 = float(res[i, j, 1])
+            g = float(sgn[i, j])
+            z[i, j, 0] = (e1 - m0) * d0
+            z[i, j, 1] = (e2 - m1) * d1
+            z[i, j, 2] = (e1 * g - m2) * d2
+            z[i, j, 3] = (e2 * g - m3) * d3
+
+
+@njit(parallel=True, cache=True)
+def _window_means_kernel(z, n_w, means, iso):
+    """Causal means of z (k, n, 4) over the last n_w samples (fewer at the start; NaN from the
+    first NaN on) into means (k, n, 4) float32, and `isolate_signed` of them into iso (k, n)."""
+    k, n, c = z.shape
+    for i in prange(k):
+        acc = np.zeros(4)
+        for j in range(n):
+            for ch in range(4):
+                acc[ch] += z[i, j, ch]
+                if j >= n_w:
+                    acc[ch] -= z[i, j - n_w, ch]
+            cnt = j + 1 if j + 1 < n_w else n_w
+            m0 = acc[0] / cnt
+            m1 = acc[1] / cnt
+            m2 = acc[2] / cnt
+            m3 = acc[3] / cnt
+            means[i, j, 0] = m0
+            means[i, j, 1] = m1
+            means[i, j, 2] = m2
+            means[i, j, 3] = m3
+            iso[i, j] = _signed_code(-m0, -m1, -m2, m3)
+
+
+@njit(parallel=True, cache=True)
+def _cusum_kernel(z, i_mon, drift, comb, per, iso):
+    """Two-sided CUSUMs of z (k, n, 4) from sample i_mon on (zero before).
+
+    S+_t = max(0, S+_{t-1} + z_t - drift), S-_t = max(0, S-_{t-1} - z_t - drift) per channel;
+    comb (k, n) = max over channels of max(S+, S-). If per has n columns also per (k, n, 4) =
+    max(S+, S-) per channel and iso (k, n) = the signed rule's code (`_signed_code`) from the
+    directional CUSUMs: falls S-_e1, S-_e2, S-_s1 and rise S+_s2. NaN propagates.
+    """
+    k, n, c = z.shape
+    want = per.shape[1] > 0
+    for i in prange(k):
+        sp = np.zeros(4)
+        sm = np.zeros(4)
+        for j in range(n):
+            if j < i_mon:
+                comb[i, j] = 0.0
+                if want:
+                    for ch in range(4):
+                        per[i, j, ch] = 0.0
+                    iso[i, j] = 1
+                continue
+            best = 0.0
+            for ch in range(4):
+                v = z[i, j, ch]
+                sp[ch] = _lindley(sp[ch], v - drift)
+                sm[ch] = _lindley(sm[ch], -v - drift)
+                m = sp[ch] if sp[ch] > sm[ch] else sm[ch]
+                if not (m == m):
+                    best = np.nan
+                elif m > best:
+                    best = m
+                if want:
+                    per[i, j, ch] = m
+            comb[i, j] = best
+            if want:
+                iso[i, j] = _signed_code(sm[0], sm[1], sm[2], sp[3])
+
+
+@njit(parallel=True, cache=True)
+def _glr_moments(z, i_mon, lengths, stride, sums, counts):
+    """Second moments of the L-sample window means of z (k, n, 4) for each L in lengths.
+
+    For trial i and length index l: sums[i, l] += m m^T, counts[i, l] += 1 over the window ends
+    t = i_mon + L - 1, ... (every `stride` samples), m = mean of z over [t - L + 1, t].
+    """
+    k, n, c = z.shape
+    nl = lengths.shape[0]
+    for i in prange(k):
+        C = np.zeros((n + 1, 4))
+        for j in range(n):
+            for ch in range(4):
+                C[j + 1, ch] = C[j, ch] + (z[i, j, ch] if j >= i_mon else 0.0)
+        for l in range(nl):
+            L = lengths[l]
+            for a in range(4):
+                for b in range(4):
+                    sums[i, l, a, b] = 0.0
+            counts[i, l] = 0.0
+            for j in range(i_mon + L - 1, n, stride):
+                m0 = (C[j + 1, 0] - C[j + 1 - L, 0]) / L
+                m1 = (C[j + 1, 1] - C[j + 1 - L, 1]) / L
+                m2 = (C[j + 1, 2] - C[j + 1 - L, 2]) / L
+                m3 = (C[j + 1, 3] - C[j + 1 - L, 3]) / L
+                sums[i, l, 0, 0] += m0 * m0
+                sums[i, l, 0, 1] += m0 * m1
+                sums[i, l, 0, 2] += m0 * m2
+                sums[i, l, 0, 3] += m0 * m3
+                sums[i, l, 1, 1] += m1 * m1
+                sums[i, l, 1, 2] += m1 * m2
+                sums[i, l, 1, 3] += m1 * m3
+                sums[i, l, 2, 2] += m2 * m2
+                sums[i, l, 2, 3] += m2 * m3
+                sums[i, l, 3, 3] += m3 * m3
+                counts[i, l] += 1.0
+            for a in range(4):
+                for b in range(a):
+                    sums[i, l, a, b] = sums[i, l, b, a]
+
+
+@njit(parallel=True, cache=True)
+def _glr_kernel(z, i_mon, lengths, quad, marg, comb, per, iso):
+    """GLR of a mean change over the last L samples, maximised over L in lengths (ascending).
+
+    With d = sum of z over [t - L + 1, t] (from cumulative sums; only samples >= i_mon count,
+    and only L <= t - i_mon + 1 are tried): g_L = 0.5 d^T quad[l] d, quad[l] = Sigma_L^+ / L^2
+    (Sigma_L the healthy covariance of an L-sample mean); comb (k, n) = max_L g_L (0 where no L
+    fits; NaN from the first NaN of z on). If per has n columns also, at the maximising L:
+    per (k, n, 4) = 0.5 d_c^2 marg[l, c] (marginal GLR of channel c, marg = 1 / (L^2 Sigma_cc))
+    and iso (k, n) = the signed rule's code on the mean m = d / L.
+    """
+    k, n, c = z.shape
+    nl = lengths.shape[0]
+    want = per.shape[1] > 0
+    # the 10 distinct coefficients of each symmetric quad[l], off-diagonals doubled
+    qc = np.empty((nl, 10))
+    for l in range(nl):
+        q = quad[l]
+        qc[l, 0] = q[0, 0]
+        qc[l, 1] = q[1, 1]
+        qc[l, 2] = q[2, 2]
+        qc[l, 3] = q[3, 3]
+        qc[l, 4] = 2.0 * q[0, 1]
+        qc[l, 5] = 2.0 * q[0, 2]
+        qc[l, 6] = 2.0 * q[0, 3]
+        qc[l, 7] = 2.0 * q[1, 2]
+        qc[l, 8] = 2.0 * q[1, 3]
+        qc[l, 9] = 2.0 * q[2, 3]
+    for i in prange(k):
+        C = np.zeros((n + 1, 4))
+        for j in range(n):
+            for ch in range(4):
+                C[j + 1, ch] = C[j, ch] + (z[i, j, ch] if j >= i_mon else 0.0)
+        bad = False
+        for j in range(n):
+            best = 0.0
+            lb = -1
+            if j >= i_mon and not bad:
+                tot = C[j + 1, 0] + C[j + 1, 1] + C[j + 1, 2] + C[j + 1, 3]
+                if not (tot == tot) or abs(tot) == np.inf:
+                    bad = True
+                avail = j - i_mon + 1
+                c0 = C[j + 1, 0]
+                c1 = C[j + 1, 1]
+                c2 = C[j + 1, 2]
+                c3 = C[j + 1, 3]
+                for l in range(nl):
+                    L = lengths[l]
+                    if L > avail:
+                        break
+                    d0 = c0 - C[j + 1 - L, 0]
+                    d1 = c1 - C[j + 1 - L, 1]
+                    d2 = c2 - C[j + 1 - L, 2]
+                    d3 = c3 - C[j + 1 - L, 3]
+                    g = (d0 * (qc[l, 0] * d0 + qc[l, 4] * d1 + qc[l, 5] * d2 + qc[l, 6] * d3)
+                         + d1 * (qc[l, 1] * d1 + qc[l, 7] * d2 + qc[l, 8] * d3)
+                         + d2 * (qc[l, 2] * d2 + qc[l, 9] * d3) + qc[l, 3] * d3 * d3)
+                    if g > best:
+                        best = g
+                        lb = l
+            if bad:
+                comb[i, j] = np.nan
+            else:
+                comb[i, j] = 0.5 * best
+            if want:
+                if lb < 0 or bad:
+                    for ch in range(4):
+                        per[i, j, ch] = 0.0 if not bad else np.nan
+                    iso[i, j] = 1
+                else:
+                    L = lengths[lb]
+                    for ch in range(4):
+                        d = C[j + 1, ch] - C[j + 1 - L, ch]
+                        per[i, j, ch] = 0.5 * d * d * marg[lb, ch]
+                    m0 = (C[j + 1, 0] - C[j + 1 - L, 0]) / L
+                    m1 = (C[j + 1, 1] - C[j + 1 - L, 1]) / L
+                    m2 = (C[j + 1, 2] - C[j + 1 - L, 2]) / L
+                    m3 = (C[j + 1, 3] - C[j + 1 - L, 3]) / L
+                    iso[i, j] = _signed_code(-m0, -m1, -m2, m3)
+
+
+def cusum_statistic(z, drift: float, i_mon: int = 0):
+    """(comb (k, n), per (k, n, 4) float32, iso (k, n) int8): the two-sided CUSUMs of
+    ``z (k, n, 4)`` from sample ``i_mon`` on (`_cusum_kernel`; `Cusum` for the definitions)."""
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    k, n, _ = z.shape
+    comb = np.empty((k, n))
+    per = np.empty((k, n, 4), dtype=np.float32)
+    iso = np.empty((k, n), dtype=np.int8)
+    _cusum_kernel(z, int(i_mon), float(drift), comb, per, iso)
+    return comb, per, iso
+
+
+def glr_matrices(sigma, lengths, cutoff: float = 1e-9):
+    """(quad (L, 4, 4), marg (L, 4)) of `_glr_kernel` from the covariances ``sigma (L, 4, 4)``
+    of the window means of each length: quad = Sigma^+ / L^2 (eigenvalues below ``cutoff``
+    times the largest dropped), marg = 1 / (L^2 Sigma_cc) (0 where Sigma_cc = 0)."""
+    sigma = np.asarray(sigma, dtype=np.float64)
+    lengths = np.asarray(lengths)
+    quad = np.empty((lengths.size, 4, 4))
+    marg = np.empty((lengths.size, 4))
+    for l, L in enumerate(lengths):
+        w, v = np.linalg.eigh(sigma[l])
+        keep = w > cutoff * max(w.max(), 0.0)
+        quad[l] = ((v[:, keep] / w[keep]) @ v[:, keep].T) / float(L) ** 2
+        dg = np.diag(sigma[l])
+        marg[l] = np.where(dg > 0, 1.0 / (float(L) ** 2 * np.where(dg > 0, dg, 1.0)), 0.0)
+    return quad, marg
+
+
+def glr_statistic(z, lengths, sigma, i_mon: int = 0):
+    """(comb (k, n), per (k, n, 4) float32, iso (k, n) int8): the GLR of ``z (k, n, 4)`` over
+    change lengths ``lengths`` (samples, ascending) with window-mean covariances ``sigma
+    (L, 4, 4)``, from sample ``i_mon`` on (`_glr_kernel`; `GLR` for the definitions)."""
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    quad, marg = glr_matrices(sigma, lengths)
+    k, n, _ = z.shape
+    comb = np.empty((k, n))
+    per = np.empty((k, n, 4), dtype=np.float32)
+    iso = np.empty((k, n), dtype=np.int8)
+    _glr_kernel(z, int(i_mon), lengths, quad, marg, comb, per, iso)
+    return comb, per, iso
+
+
+# --------------------------------------------------------------------------------------------
+# The shared skeleton of the signed-channel rules
+# --------------------------------------------------------------------------------------------
+class _SignedRule(DecisionRule):
+    """Common keywords, windows, calibration and outputs of `Cusum`, `GLR` and `Chi2`.
+
+    Subclasses implement `_evaluate(block, want) -> (comb (kb, n) float64, per (kb, n, 4),
+    iso (kb, n) int8)`: the combined alarm statistic and, if ``want``, the per-channel
+    statistic and the signed rule's code per sample; `_learn(blocks, win)` (optional) learns
+    what the statistic needs from the calibration trials before the threshold is set.
+
+    Shared keywords: warmup_s, reference_s, target_fa_per_h, hold_s, tail as `MovingAverage`;
+    isolation 'signed' (the rule's own signed rule, see the subclass) or 'ratio'
+    (`isolate_ratio` on the moving-average change of |e| over ``mean_window_s``, as
+    `MovingAverage` isolates); isolation_ratio (the ratio rule's ratio, >= 1); mean_window_s
+    (s): the window of the channel means that size the leak (`fault_size_indicator`) and that
+    the ratio rule (and `Chi2`'s signed rule) use.
+
+    Outputs (`DecisionOutput`): statistic (k, n, 5) = four per-channel statistics of
+    [e1, e2, s1, s2] (see the subclass), then the combined alarm statistic z; alarm =
+    (z > lambda) at monitored samples; score = M / lambda; threshold (5,) = lambda where a
+    channel is on the alarm statistic's scale (NaN otherwise); reference (k, 5) = each trial's
+    reference means of the four channels (Pa) and the reference level of channel 4 (0 for
+    statistics that start at zero after the reference window); fault_size_indicator (k,) =
+    the `signed_evidence` (Pa) over the trial's last ``mean_window_s`` of the kind isolated at
+    its last alarmed sample (of the kind with the largest evidence if it never alarmed):
+    -mean change of e1 (external_1), of e2 (external_2), or min(-change of s1, change of s2)
+    (internal), changes from the trial's reference means.
+    """
+
+    _common_fitted = ("threshold_", "n_calibration_", "calibration_method_code_",
+                      "target_probability_", "dt_s_")
+    needs = ("dp_sign",)
+
+    def _init_common(self, warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,
+                     mean_window_s, hold_s, tail):
+        self.warmup_s = warmup_s
+        self.reference_s = reference_s
+        self.target_fa_per_h = target_fa_per_h
+        self.isolation = isolation
+        self.isolation_ratio = isolation_ratio
+        self.mean_window_s = mean_window_s
+        self.hold_s = hold_s
+        self.tail = tail
+
+    # ---- keywords ---------------------------------------------------------------------------
+    def _validate(self) -> None:
+        k = self._key
+        _number(f"{k}.warmup_s", self.warmup_s, "must be >= 0", lambda v: v >= 0)
+        _number(f"{k}.target_fa_per_h", self.target_fa_per_h, "must be > 0", lambda v: v > 0)
+        _number(f"{k}.isolation_ratio", self.isolation_ratio, "must be >= 1", lambda v: v >= 1)
+        _number(f"{k}.mean_window_s", self.mean_window_s, "must be > 0", lambda v: v > 0)
+        _number(f"{k}.hold_s", self.hold_s, "must be >= 0", lambda v: v >= 0)
+        if self.isolation not in SIGNED_ISOLATION_RULES:
+            raise ConfigError(f"{k}.isolation", self.isolation,
+                              f"must be one of {', '.join(SIGNED_ISOLATION_RULES)}")
+        if self.tail not in TAILS:
+            raise ConfigError(f"{k}.tail", self.tail, f"must be one of {', '.join(TAILS)}")
+        ref = self.reference_s
+        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
+            raise ConfigError(f"{k}.reference_s", ref, "must be a pair [start, end] in s")
+        r0 = _number(f"{k}.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
+        _number(f"{k}.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
+
+    @property
+    def _reference(self) -> tuple:
+        return tuple(float(v) for v in self.reference_s)
+
+    @property
+    def calibration_method_(self) -> str:
+        """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
+        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+
+    # ---- pieces -----------------------------------------------------------------------------
+    def _windows(self, t_s) -> MonitorWindows:
+        return monitor_windows(t_s, self._reference, self.warmup_s, self.hold_s, self._key)
+
+    def _check(self, residual, t_s, context):
+        residual = np.asarray(residual)
+        if residual.ndim != 3 or residual.shape[1] != np.shape(t_s)[0] or residual.shape[2] < 2:
+            raise ValueError(f"residual must be (k, n, c >= 2) with n = len(t_s) = "
+                             f"{np.shape(t_s)[0]}, got shape {residual.shape}")
+        context = {} if context is None else context
+        for key in self.needs:
+            if key not in context:
+                raise ConfigError(self._key, self.name,
+                                  f"needs context {key!r} ({CONTEXT[key]}); pass "
+                                  f"context={{{key!r}: (k, n) array}}")
+            if np.shape(context[key]) != residual.shape[:2]:
+                raise ValueError(f"context[{key!r}] must be (k, n) = {residual.shape[:2]}, "
+                                 f"got {np.shape(context[key])}")
+        return residual, context
+
+    def _block(self, residual, context, b, win: MonitorWindows) -> dict:
+        """One block of trials: residual (Pa), the channels x (Pa), z (reference stds), their
+        reference mean and std, and the context slices."""
+        res = residual[b]
+        sgn = np.ascontiguousarray(context["dp_sign"][b])
+        if sgn.dtype.kind not in "iuf":
+            sgn = sgn.astype(np.float64)
+        i_ref = np.flatnonzero(win.reference)
+        kb, n = res.shape[:2]
+        z = np.empty((kb, n, 4))
+        mean = np.empty((kb, 4))
+        std = np.empty((kb, 4))
+        _signed_z_kernel(np.ascontiguousarray(res[:, :, :2]), sgn, int(i_ref[0]),
+                         int(i_ref[-1]) + 1, z, mean, std)
+        blk = {"residual": res, "z": z, "mean": mean, "std": std}
+        for key in self.needs:
+            blk[key] = context[key][b]
+        return blk
+
+    def _statistics(self, blk, win: MonitorWindows, want: bool):
+        """`_evaluate`, with the combined statistic NaN from a trial's first non-finite channel
+        value on (a rule on the context alone, as `Chi2`, would otherwise alarm on a trial
+        whose residual diverged)."""
+        comb, per, iso = self._evaluate(blk, win, want)
+        bad = np.logical_or.accumulate(~np.isfinite(blk["z"]).all(axis=-1), axis=1)
+        if bad.any():
+            comb = np.where(bad, np.nan, comb)
+        return comb, per, iso
+
+    def _held_peak(self, comb, win: MonitorWindows) -> np.ndarray:
+        comb = np.where(win.monitored, comb, -np.inf)
+        return held_minimum(comb, samples_in(self.hold_s, win.dt_s)).max(axis=-1)
+
+    def _i_mon(self, win: MonitorWindows) -> int:
+        return int(np.argmax(win.monitored))
+
+    def _learn(self, residual, context, blocks, win: MonitorWindows) -> None:
+        """What the statistic needs from the calibration trials (nothing by default)."""
+
+    def _channel_threshold(self, lam: float) -> np.ndarray:
+        return np.full(5, lam)
+
+    def _channel_reference(self, blk) -> np.ndarray:
+        level = blk.get("level_ref", np.zeros(blk["mean"].shape[0]))
+        return np.concatenate([blk["mean"], level[:, None]], axis=1)
+
+    def _ratio_isolation(self, res, win: MonitorWindows) -> np.ndarray:
+        stat = moving_average(np.abs(res[:, :, :2]), samples_in(self.mean_window_s, win.dt_s))
+        d = stat - reference_level(stat, win.reference)[:, None, :]
+        return isolate_ratio(d, float(self.isolation_ratio))
+
+    def statistic(self, residual, t_s, context=None) -> np.ndarray:
+        """stat (k, n, 5) float64: the per-channel statistics and the combined one (channel 4),
+        as `apply` outputs them (`GLR` needs `fit` first: its covariances)."""
+        residual, context = self._check(residual, t_s, context)
+        win = self._windows(t_s)
+        k, n, _ = residual.shape
+        out = np.empty((k, n, 5))
+        for b in _blocks(k, n, 4):
+            comb, per, _ = self._statistics(self._block(residual, context, b, win), win, True)
+            out[b, :, :4] = per
+            out[b, :, 4] = comb
+        return out
+
+    # ---- fit / apply ------------------------------------------------------------------------
+    def fit(self, residual, t_s, context=None):
+        """Calibrate on HEALTHY calibration residuals (k, n, c) and their context.
+
+        As `MovingAverage.fit`, on this rule's combined statistic z: M_j = max over monitored
+        t of the held z of trial j; lambda = `calibrate_threshold` of the finite M_j at the
+        per-trial probability p = 1 - exp(-target_fa_per_h * T_h) (`trial_alarm_probability`).
+        Trials with a non-finite residual or context in their reference or monitored part are
+        left out (``n_calibration_``). Subclasses first learn what their statistic needs
+        (`GLR`: the healthy covariances).
+        """
+        self._validate()
+        residual, context = self._check(residual, t_s, context)
+        win = self._windows(t_s)
+        k, n, _ = residual.shape
+        blocks = _blocks(k, n, 4)
+        self.dt_s_ = win.dt_s
+        self._learn(residual, context, blocks, win)
+        maxima = np.empty(k)
+        for b in blocks:
+            blk = self._block(residual, context, b, win)
+            comb, _, _ = self._statistics(blk, win, want=False)
+            finite = np.isfinite(comb[:, win.monitored]).all(axis=1)
+            maxima[b] = np.where(finite, self._held_peak(comb, win), np.nan)
+        finite = np.isfinite(maxima)
+        if not finite.any():
+            raise ValueError("every calibration trial has a non-finite residual")
+        p = trial_alarm_probability(self.target_fa_per_h, win.monitored_h)
+        threshold, method = calibrate_threshold(maxima[finite], p, self.tail)
+        self.threshold_ = threshold
+        self.n_calibration_ = int(finite.sum())
+        self.calibration_method_code_ = CALIBRATION_METHODS.index(method)
+        self.target_probability_ = p
+        return self
+
+    def apply(self, residual, t_s, context=None) -> DecisionOutput:
+        """Alarms, isolated kinds, statistic, size and score with the fitted rule (see the class
+        doc). Trials with non-finite residuals raise no alarm where the statistic is NaN; their
+        score is NaN."""
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError(f"{type(self).__name__}.apply before fit")
+        residual, context = self._check(residual, t_s, context)
+        win = self._windows(t_s)
+        if not math.isclose(win.dt_s, self.dt_s_, rel_tol=1e-6):
+            raise ValueError(f"sample period {win.dt_s:g} s differs from the calibration's "
+                             f"{self.dt_s_:g} s")
+        k, n, _ = residual.shape
+        out_dtype = np.result_type(residual.dtype, np.float32)
+        statistic = np.empty((k, n, 5), dtype=out_dtype)
+        alarm = np.zeros((k, n), dtype=bool)
+        isolated = np.full((k, n), NO_DECISION, dtype=np.int8)
+        size = np.empty(k)
+        score = np.empty(k)
+        reference = np.empty((k, 5))
+        lam = float(self.threshold_)
+        n_mean = samples_in(self.mean_window_s, win.dt_s)
+        for b in _blocks(k, n, 4):
+            blk = self._block(residual, context, b, win)
+            comb, per, iso = self._statistics(blk, win, want=True)
+            a = (comb > lam) & win.monitored  # NaN compares False: no alarm
+            alarm[b] = a
+            if self.isolation == "ratio":
+                iso = self._ratio_isolation(blk["residual"], win)
+            isolated[b] = np.where(a, iso, NO_DECISION)
+            finite = np.isfinite(comb[:, win.monitored]).all(axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                score[b] = np.where(finite, self._held_peak(comb, win) / lam, np.nan)
+            statistic[b, :, :4] = per
+            statistic[b, :, 4] = comb
+            reference[b] = self._channel_reference(blk)
+            # size: evidence (Pa) over the last mean_window_s of the kind last isolated
+            change = blk["z"][:, -n_mean:, :].mean(axis=1) * blk["std"]
+            ev = signed_evidence(change)
+            rows = np.arange(ev.shape[0])
+            last = n - 1 - np.argmax(a[:, ::-1], axis=1)
+            kind = np.where(a.any(axis=1), isolated[b][rows, last] - 1, np.argmax(ev, axis=1))
+            size[b] = ev[rows, kind]
+        return DecisionOutput(statistic=statistic, alarm=alarm, isolated=isolated,
+                              fault_size_indicator=size, score=score,
+                              threshold=self._channel_threshold(lam), reference=reference)
+
+
+class Cusum(_SignedRule):
+    """Two-sided CUSUM on the pressure residuals and on the sign-corrected residuals.
+
+    Parameters (stored unchanged): drift (reference-std units per sample, >= 0) and the
+    shared keywords of `_SignedRule` (warmup_s, reference_s, target_fa_per_h, isolation,
+    isolation_ratio, mean_window_s, hold_s, tail).
+
+    Definitions (per trial; channels c of [e1, e2, s1, s2], s_i = e_i * sign(p1 - p2) with the
+    sign of the measured pressures, context key ``dp_sign``)
+    -----------
+    z_c(t)     (x_c(t) - mean_c) / std_c: mean and std of x_c over the trial's reference window
+               (`reference_normalise`)
+    S+_c, S-_c S+_c(t) = max(0, S+_c(t-1) + z_c(t) - drift), S-_c(t) = max(0, S-_c(t-1) -
+               z_c(t) - drift), from S = 0 at t_mon = max(warmup_s, reference end); 0 before
+    z(t)       max_c max(S+_c(t), S-_c(t)), the alarm statistic (statistic channel 4; channels
+               0-3 are max(S+_c, S-_c) per channel)
+
+    Isolation 'signed' (finding 11; `signed_evidence` with the directional CUSUMs as the falls
+    and rises): argmax of [S-_e1 - S+_s2 (e1 fell: external_1), S-_e2 - S-_s1 (external_2),
+    min(S-_s1, S+_s2) (s1 fell and s2 rose: internal)] at each alarmed sample.
+    """
+
+    _fitted = _SignedRule._common_fitted
+    name = "cusum"
+
+    def __init__(self, drift=0.02, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
+                 isolation="signed", isolation_ratio=3.0, mean_window_s=4.0, hold_s=0.5,
+                 tail="gumbel"):
+        self.drift = drift
+        self._init_common(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,
+                          mean_window_s, hold_s, tail)
+        self._validate()
+
+    def _validate(self) -> None:
+        super()._validate()
+        _number(f"{self._key}.drift", self.drift, "must be >= 0", lambda v: v >= 0)
+
+    def _evaluate(self, blk, win, want):
+        z = np.ascontiguousarray(blk["z"])
+        kb, n, _ = z.shape
+        comb = np.empty((kb, n))
+        per = np.empty((kb, n if want else 0, 4), dtype=np.float32)
+        iso = np.empty((kb, n if want else 0), dtype=np.int8)
+        _cusum_kernel(z, self._i_mon(win), float(self.drift), comb, per, iso)
+        return comb, per, iso
+
+
+class GLR(_SignedRule):
+    """Generalised likelihood ratio test for a mean change of unknown size and start.
+
+    Parameters (stored unchanged): window_s (s), the longest change window; grid_s (s), the
+    step of the change-start grid; covariance 'per_length' (default) or 'per_sample'; and
+    the shared keywords of `_SignedRule`.
+
+    Definitions (per trial; z (n, 4) the reference-normalised channels [e1, e2, s1, s2] as in
+    `Cusum`, context key ``dp_sign``)
+    -----------
+    L          a change that began L samples ago: L in {g, 2g, ..., W} (and W itself), with
+               g = round(grid_s / dt) and W = round(window_s / dt), i.e. change times tau on a
+               grid every grid_s back from t; only changes that start at or after t_mon count
+    m_L(t)     mean of z over the last L samples (from cumulative sums, float64)
+    Sigma_L    the healthy covariance of m_L (4 x 4), learned by `fit` on the calibration
+               trials: the second moment of m_L over all of their monitored window ends
+               (every 10th). With covariance='per_sample', Sigma_L = Sigma_1 / L, the textbook
+               GLR for white noise: g_L = (L/2) m^T Sigma^-1 m. The filter's innovations are not
+               white (the default scenario's residual repeats with the 2 s input period, so a
+               half-period mean has ~40x the white-noise variance and a full-period mean ~1/6
+               of it); per_length gives every L its own null and is much more powerful.
+    g_L(t)     (1/2) m_L^T Sigma_L^+ m_L (pseudo-inverse: eigenvalues below 1e-9 of the largest
+               are dropped, so identical channels, e.g. dp_sign == 1 throughout, do no harm)
+    z(t)       max over L of g_L(t) (statistic channel 4); channels 0-3 are the marginal
+               GLRs (1/2) m_c^2 / Sigma_L[c, c] at the maximising L
+
+    Isolation 'signed': `isolate_signed` on m at the maximising L (e1 fell: external_1; e2 fell:
+    external_2; s1 fell and s2 rose: internal).
+    Cost: about 25 flops per sample per grid length (W / g = 20 lengths by default).
+    """
+
+    _fitted = _SignedRule._common_fitted + ("lengths_", "glr_quad_", "glr_marginal_")
+    name = "glr"
+    COVARIANCES = ("per_length", "per_sample")
+    MOMENT_STRIDE = 10  # window ends between samples of the covariance estimate
+    EIG_CUTOFF = 1e-9   # relative eigenvalue below which a direction is dropped
+
+    def __init__(self, window_s=2.0, grid_s=0.1, covariance="per_length", warmup_s=4.0,
+                 reference_s=(4.0, 10.0), target_fa_per_h=1.0, isolation="signed",
+                 isolation_ratio=3.0, mean_window_s=4.0, hold_s=0.5, tail="gumbel"):
+        self.window_s = window_s
+        self.grid_s = grid_s
+        self.covariance = covariance
+        self._init_common(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,
+                          mean_window_s, hold_s, tail)
+        self._validate()
+
+    def _validate(self) -> None:
+        super()._validate()
+        k = self._key
+        w = _number(f"{k}.window_s", self.window_s, "must be > 0", lambda v: v > 0)
+        _number(f"{k}.grid_s", self.grid_s, "must be > 0 and <= window_s",
+                lambda v: 0 < v <= w)
+        if self.covariance not in self.COVARIANCES:
+            raise ConfigError(f"{k}.covariance", self.covariance,
+                              f"must be one of {', '.join(self.COVARIANCES)}")
+
+    def lengths(self, dt_s: float) -> np.ndarray:
+        """The change lengths L (samples, ascending) at sample period dt_s."""
+        g = samples_in(self.grid_s, dt_s)
+        w = max(samples_in(self.window_s, dt_s), g)
+        out = list(range(g, w + 1, g))
+        if out[-1] != w:
+            out.append(w)
+        return np.array(out, dtype=np.int64)
+
+    def _learn(self, residual, context, blocks, win):
+        lengths = self.lengths(win.dt_s)
+        if self.covariance == "per_sample":
+            lengths_m = np.array([1], dtype=np.int64)
+        else:
+            lengths_m = lengths
+        nl = lengths_m.size
+        sums = np.zeros((nl, 4, 4))
+        counts = np.zeros(nl)
+        i_mon = self._i_mon(win)
+        for b in blocks:
+            blk = self._block(residual, context, b, win)
+            z = np.ascontiguousarray(blk["z"])
+            ok = np.isfinite(z[:, win.reference | win.monitored]).all(axis=(1, 2))
+            if not ok.any():
+                continue
+            z = np.ascontiguousarray(z[ok])
+            s = np.empty((z.shape[0], nl, 4, 4))
+            c = np.empty((z.shape[0], nl))
+            stride = 1 if self.covariance == "per_sample" else self.MOMENT_STRIDE
+            _glr_moments(z, i_mon, lengths_m, stride, s, c)
+            sums += s.sum(axis=0)
+            counts += c.sum(axis=0)
+        if not (counts > 0).all():
+            raise ValueError("GLR: no finite calibration trial long enough for window_s")
+        sigma = sums / counts[:, None, None]
+        if self.covariance == "per_sample":
+            sigma = sigma[0][None] / lengths[:, None, None]
+        quad, marg = glr_matrices(sigma, lengths, self.EIG_CUTOFF)
+        self.lengths_ = lengths
+        self.glr_quad_ = quad
+        self.glr_marginal_ = marg
+
+    def _evaluate(self, blk, win, want):
+        if not np.array_equal(self.lengths_, self.lengths(win.dt_s)):
+            raise ValueError("GLR: change lengths differ from the calibration's")
+        z = np.ascontiguousarray(blk["z"])
+        kb, n, _ = z.shape
+        comb = np.empty((kb, n))
+        per = np.empty((kb, n if want else 0, 4), dtype=np.float32)
+        iso = np.empty((kb, n if want else 0), dtype=np.int8)
+        _glr_kernel(z, self._i_mon(win), np.asarray(self.lengths_, dtype=np.int64),
+                    np.ascontiguousarray(self.glr_quad_), np.ascontiguousarray(self.glr_marginal_),
+                    comb, per, iso)
+        return comb, per, iso
+
+
+class Chi2(_SignedRule):
+    """Windowed chi-square test of the filter's normalised innovation squared (NIS).
+
+    Parameters (stored unchanged): window_s (s), the NIS window; relative (bool): subtract
+    each trial's own reference level (default) or test the absolute windowed NIS; and the
+    shared keywords of `_SignedRule`.
+
+    Definitions (per trial; context keys ``nis`` = e^T S^-1 e with the filter's own
+    innovation covariance S, from a method that has one (the EKF), and ``dp_sign``)
+    -----------
+    c(t)       causal moving average of NIS over the last window_s (`moving_average`); for a
+               consistent filter window_s * rate * c ~ chi-square with window_s * rate * 3
+               degrees of freedom. The working EKF is not consistent (its healthy NIS averages
+               about 10, not 3: its model misses the plant deviations), so the threshold is
+               calibrated like every rule's, not read from a chi-square table
+    ref        mean of c over the trial's reference window (0 if relative is false)
+    z(t)       c(t) - ref: the alarm statistic (statistic channel 4), one-sided (a leak adds
+               innovation energy)
+
+    Isolation 'signed': NIS is blind to the sign of the innovation, so the kind comes from the
+    signed rule (`isolate_signed`) on the means over the last ``mean_window_s`` of the
+    reference-normalised channels [e1, e2, s1, s2] (statistic channels 0-3, reference stds).
+    The default 4 s spans two periods of the default 0.5 Hz input, over which the residual's
+    periodic part cancels.
+    """
+
+    _fitted = _SignedRule._common_fitted
+    name = "chi2"
+    needs = ("dp_sign", "nis")
+
+    def __init__(self, window_s=1.0, relative=True, warmup_s=4.0, reference_s=(4.0, 10.0),
+                 target_fa_per_h=1.0, isolation="signed", isolation_ratio=3.0,
+                 mean_window_s=4.0, hold_s=0.5, tail="gumbel"):
+        self.window_s = window_s
+        self.relative = relative
+        self._init_common(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,
+                          mean_window_s, hold_s, tail)
+        self._validate()
+
+    def _validate(self) -> None:
+        super()._validate()
+        _number(f"{self._key}.window_s", self.window_s, "must be > 0", lambda v: v > 0)
+        if not isinstance(self.relative, (bool, np.bool_)):
+            raise ConfigError(f"{self._key}.relative", self.relative, "must be true or false")
+
+    def _evaluate(self, blk, win, want):
+        c = moving_average(np.asarray(blk["nis"], dtype=np.float64)[:, :, None],
+                           samples_in(self.window_s, win.dt_s))[:, :, 0]
+        ref = c[:, win.reference].mean(axis=1) if self.relative else np.zeros(c.shape[0])
+        blk["level_ref"] = ref
+        comb = c - ref[:, None]
+        if not want:
+            return comb, None, None
+        kb, n, _ = blk["z"].shape
+        means = np.empty((kb, n, 4), dtype=np.float32)
+        iso = np.empty((kb, n), dtype=np.int8)
+        _window_means_kernel(blk["z"], samples_in(self.mean_window_s, win.dt_s), means, iso)
+        return comb, means, iso
+
+    def _channel_threshold(self, lam: float) -> np.ndarray:
+        return np.array([np.nan] * 4 + [lam])
+
+
+RULES = {cls.name: cls for cls in (MovingAverage, Cusum, GLR, Chi2)}

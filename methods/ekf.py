@@ -3,7 +3,10 @@
 Residuals are the a-priori pressure innovations e_k = z_k - H x_k^- (Pa) of chambers 1 and 2;
 the decision rule (`decision=`, default the paper's moving average of |e|) turns them into
 alarms and an isolated kind. The filter holds no leak model: a leak shows only as a persistent
-innovation. The numba kernel is `methods.ekf_kernel`.
+innovation. The numba kernel is `methods.ekf_kernel`. Besides ``dp_sign`` (every residual
+method's), the filter gives its rules the context ``nis`` (the normalised innovation squared
+with its own innovation covariance, for `methods.decision.Chi2`), computed only when the rule
+needs it.
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ class EKFDetector(ResidualDetector):
     """
 
     supervised = False
+    context_provided = ("dp_sign", "nis")
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
                  end_stops=False, decision=None, name="ekf"):
@@ -48,10 +52,20 @@ class EKFDetector(ResidualDetector):
         return np.array([np.nan if v is None else float(v) for v in self.x0])
 
     def residuals(self, data: Measurements):
-        res, est, status = ekf_batch(self.plant_, data.u_v, data.x_m, data.p1_pa, data.p2_pa,
-                                     data.dt_s, self.q_diag, self.r_diag, self.p0_diag,
-                                     self._x0_array(), v0_mps=self.v0_mps,
-                                     dp_floor_pa=self.dp_floor_pa, end_stops=self.end_stops)
+        return self.residuals_with_context(data)[:3]
+
+    def residuals_with_context(self, data: Measurements, needs=()):
+        """(residual (k, n, 2) Pa, estimates, status, context): context['nis'] (k, n) float32
+        if ``needs`` holds 'nis'."""
+        want_nis = "nis" in needs
+        out = ekf_batch(self.plant_, data.u_v, data.x_m, data.p1_pa, data.p2_pa,
+                        data.dt_s, self.q_diag, self.r_diag, self.p0_diag,
+                        self._x0_array(), v0_mps=self.v0_mps,
+                        dp_floor_pa=self.dp_floor_pa, end_stops=self.end_stops,
+                        return_nis=want_nis)
+        res, est, status = out[:3]
         estimates = {"p1_hat_pa": est[:, :, 0].astype(np.float32),
                      "p2_hat_pa": est[:, :, 1].astype(np.float32)}
-        return res[:, :, 1:3], estimates, np.array(STATUS_NAMES, dtype=object)[status]
+        context = {"nis": out[3].astype(np.float32)} if want_nis else {}
+        return (res[:, :, 1:3], estimates, np.array(STATUS_NAMES, dtype=object)[status],
+                context)

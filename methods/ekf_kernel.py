@@ -255,13 +255,16 @@ def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
 
 @njit(parallel=True, cache=True)
 def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_stops,
-                res, est, status):
+                res, est, status, nis):
     """The batch filter; arguments as `ekf_batch`, covariances already scaled (see SCALE).
 
     est is (k, n, 6) for every prior state or (k, n, 2) for the prior pressures only.
+    nis is (k, n) for the normalised innovation squared e^T S^-1 e of the full innovation
+    [x, p1, p2], or (k, 0) when not wanted (then nothing more is computed).
     """
     k, n = u.shape
     nest = est.shape[2]
+    want_nis = nis.shape[1] > 0
     sc = np.array(SCALE)
     pmax = 1e3 * prm[I_PS]
     nan = np.nan
@@ -315,6 +318,8 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
             if det == 0.0 or not math.isfinite(det):
                 st = STATUS_DIVERGED
                 last = j + 1
+                if want_nis:
+                    nis[i, j] = nan
                 break
             idet = 1.0 / det
             i00 = c00 * idet
@@ -326,6 +331,11 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
             es0 = e0 / _S3
             es1 = e1 / _S1
             es2 = e2 / _S2
+            if want_nis:
+                # e^T S^-1 e in scaled units equals it in SI (a change of units cancels)
+                nis[i, j] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
+                             + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
+                             + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
             for a in range(6):
                 k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
                 k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
@@ -384,6 +394,8 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
                 res[i, j, c] = nan
             for c in range(nest):
                 est[i, j, c] = nan
+            if want_nis:
+                nis[i, j] = nan
         status[i] = st
 
 
@@ -397,7 +409,8 @@ def _diag(name, values, size):
 
 
 def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, p0_diag, x0,
-              v0_mps=1e-3, dp_floor_pa=1e4, end_stops=False, return_states=False):
+              v0_mps=1e-3, dp_floor_pa=1e4, end_stops=False, return_states=False,
+              return_nis=False):
     """Run the corrected EKF of An & Sepehri on k trials at once (numba, parallel over trials).
 
     Parameters
@@ -424,6 +437,9 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
         stops do; P is not changed by the projection. The paper's EKF has no stops (False).
     return_states : bool
         If True return all six prior states, else only the prior pressures.
+    return_nis : bool
+        If True also return the normalised innovation squared (a few flops per step more;
+        nothing is computed when False).
 
     Returns
     -------
@@ -434,6 +450,10 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
     status : (k,) int8
         0 ok, 1 diverged (state or P non-finite, |p| > 1e3*ps, or an exactly singular
         innovation covariance); a diverged trial's outputs are NaN from the sample after it happened.
+    nis : (k, n) float64, only if return_nis
+        normalised innovation squared e_k^T S_k^-1 e_k of the full innovation [x, p1, p2] with
+        the filter's own innovation covariance S_k = H P_k^- H^T + R (chi-square with 3 degrees
+        of freedom for a consistent filter). NaN where the residual is NaN.
     """
     arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
     u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
@@ -464,8 +484,11 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
     res = np.empty((k, n, 3))
     est = np.empty((k, n, 6 if return_states else 2))
     status = np.zeros(k, dtype=np.int8)
+    nis = np.empty((k, n) if return_nis else (k, 0))
     _ekf_kernel(pack_plant(plant), u, zx, zp1, zp2, float(dt_s), qs, rs, p0s, x0a,
-                float(v0_mps), float(dp_floor_pa), bool(end_stops), res, est, status)
+                float(v0_mps), float(dp_floor_pa), bool(end_stops), res, est, status, nis)
+    if return_nis:
+        return res, est, status, nis
     return res, est, status
 
 

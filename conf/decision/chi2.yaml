@@ -1,0 +1,15 @@
+# Windowed chi-square test (methods.decision.Chi2) of the filter's normalised innovation squared
+# e^T S^-1 e (S: the filter's own innovation covariance). Only for methods that give it (the EKF);
+# others refuse it with a config error. Threshold calibrated on the healthy calibration trials to
+# target_fa_per_h, as every rule's; the kind from the signed rule on the residual means.
+_target_: methods.decision.Chi2
+window_s: 1.0            # NIS moving-average window (s)
+relative: true           # subtract each trial's own reference level of the windowed NIS
+warmup_s: 4.0            # no alarm before
+reference_s: [4.0, 10.0] # each trial's reference level and channel means/stds are taken here
+target_fa_per_h: 1.0     # false alarms per hour of healthy operation
+isolation: signed        # signed (finding 11, on the channel means over mean_window_s) | ratio
+isolation_ratio: 3.0     # ratio rule only: external i when chamber i's change > ratio x the other's
+mean_window_s: 4.0       # window (s) of the channel means that isolate and size the leak
+hold_s: ${metrics.hold_s}
+tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)

@@ -1,0 +1,279 @@
+"""A leak-estimating EKF: the working EKF with the three leak coefficients as states.
+
+The filter (`methods.ekf_aug_kernel`) is the benchmark's working EKF (tuning B, end stops
+modelled; PAPER_NOTES findings 6, 7, 13, 18) whose state also holds k_el1, k_el2, k_i
+(random walks, clamped at >= 0), with the laminar leak flows q_el1 = k_el1 (p1 - pe),
+q_el2 = k_el2 (p2 - pe), q_i = k_i (p1 - p2) in its pressure equations, estimated online from
+the same three measurements. It is its own decision rule: it alarms when a coefficient is
+significantly above zero by its own covariance, and the coefficient that is says which leak.
+
+Decision (per trial; j over the three coefficients, P_jj the filter's posterior variance)
+--------
+z_j(t)     k_hat_j(t) / sqrt(P_jj(t)): the coefficient's z-score by the filter's own covariance
+z(t)       max_j z_j(t)
+t_mon      max(warmup_s, reference end): alarms are possible only from then on, as for every
+           rule of `methods.decision` (the kernel has no reference window; the reference
+           window only keeps the monitored time, and so the false-alarm rate per hour, the
+           same as the residual methods')
+lambda     the threshold on z, calibrated on the healthy calibration trials to
+           target_fa_per_h through the shared machinery (`held_minimum` of z over hold_s ->
+           per-trial maxima over the monitored samples -> `calibrate_threshold`), so this
+           method runs at the same false-alarm rate as every other; a fixed n-sigma rule
+           (alarm when k_hat - n sqrt(P) > 0) would not, since the clamp at zero and the
+           filter's inconsistency on the deviating plants make z's healthy law unknown
+alarm      z(t) > lambda at t >= t_mon; isolated = the kind of argmax_j z_j (k_el1: external_1,
+           k_el2: external_2, k_i: internal) at alarmed samples
+
+Two simultaneous leaks: each coefficient tracks its own leak (the three flows enter the
+pressure equations differently: k_el1 only chamber 1, k_el2 only chamber 2, k_i both, with
+opposite signs and the sign of p1 - p2), so with external_1 + internal both k_el1 and k_i rise;
+the alarm fires on whichever z crosses first and isolation reports the largest z only (the
+`isolated` code is a single kind; the `estimates` show both).
+
+Orifice-law leaks: the model's leak law is laminar, so it mismatches a flow proportional to
+ssqrt(dp): the estimated k follows the effective coefficient q / dp, which varies with the
+pressure drop (larger where the drop is small), so the size estimate is biased by the
+operating pressures; the benchmark reports the bias (fault_size_indicator and
+estimated_leak_lpm against the truth). Ramp onsets are tracked with the random walk's lag.
+
+Detections
+----------
+residual (k, n, 2)        a-priori pressure innovations e1, e2 (Pa)
+statistic (k, n, 4)       z_el1, z_el2, z_i, z (the change columns of trials.csv read z_el1, z_el2)
+threshold (4,)            lambda on each channel
+fault_size_indicator (k,) the estimated coefficient (m^3/(s Pa)) of the kind isolated at the
+                          trial's last alarmed sample (of argmax_j z_j if it never alarmed), at
+                          the trial's end
+estimated_leak_lpm (k,)   the mean estimated leak flow after the first counted alarm (L/min):
+                          |k_hat x drop| of that kind (the laminar law), the drop from the
+                          filter's prior pressure estimates (p1_hat - pe, p2_hat - pe or
+                          p1_hat - p2_hat), averaged over the samples from the first counted
+                          alarm to the end, x 6e4; NaN on trials without a counted alarm. It
+                          includes the 1-3 s in which k_hat settles, so it runs a few per cent
+                          below the true mean flow (-3 to -10% at the Table 2 low levels)
+score (k,)                max over monitored t of the held z / lambda (> 1 iff a counted alarm)
+estimates                 p1_hat_pa, p2_hat_pa (prior pressures, Pa); k_el1_hat, k_el2_hat,
+                          k_i_hat (m^3/(s Pa)) and k_el1_sd, k_el2_sd, k_i_sd (sqrt of their
+                          posterior variances, m^3/(s Pa)), each (k, n) float32
+status                    'ok' | 'diverged' (outputs NaN from then on; no alarm)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from datasets.batch import Measurements
+from datasets.errors import ConfigError
+from datasets.plant import PlantParams
+from methods.base import CHUNK_TRIALS, BaseDetector, Detections
+from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS, _number,
+                              calibrate_threshold, held_minimum, monitor_windows, samples_in,
+                              trial_alarm_probability)
+from methods.ekf_aug_kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
+from methods.ekf_kernel import STATUS_NAMES
+
+M3PS_TO_LPM = 6e4  # m^3/s -> L/min
+
+
+class EKFAugDetector(BaseDetector):
+    """Leak-augmented EKF with a calibrated z-score alarm (see the module doc).
+
+    Parameters (stored unchanged; conf/method/ekf_aug.yaml holds the values)
+    ----------
+    q_diag, r_diag, p0_diag, x0, v0_mps, dp_floor_pa, end_stops
+        The working EKF's (`methods.ekf.EKFDetector`), SI, for the six plant states
+    leak_q : 3 floats       random-walk variance per step of [k_el1, k_el2, k_i],
+                            in (1e-12 m^3/(s Pa))^2
+    leak_p0 : 3 floats      their initial variances, same unit
+    leak_x0 : 3 floats      their initial values (1e-12 m^3/(s Pa)), >= 0
+    warmup_s, reference_s   no alarm before max(warmup_s, reference_s[1]) (s)
+    target_fa_per_h : float false alarms per hour of healthy operation
+    hold_s : float          an alarm counts once it holds this long (s): metrics.hold_s
+    tail : str              `calibrate_threshold`'s extreme-value tail, 'gumbel' | 'gev'
+    name : str              the name in tables
+    """
+
+    supervised = False
+    _FITTED = ("threshold_", "n_calibration_", "n_calibration_ok_", "calibration_method_code_",
+               "target_probability_", "dt_s_")
+
+    def __init__(self, q_diag, r_diag, p0_diag, x0, leak_q=(1e-5, 1e-5, 1e-5),
+                 leak_p0=(4.0, 4.0, 4.0), leak_x0=(0.0, 0.0, 0.0), v0_mps=1e-3,
+                 dp_floor_pa=1e4, end_stops=True, warmup_s=4.0, reference_s=(4.0, 10.0),
+                 target_fa_per_h=1.0, hold_s=0.5, tail="gumbel", name="ekf_aug"):
+        self.q_diag = q_diag
+        self.r_diag = r_diag
+        self.p0_diag = p0_diag
+        self.x0 = x0
+        self.leak_q = leak_q
+        self.leak_p0 = leak_p0
+        self.leak_x0 = leak_x0
+        self.v0_mps = v0_mps
+        self.dp_floor_pa = dp_floor_pa
+        self.end_stops = end_stops
+        self.warmup_s = warmup_s
+        self.reference_s = reference_s
+        self.target_fa_per_h = target_fa_per_h
+        self.hold_s = hold_s
+        self.tail = tail
+        self.name = name
+        self._validate()
+
+    # ---- keywords ---------------------------------------------------------------------------
+    def _validate(self) -> None:
+        _number("method.warmup_s", self.warmup_s, "must be >= 0", lambda v: v >= 0)
+        _number("method.target_fa_per_h", self.target_fa_per_h, "must be > 0", lambda v: v > 0)
+        _number("method.hold_s", self.hold_s, "must be >= 0", lambda v: v >= 0)
+        if self.tail not in TAILS:
+            raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
+        ref = self.reference_s
+        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
+            raise ConfigError("method.reference_s", ref, "must be a pair [start, end] in s")
+        r0 = _number("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
+        _number("method.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
+        for key in ("leak_q", "leak_p0", "leak_x0"):
+            v = getattr(self, key)
+            if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
+                raise ConfigError(f"method.{key}", v, "must be 3 numbers [k_el1, k_el2, k_i]")
+            for x in v:
+                _number(f"method.{key}", x, "must be finite and >= 0", lambda y: y >= 0)
+
+    def _x0_array(self) -> np.ndarray:
+        return np.array([np.nan if v is None else float(v) for v in self.x0])
+
+    @property
+    def calibration_method_(self) -> str:
+        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+
+    def _windows(self, t_s):
+        return monitor_windows(t_s, tuple(float(v) for v in self.reference_s), self.warmup_s,
+                               self.hold_s, key="method")
+
+    # ---- the filter -------------------------------------------------------------------------
+    def filter(self, data: Measurements) -> dict:
+        """Run the augmented filter on every trial of ``data`` (in chunks of CHUNK_TRIALS).
+
+        Returns a dict of arrays: residual (k, n, 2) Pa, p_hat (k, n, 2) Pa, k_hat and k_sd
+        (k, n, 3) in 1e-12 m^3/(s Pa), status (k,) int8 codes.
+        """
+        parts = []
+        for i in range(0, data.n_trials, CHUNK_TRIALS):
+            d = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
+            parts.append(ekf_aug_batch(self.plant_, d.u_v, d.x_m, d.p1_pa, d.p2_pa, d.dt_s,
+                                       self.q_diag, self.r_diag, self.p0_diag, self._x0_array(),
+                                       self.leak_q, self.leak_p0, self.leak_x0,
+                                       v0_mps=self.v0_mps, dp_floor_pa=self.dp_floor_pa,
+                                       end_stops=self.end_stops))
+        names = ("residual", "p_hat", "k_hat", "k_sd", "status")
+        return {name: np.concatenate([p[j] for p in parts], axis=0) for j, name in enumerate(names)}
+
+    @staticmethod
+    def z_scores(k_hat, k_sd) -> np.ndarray:
+        """z (k, n, 3) = k_hat / k_sd (0 where both are 0; NaN where the filter diverged)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.asarray(k_hat, dtype=np.float64) / np.asarray(k_sd, dtype=np.float64)
+        return np.where((np.asarray(k_hat) == 0) & (np.asarray(k_sd) == 0), 0.0, z)
+
+    def _held_peak(self, zmax, win) -> np.ndarray:
+        zmax = np.where(win.monitored, zmax, -np.inf)
+        return held_minimum(zmax, samples_in(self.hold_s, win.dt_s)).max(axis=-1)
+
+    # ---- fit / run --------------------------------------------------------------------------
+    def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
+        """Calibrate lambda on the HEALTHY calibration trials (the filter itself learns nothing)."""
+        self._validate()
+        self.plant_ = plant
+        win = self._windows(calibration.t_s)
+        maxima = np.empty(calibration.n_trials)
+        n_ok = 0
+        for i in range(0, calibration.n_trials, CHUNK_TRIALS):
+            sl = slice(i, min(i + CHUNK_TRIALS, calibration.n_trials))
+            out = self.filter(calibration.select(np.arange(sl.start, sl.stop)))
+            zmax = self.z_scores(out["k_hat"], out["k_sd"]).max(axis=-1)
+            ok = (out["status"] == 0) & np.isfinite(zmax[:, win.monitored]).all(axis=1)
+            n_ok += int((out["status"] == 0).sum())
+            maxima[sl] = np.where(ok, self._held_peak(zmax, win), np.nan)
+        finite = np.isfinite(maxima)
+        if not finite.any():
+            raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
+        p = trial_alarm_probability(self.target_fa_per_h, win.monitored_h)
+        lam, method = calibrate_threshold(maxima[finite], p, self.tail)
+        self.threshold_ = float(lam)
+        self.n_calibration_ = int(finite.sum())
+        self.n_calibration_ok_ = n_ok
+        self.calibration_method_code_ = CALIBRATION_METHODS.index(method)
+        self.target_probability_ = p
+        self.dt_s_ = win.dt_s
+        return self
+
+    def run(self, data: Measurements) -> Detections:
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError(f"{self.name}.run before fit")
+        win = self._windows(data.t_s)
+        if not math.isclose(win.dt_s, self.dt_s_, rel_tol=1e-6):
+            raise ValueError(f"sample period {win.dt_s:g} s differs from the calibration's "
+                             f"{self.dt_s_:g} s")
+        out = self.filter(data)
+        k, n = data.n_trials, data.n_samples
+        lam = self.threshold_
+        z = self.z_scores(out["k_hat"], out["k_sd"])
+        zmax = z.max(axis=-1)
+        ok = out["status"] == 0
+        alarm = (zmax > lam) & win.monitored & ok[:, None]
+        kind = (np.argmax(np.where(np.isnan(z), -np.inf, z), axis=-1) + 1).astype(np.int8)
+        isolated = np.where(alarm, kind, NO_DECISION).astype(np.int8)
+        finite = ok & np.isfinite(zmax[:, win.monitored]).all(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            score = np.where(finite, self._held_peak(zmax, win) / lam, np.nan)
+
+        rows = np.arange(k)
+        any_alarm = alarm.any(axis=1)
+        last = n - 1 - np.argmax(alarm[:, ::-1], axis=1)
+        size_kind = np.where(any_alarm, isolated[rows, last], kind[:, -1]) - 1
+        k_hat_si = out["k_hat"].astype(np.float64) * K_UNIT
+        size = k_hat_si[rows, -1, size_kind]
+
+        # mean estimated flow of the isolated kind from the first counted alarm on
+        m = samples_in(self.hold_s, win.dt_s)
+        held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
+        counted = held.any(axis=1)
+        start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)
+        p_hat = out["p_hat"].astype(np.float64)
+        pe = self.plant_.pe_pa
+        drops = np.stack([p_hat[:, :, 0] - pe, p_hat[:, :, 1] - pe,
+                          p_hat[:, :, 0] - p_hat[:, :, 1]], axis=-1)
+        flow = np.abs(k_hat_si[rows, :, size_kind] * drops[rows, :, size_kind])
+        after = np.arange(n)[None, :] >= start[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lpm = np.where(after, flow, 0.0).sum(axis=1) / after.sum(axis=1) * M3PS_TO_LPM
+        lpm = np.where(counted & ok, lpm, np.nan)
+
+        statistic = np.concatenate([z, zmax[:, :, None]], axis=-1).astype(np.float32)
+        estimates = {"p1_hat_pa": out["p_hat"][:, :, 0], "p2_hat_pa": out["p_hat"][:, :, 1]}
+        for j, name in enumerate(LEAK_STATES):
+            estimates[f"{name}_hat"] = (out["k_hat"][:, :, j] * np.float32(K_UNIT))
+            estimates[f"{name}_sd"] = (out["k_sd"][:, :, j] * np.float32(K_UNIT))
+        status = np.array(STATUS_NAMES, dtype=object)[out["status"]]
+        return Detections(residual=out["residual"], statistic=statistic, alarm=alarm,
+                          isolated=isolated, fault_size_indicator=size, status=status,
+                          score=score, estimates=estimates, estimated_leak_lpm=lpm,
+                          threshold=np.full(4, lam))
+
+    # ---- state ------------------------------------------------------------------------------
+    def state(self) -> dict:
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError(f"{self.name} is not fitted")
+        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
+        out.update({name: np.array(getattr(self, name)) for name in self._FITTED})
+        return out
+
+    def _set_state(self, state: dict) -> None:
+        plant = {k[len("plant."):]: v for k, v in state.items() if k.startswith("plant.")}
+        self.plant_ = PlantParams.from_mapping(
+            {k: (str(v) if k == "name" else float(v)) for k, v in plant.items()})
+        for name in self._FITTED:
+            v = np.asarray(state[name])
+            setattr(self, name, v.item() if v.ndim == 0 else v.copy())
+        for name in ("n_calibration_", "n_calibration_ok_", "calibration_method_code_"):
+            setattr(self, name, int(getattr(self, name)))
