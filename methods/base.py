@@ -8,6 +8,8 @@ residual generator plus a decision rule from `methods.decision`; they subclass
 from __future__ import annotations
 
 import copy
+import hashlib
+from collections import OrderedDict
 
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -20,6 +22,8 @@ from datasets.plant import PlantParams
 
 STATUS = ("ok", "diverged", "error")
 CHUNK_TRIALS = 64  # trials per residual-generator call: bounds memory on long calibrations
+MEMO_ENTRIES = 4  # residual sets kept per process (a calibration set and an evaluation set, twice)
+_RESIDUAL_MEMO: "OrderedDict" = OrderedDict()
 
 
 @dataclass
@@ -158,7 +162,36 @@ class ResidualDetector(BaseDetector):
 
     def _residuals_chunked(self, data: Measurements, needs=()):
         """(residual, estimates, status, context) over all trials, CHUNK_TRIALS at a time;
-        context holds exactly the keys in ``needs``, each (k, n)."""
+        context holds exactly the keys in ``needs``, each (k, n).
+
+        Memoised per process on the generator (its class, parameters other than the decision
+        rule, plant), the needs and the data's bytes: a sweep that applies several decision
+        rules to one method runs the residual generator once per trial (DESIGN.md, Speed)."""
+        key = self._memo_key(data, tuple(needs))
+        hit = _RESIDUAL_MEMO.get(key)
+        if hit is not None:
+            _RESIDUAL_MEMO.move_to_end(key)
+            return hit
+        out = self._residuals_chunked_uncached(data, needs)
+        _RESIDUAL_MEMO[key] = out
+        while len(_RESIDUAL_MEMO) > MEMO_ENTRIES:
+            _RESIDUAL_MEMO.popitem(last=False)
+        return out
+
+    def _memo_key(self, data: Measurements, needs: tuple):
+        h = hashlib.sha1()
+        for a in (data.t_s, data.u_v, data.x_m, data.p1_pa, data.p2_pa):
+            a = np.ascontiguousarray(a)
+            h.update(str((a.dtype, a.shape)).encode())
+            h.update(a.data)
+        params = {k: v for k, v in self.get_params().items() if k not in ("decision", "name")}
+        gen = repr(sorted(self._generator_state().items(), key=lambda kv: kv[0])) \
+            if hasattr(self, "plant_") else ""
+        return (type(self).__qualname__, repr(sorted(params.items())),
+                repr(getattr(self, "plant_", None)), hashlib.sha1(gen.encode()).hexdigest(),
+                needs, h.hexdigest())
+
+    def _residuals_chunked_uncached(self, data: Measurements, needs=()):
         needs = tuple(needs)
         gen_needs = tuple(k for k in needs if k != "dp_sign")
         parts = [self.residuals_with_context(
