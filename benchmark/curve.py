@@ -1,0 +1,262 @@
+"""The detection curve: probability of detection, delay and isolation against leak size in L/min.
+
+    python -m benchmark.curve                # writes results/detection_curve.{md,csv,png}
+
+For each leak kind, eight coefficients whose nominal mean flows span 0.01-2 L/min (the
+x-axis is each trial's measured `mean_leak_lpm`), every method with each decision rule that
+applies to it, under `variability=paper` and `variability=rig`, and `ekf_aug` also under
+`fault.law=orifice` and `fault.profile=ramp`. Thresholds are calibrated on the healthy
+calibration trials only, at `decision.target_fa_per_h` (1 per hour), so every rule and method
+is compared at an equal false-alarm rate. Residual methods run their generator once per trial
+for all rules (`methods.base` memoises residuals in the process). The same jobs can be run as a
+Hydra multirun with `python -m benchmark sweep=curve`; this module is the faster path that
+regenerates the committed tables.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from benchmark import metrics as M
+from benchmark.compose import compose_job
+from benchmark.provenance import stamp
+from benchmark.tasks.evaluate import evaluate
+
+ROOT = Path(__file__).resolve().parent.parent
+COMMAND = "python -m benchmark.curve"
+# (method, rule) pairs: every rule each method can use (chi2 needs the filter's own innovation
+# covariance, which only the Kalman filters give); ekf_aug and mlp decide for themselves.
+PAIRS = [("ekf", r) for r in ("ma", "cusum", "glr", "chi2")] + \
+        [("linear_kf", r) for r in ("ma", "cusum", "glr", "chi2")] + \
+        [("observer", r) for r in ("ma", "cusum", "glr")] + \
+        [("arx", r) for r in ("ma", "cusum", "glr")] + [("ekf_aug", None), ("mlp", None)]
+TARGET_LPM = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
+# Nominal mean flows (L/min) of Table 2's low coefficients on the default scenario
+# (results/paper_table2.csv); only used to place the grid, the x-axis is the measured flow.
+LOW_FLOW_LPM = {"external_1": 0.597, "external_2": 0.628, "internal": 1.74}
+LOW_COEF = {"external_1": 1.589e-12, "external_2": 1.676e-12, "internal": 8.854e-12}
+LITERATURE = ("internal about 0.12 L/min offline and 0.2-0.25 L/min online, external 0.3 L/min "
+              "(wavelet and Hilbert-Huang methods; no false-alarm rate or delay stated)")
+
+
+def coefficients(kind: str) -> list:
+    return [LOW_COEF[kind] * f / LOW_FLOW_LPM[kind] for f in TARGET_LPM]
+
+
+def conditions():
+    """(label, variability, extra overrides, pairs) of every curve."""
+    out = [(f"variability={v}", v, [], PAIRS) for v in ("paper", "rig")]
+    aug = [p for p in PAIRS if p[0] == "ekf_aug"]
+    out.append(("law=orifice", "paper", ["fault.law=orifice"], aug))
+    out.append(("profile=ramp", "paper", ["fault.profile=ramp"], aug))
+    return out
+
+
+def run_grid(trials: int, extra=(), log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(rows of every evaluated trial, ramp lags of ekf_aug)."""
+    frames, lags = [], []
+    t0 = time.perf_counter()
+    for label, var, ovs, pairs in conditions():
+        for method in dict.fromkeys(m for m, _ in pairs):
+            rules = [r for m, r in pairs if m == method]
+            for kind in ("external_1", "external_2", "internal"):
+                for coef in coefficients(kind):
+                    for rule in rules:  # innermost: one residual run serves every rule
+                        o = [f"method={method}", f"variability={var}", f"fault={kind}",
+                             f"fault.coefficient={coef:.6g}", f"trials={trials}", "progress=false",
+                             *ovs, *extra]
+                        if rule:
+                            o.append(f"decision={rule}")
+                        job, choices = compose_job(o)
+                        ev = evaluate(job, choices)
+                        r = ev.rows.copy()
+                        r["rule"] = rule or "own"
+                        r["condition"] = label
+                        frames.append(r)
+                        if "ramp" in label and method == "ekf_aug":
+                            lags.append(ramp_lag(job, ev, kind))
+                log(f"curve: {label} {method} {kind} done ({time.perf_counter() - t0:.0f} s)")
+    return pd.concat(frames, ignore_index=True), (pd.concat(lags, ignore_index=True) if lags else pd.DataFrame())
+
+
+def ramp_lag(job, ev, kind) -> pd.DataFrame:
+    """Lag (s) of ekf_aug's coefficient estimate behind a ramp leak: the time its estimate first
+    reaches half the final coefficient minus the time the true coefficient does (onset + ramp/2)."""
+    name = {"external_1": "k_el1_hat", "external_2": "k_el2_hat", "internal": "k_i_hat"}[kind]
+    est = ev.detections.estimates.get(name)
+    faulty = (ev.rows["fault_kind"] != "none").to_numpy()
+    t = ev.batch.t_s
+    coef = float(job.fault.get("coefficient"))
+    onset = float(job.fault["onset_s"])
+    half_true = onset + float(job.fault["ramp_s"]) / 2
+    out = []
+    for i in np.flatnonzero(faulty):
+        reach = np.flatnonzero((t >= onset) & (est[i] >= coef / 2)) if est is not None else []
+        out.append({"kind": kind, "coefficient_m3pspa": coef,
+                    "lag_s": (t[reach[0]] - half_true) if len(reach) else np.nan})
+    return pd.DataFrame(out)
+
+
+def _ci(x, fn):
+    lo, hi = M.bootstrap_ci(np.asarray(x, float), statistic=fn, n_boot=500, seed=0)
+    return lo, hi
+
+
+def curve_table(rows: pd.DataFrame, within_s: float) -> pd.DataFrame:
+    f = rows[rows.fault_kind != "none"].copy()
+    f["hit"] = M.detected_within(f["detection_delay_s"].to_numpy(float), within_s)
+    out = []
+    for key, g in f.groupby(["condition", "method", "rule", "fault_kind", "coefficient_m3pspa"], sort=False):
+        hit = g["hit"].to_numpy(float)
+        det = g["detected"].astype(bool).to_numpy()
+        delay = g["detection_delay_s"].to_numpy(float)[det]
+        iso = (g["isolated_kind"] == g["fault_kind"]).to_numpy(float)[det]
+        lo, hi = _ci(hit, np.mean)
+        dlo, dhi = _ci(delay, np.median) if delay.size else (np.nan, np.nan)
+        out.append({"condition": key[0], "method": key[1], "rule": key[2], "kind": key[3],
+                    "coefficient_m3pspa": key[4], "n": len(g),
+                    "mean_leak_lpm": float(g["mean_leak_lpm"].mean()),
+                    "p_detect_within": float(hit.mean()), "p_lo": lo, "p_hi": hi,
+                    "median_delay_s": float(np.median(delay)) if delay.size else np.nan,
+                    "delay_lo": dlo, "delay_hi": dhi,
+                    "isolation_accuracy": float(iso.mean()) if iso.size else np.nan,
+                    "estimated_leak_lpm": float(g["estimated_leak_lpm"].mean()),
+                    "fault_size_indicator": float(g["fault_size_indicator"].mean()),
+                    "fsi_rms_rel": float(np.sqrt(np.mean((g["fault_size_indicator"] / key[4] - 1) ** 2))),
+                    "n_not_ok": int((g["status"] != "ok").sum())})
+    return pd.DataFrame(out)
+
+
+def mdl_table(rows: pd.DataFrame, within_s: float, rate: float) -> pd.DataFrame:
+    f = rows[rows.fault_kind != "none"]
+    out = []
+    for key, g in f.groupby(["condition", "method", "rule", "fault_kind"], sort=False):
+        hit = M.detected_within(g["detection_delay_s"].to_numpy(float), within_s)
+        c, lpm = M.minimum_detectable_leak(g["coefficient_m3pspa"], g["mean_leak_lpm"], hit, rate)
+        out.append({"condition": key[0], "method": key[1], "rule": key[2], "kind": key[3],
+                    "mdl_coefficient_m3pspa": c, "mdl_lpm": lpm})
+    return pd.DataFrame(out)
+
+
+def fa_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """False alarms on the healthy evaluation trials (fresh seeds, role 5) per method and rule,
+    with a Clopper-Pearson 95% interval; each job re-evaluates the same shared healthy trials,
+    so each (condition, method, rule) counts its healthy trials once."""
+    h = rows[rows.fault_kind == "none"].drop_duplicates(["condition", "method", "rule", "index"])
+    out = []
+    for key, g in h.groupby(["condition", "method", "rule"], sort=False):
+        n, k = len(g), int(g["false_alarm"].astype(bool).sum())
+        ci = stats.binomtest(k, n).proportion_ci(0.95) if n else None
+        out.append({"condition": key[0], "method": key[1], "rule": key[2], "n_healthy": n,
+                    "false_alarms": k, "fa_lo": ci.low if ci else np.nan, "fa_hi": ci.high if ci else np.nan})
+    return pd.DataFrame(out)
+
+
+def plot(curve: pd.DataFrame, path: Path, condition: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = curve[curve.condition == condition]
+    kinds = ("external_1", "external_2", "internal")
+    fig, ax = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    for j, kind in enumerate(kinds):
+        for (m, r), g in c[c.kind == kind].groupby(["method", "rule"], sort=False):
+            g = g.sort_values("mean_leak_lpm")
+            lab = m if r == "own" else f"{m}/{r}"
+            ls = "-" if m in ("ekf", "ekf_aug") else "--"
+            ax[0, j].plot(g["mean_leak_lpm"], g["p_detect_within"], ls, marker=".", lw=1, label=lab)
+            ax[1, j].plot(g["mean_leak_lpm"], g["median_delay_s"], ls, marker=".", lw=1, label=lab)
+        ax[0, j].set_title(kind)
+        ax[0, j].set_ylim(-0.03, 1.03)
+        ax[1, j].set_yscale("log")
+        ax[1, j].set_xscale("log")
+        ax[1, j].set_xlabel("mean leak flow (L/min)")
+    ax[0, 0].set_ylabel("P(detected within 5 s)")
+    ax[1, 0].set_ylabel("median delay (s)")
+    ax[0, 2].legend(fontsize=6, ncol=2, loc="lower right")
+    fig.suptitle(f"Detection curve, {condition}, 1 false alarm per hour")
+    fig.tight_layout()
+    fig.savefig(path, dpi=60)
+    plt.close(fig)
+
+
+def _f(v, d=3):
+    return "-" if v is None or not np.isfinite(v) else f"{v:.{d}g}"
+
+
+def markdown(curve, mdl, fa, lags, trials) -> str:
+    lines = [stamp(COMMAND), "",
+             f"{trials} faulty trials per point (each its own seed) and {trials} shared healthy "
+             "trials per method and rule; detection means a counted alarm within 5 s of onset; "
+             "thresholds at 1 false alarm per hour from 500 healthy calibration trials.", "",
+             "## Minimum detectable leak (L/min), detected within 5 s in >= 95% of trials", "",
+             f"Literature, for comparison: {LITERATURE}.", ""]
+    piv = mdl.assign(label=mdl.method + "/" + mdl.rule.str.replace("own", "-", regex=False))
+    for cond, g in piv.groupby("condition", sort=False):
+        lines += [f"### {cond}", "", "| method/rule | external_1 | external_2 | internal |", "|---|---|---|---|"]
+        for lab, gg in g.groupby("label", sort=False):
+            vals = {r.kind: r.mdl_lpm for r in gg.itertuples()}
+            lines.append(f"| {lab} | " + " | ".join(_f(vals.get(k)) for k in ("external_1", "external_2", "internal")) + " |")
+        lines.append("")
+    lines += ["## False alarms on the fresh healthy trials", "",
+              "| condition | method/rule | healthy trials | false alarms | 95% interval of the rate per trial |",
+              "|---|---|---|---|---|"]
+    for r in fa.itertuples():
+        lines.append(f"| {r.condition} | {r.method}/{r.rule} | {r.n_healthy} | {r.false_alarms} | [{r.fa_lo:.3f}, {r.fa_hi:.3f}] |")
+    aug = curve[curve.method == "ekf_aug"]
+    lines += ["", "## ekf_aug: estimation accuracy of the leak coefficient", "",
+              "Bias = mean estimated / injected - 1, rms = rms of (estimated / injected - 1), over the "
+              "trials of each level (the estimate is the coefficient of the isolated kind at the end "
+              "of the trial).", "",
+              "| condition | kind | injected (m^3/(s Pa)) | flow (L/min) | bias | rms | est. flow (L/min) |",
+              "|---|---|---|---|---|---|---|"]
+    for r in aug.itertuples():
+        lines.append(f"| {r.condition} | {r.kind} | {r.coefficient_m3pspa:.3g} | {r.mean_leak_lpm:.3g} | "
+                     f"{r.fault_size_indicator / r.coefficient_m3pspa - 1:+.3f} | {r.fsi_rms_rel:.3f} | {_f(r.estimated_leak_lpm)} |")
+    if len(lags):
+        lines += ["", "## ekf_aug: lag behind a ramp leak (10 s ramp)", "",
+                  "Time the estimate first reaches half the final coefficient minus the time the true "
+                  "coefficient does (onset + 5 s), median over trials.", "",
+                  "| kind | injected | median lag (s) |", "|---|---|---|"]
+        for (kind, c), g in lags.groupby(["kind", "coefficient_m3pspa"], sort=False):
+            lines.append(f"| {kind} | {c:.3g} | {_f(float(np.nanmedian(g['lag_s'])))} |")
+    lines += ["", "## The curves", "", "![variability=paper](detection_curve_paper.png)", "",
+              "![variability=rig](detection_curve_rig.png)", "",
+              "Per-point figures with bootstrap 95% intervals are in `detection_curve.csv`."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--out", default=str(ROOT / "results" / "detection_curve"))
+    ap.add_argument("overrides", nargs="*")
+    args = ap.parse_args(argv)
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    rows, lags = run_grid(args.trials, args.overrides, log)
+    within, rate = 5.0, 0.95
+    curve = curve_table(rows, within)
+    mdl = mdl_table(rows, within, rate)
+    fa = fa_table(rows)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
+    for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
+        plot(curve, out.parent / f"{out.name}_{name}.png", cond)
+    text = out.with_suffix(".md")
+    head = text.read_text().split("<!-- generated -->")[0] if text.exists() and "<!-- generated -->" in text.read_text() \
+        else "# Detection curve against leak size\n\n"
+    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, args.trials))
+    log(f"wrote {text}, .csv and PNGs")
+
+
+if __name__ == "__main__":
+    main()
