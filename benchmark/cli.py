@@ -147,6 +147,11 @@ def main(argv=None) -> None:
     from datasets.errors import ConfigError
 
     argv = list(sys.argv[1:] if argv is None else argv)
+    # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
+    # can only name a file inside the group)
+    argv = [f"plant_file={a.split('=', 1)[1]}"
+            if a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a) else a
+            for a in argv]
     if not any(a in ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i") for a in argv):
         try:
             validate(argv)

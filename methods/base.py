@@ -214,6 +214,13 @@ class ResidualDetector(BaseDetector):
                  for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
         return residual, estimates, status, context
 
+    def start(self):
+        """A streaming form of this fitted detector: `stream.step(t_s, u_v, x_m, p1_pa, p2_pa)`
+        gives (alarm, isolated kind, statistic) per sample (`methods.streaming`)."""
+        from methods.streaming import start
+
+        return start(self)
+
     def _generator_state(self) -> dict:
         """What `_fit_generator` learned, as arrays and scalars (nothing by default)."""
         return {}
