@@ -48,17 +48,19 @@ class LeaderboardCallback(Callback):
         if job_return.status != JobStatus.FAILED:
             return
         exc = job_return._return_value
-        text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)) \
-            if isinstance(exc, BaseException) else repr(exc)
+        msg = str(exc).strip().splitlines()
+        head = f"{type(exc).__name__}: {msg[0] if msg else ''}".strip()
+        text = head + "\n\n" + ("".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                                 if isinstance(exc, BaseException) else repr(exc))
         d = _job_dir(config)
         if d is not None:
             d.mkdir(parents=True, exist_ok=True)
             (d / JOB_ERROR_FILE).write_text(text)
-        print(f"error: job {d} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"error: job {d} failed: {head}", file=sys.stderr)
         if OmegaConf.select(config, "hydra.mode") == RunMode.MULTIRUN:
             # keep the sweep going; on_multirun_end reports it (status=error, exit status 1)
             job_return.status = JobStatus.COMPLETED
-            job_return.return_value = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
+            job_return.return_value = {"status": "error", "error": head}
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         try:

@@ -21,15 +21,15 @@ directory, raised (`job_error.txt`), or left no `summary.json`/`trials.csv` is `
 a job whose trials include `diverged` or `error` rows carries the worst of them. Other
 directories in DIR (an earlier grid's) are not part of the sweep and are ignored (counted).
 
-Pooling: a method's headline figures pool every faulty trial of its jobs; its healthy trials
-are the same N trials in every job (shared by seed, role 5), counted once. Intervals are
-percentile bootstraps over trials (`metrics.bootstrap_ci`, 1000 resamples, seed 0). Exit status
-of the command: 1 if any job has status error, else 0.
+Pooling: a method's headline figures pool every leak trial (external_1, external_2, internal)
+of its jobs (a non-leak kind only gets its per-kind table); its healthy trials are the same N
+trials in every job (shared by seed, role 5), counted once. Intervals are percentile
+bootstraps over trials (`metrics.bootstrap_ci`, 1000 resamples, seed 0). Exit status of the
+command: 1 if any job has status error, else 0.
 """
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 from dataclasses import dataclass, field
@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
+from benchmark.rows import COLUMNS
 from datasets.faults import KINDS
 
 GROUP = ["method", "plant", "variability", "decision", "conditions"]
@@ -46,6 +47,7 @@ LEAK_KINDS = ("external_1", "external_2", "internal")
 STATUS_ORDER = {"ok": 0, "diverged": 1, "error": 2}
 JOB_ERROR_FILE = "job_error.txt"
 N_BOOT = 1000
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
 # --------------------------------------------------------------------------------------------
@@ -137,6 +139,10 @@ def _job_labels(mcfg, overrides) -> dict:
         coefficient = float(coefficient) if coefficient not in (None, "null", "None") else np.nan
     except ValueError:
         coefficient = np.nan
+    if coefficient != coefficient and level in ("low", "high"):  # Table 2's, from conf/fault/
+        table = CONF_DIR / "fault" / f"{fault}.yaml"
+        if table.exists():
+            coefficient = float((OmegaConf.load(table).get("levels") or {}).get(level, np.nan))
     return {"method": ov.get("method", choices.get("method", "?")),
             "plant": ov.get("plant", choices.get("plant", "")),
             "variability": ov.get("variability", choices.get("variability", "")),
@@ -167,6 +173,19 @@ def sweep_jobs(sweep_dir, multirun_cfg=None) -> tuple[list[JobRecord], list[str]
         if sweep_dir.is_dir() else []
     for j in jobs:
         _load_job(j, mcfg)
+    # a job that wrote no rows takes the labels (plant, variability, decision, conditions) of a
+    # job that did and differs from it only in the fault, so it is grouped with its method
+    def rest(job):
+        return sorted(o for o in job.overrides if not o.lstrip("+~").startswith("fault"))
+    done = {}
+    for j in jobs:
+        if j.rows is not None and len(j.rows):
+            done.setdefault((j.labels.get("method"), tuple(rest(j))), j.labels)
+    for j in jobs:
+        if j.rows is None:
+            like = done.get((j.labels.get("method"), tuple(rest(j))))
+            if like is not None:
+                j.labels.update({k: like[k] for k in GROUP})
     return jobs, others
 
 
@@ -178,7 +197,7 @@ def _load_job(j: JobRecord, mcfg) -> None:
     err = j.path / JOB_ERROR_FILE
     if err.exists():
         lines = [ln for ln in err.read_text().strip().splitlines() if ln.strip()]
-        j.status, j.detail = "error", (lines[-1].strip() if lines else "job failed")
+        j.status, j.detail = "error", (lines[0].strip() if lines else "job failed")
         return
     sp, tp = j.path / "summary.json", j.path / "trials.csv"
     if not sp.exists():
@@ -247,8 +266,7 @@ def _metrics_cfg(jobs, mcfg) -> dict:
     m = OmegaConf.select(mcfg, "metrics") if mcfg is not None else None
     if m is not None:
         return OmegaConf.to_container(m, resolve=True)
-    from omegaconf import OmegaConf as O
-    return dict(O.load(Path(__file__).resolve().parent.parent / "conf" / "metrics" / "default.yaml"))
+    return dict(OmegaConf.load(CONF_DIR / "metrics" / "default.yaml"))
 
 
 def _with_ci(out: dict, name: str, value: float, values, statistic=np.mean) -> None:
@@ -322,7 +340,8 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
             r["job"] = j.name
             r["monitored_h"] = _monitored_h(j.summary, float(r["duration_s"].iloc[0]))
             parts.append(r)
-    all_rows = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=GROUP + ["fault_kind"])
+    all_rows = pd.concat(parts, ignore_index=True) if parts else \
+        pd.DataFrame(columns=list(COLUMNS) + ["job", "monitored_h"])
     for c in GROUP:
         all_rows[c] = all_rows[c].astype(str) if len(all_rows) else all_rows[c]
 
@@ -336,21 +355,21 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
     def healthy_of(key):
         if not len(all_rows):
             return all_rows
-        sel = np.ones(len(all_rows), bool)
+        sel = np.array(all_rows["fault_kind"] == "none", dtype=bool)
         for c, v in zip(GROUP, key):
-            sel &= (all_rows[c] == v).to_numpy()
-        h = all_rows[sel & (all_rows["fault_kind"] == "none").to_numpy()]
+            sel &= np.array(all_rows[c] == v, dtype=bool)
+        h = all_rows[sel]
         # the same healthy trial in every job of the method: count it once
         return h.drop_duplicates(subset=["seed", "role", "index", "duration_s"], keep="first")
 
     def faulty_of(key, job_names=None):
         if not len(all_rows):
             return all_rows
-        sel = (all_rows["fault_kind"] != "none").to_numpy()
+        sel = np.array(all_rows["fault_kind"] != "none", dtype=bool)
         for c, v in zip(GROUP, key):
-            sel &= (all_rows[c] == v).to_numpy()
+            sel &= np.array(all_rows[c] == v, dtype=bool)
         if job_names is not None:
-            sel &= all_rows["job"].isin(job_names).to_numpy()
+            sel &= np.array(all_rows["job"].isin(job_names), dtype=bool)
         return all_rows[sel]
 
     # ---- cases: one row per job (method x kind x level) ------------------------------------
@@ -372,6 +391,8 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
     method_rows = []
     for key, gjobs in sorted(groups.items()):
         f = faulty_of(key)
+        # headline figures are over leak trials; a non-leak kind (a confounder) has its own table
+        f = f[f["fault_kind"].isin(LEAK_KINDS)] if len(f) else f
         h = healthy_of(key)
         out = {c: v for c, v in zip(GROUP, key)}
         worst = max((j.status for j in gjobs), key=lambda s: STATUS_ORDER.get(s, 2))
@@ -405,8 +426,6 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
         out["auroc"] = M.auroc(h["score"].to_numpy(float), f["score"].to_numpy(float)) if len(f) and len(h) else np.nan
         us = [_nan(j.summary.get("us_per_sample_per_trial")) for j in gjobs if j.summary]
         out["us_per_sample_per_trial"] = float(np.nanmedian(us)) if us and np.isfinite(us).any() else np.nan
-        fits = [_nan(j.summary.get("fit_s")) for j in gjobs if j.summary]
-        out["fit_s_max"] = float(np.nanmax(fits)) if fits and np.isfinite(fits).any() else np.nan
         for kind in LEAK_KINDS:
             fk = f[f["fault_kind"] == kind] if len(f) else f
             if len(fk):
@@ -492,7 +511,9 @@ def to_markdown(board: Leaderboard, title: str | None = None, heading: str = "##
     lines.append(f"{len(board.jobs)} jobs ({n_err} error, "
                  f"{int((board.jobs['status'] == 'diverged').sum())} with diverged trials); "
                  f"headline figures pool all fault cases of the sweep; a method's healthy trials are "
-                 f"shared by its jobs and counted once; [95% bootstrap intervals over trials].")
+                 f"shared by its jobs and counted once; [95% percentile-bootstrap intervals over "
+                 f"trials: [p, p] when every trial agrees, e.g. no false alarm in n trials, which "
+                 f"only bounds the rate below about 3/n].")
     lines.append("")
     extra = board.varying
     kinds = [k for k in LEAK_KINDS if (c["fault_kind"] == k).any()] if len(c) else []
@@ -554,7 +575,7 @@ def to_markdown(board: Leaderboard, title: str | None = None, heading: str = "##
     if board.ignored_dirs:
         lines += [f"{len(board.ignored_dirs)} other directories in the sweep directory are not jobs of "
                   f"this sweep and were ignored.", ""]
-    return "\n".join(lines)
+    return "\n".join(lines).rstrip() + "\n"
 
 
 def _short(kind: str) -> str:

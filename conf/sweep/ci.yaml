@@ -3,6 +3,9 @@
 # conf/method/), two short trials per case, two fault cases, tiny calibration.
 # `python -m benchmark sweep=ci` (no -m needed); the leaderboard is printed at the end and the
 # process exits with status 1 if any job errored.
+defaults:
+  - override /fault: external_1  # a leak in the base config, so fault.* overrides apply; the grid picks each
+
 hydra:
   mode: MULTIRUN
   sweep:
@@ -14,16 +17,13 @@ hydra:
         exclude_keys: [sweep]
   sweeper:
     params:
-      method: ekf,ekf_paper
+      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
       fault: external_1,internal
       fault.level: low
-trials: 2
-calibration_trials: 8
+trials: 2                # faulty and healthy trials per case
+calibration_trials: 8    # thresholds extrapolated from 8 x 22 s of healthy operation: a smoke test, not a result
 scenario:
-  duration_s: 16.0
-fault:
-  onset_s: 8.0
-decision:
-  window_s: 2.0
-  warmup_s: 2.0
-  reference_s: [2.0, 6.0]
+  # 32 s, not shorter: the decision windows and the onset keep their defaults (reference 4-10 s,
+  # onset 18 s, after-window 22-32 s), and a supervised method's training onsets
+  # (conf/method/mlp.yaml: training.onset_range_s [12, 30]) must fall inside the trial.
+  duration_s: 32.0

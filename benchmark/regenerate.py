@@ -1,0 +1,109 @@
+"""Regenerate committed tables: `python -m benchmark.regenerate leaderboard`.
+
+`leaderboard` runs the named sweeps (default: paper, levels, rig) with `python -m benchmark
+sweep=<name> hydra.sweep.dir=multirun/<name>` from the repository root, so a job already done
+there is skipped (its summary.json carries the same config hash) and simulated trials and
+fitted detectors come from the cache; then it writes `results/LEADERBOARD.md` (one section per
+sweep: the leaderboard's tables, stamped with the command, commit, date and package versions)
+and `results/LEADERBOARD.csv` (the method rows of every sweep, with a `sweep` column). Extra
+arguments are passed to every sweep, e.g. `hydra/launcher=joblib`. Exit status 1 if a sweep had
+a failed job (the tables are still written, with the job's status=error).
+
+`--fresh` deletes the sweep directories first: a finished job is skipped on its config hash
+alone, which does not change when code does, so final tables should be made with `--fresh`
+(the trial cache is kept; it is keyed by SIMULATOR_VERSION). `--no-run` only rebuilds the
+tables from the existing sweep directories.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from benchmark import leaderboard as LB
+from benchmark.provenance import stamp
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "results"
+DEFAULT_SWEEPS = ("paper", "levels", "rig")
+TITLES = {
+    "paper": "paper: every method x 3 leaks x Table 2's 2 levels, 20 + 20 trials per case",
+    "levels": "levels: every method x 3 leaks x 11 coefficients (1e-13 to 3e-11 m^3/(s Pa)), 20 + 20 trials per case",
+    "rig": "rig: the paper grid under rig-to-rig variability (variability=rig)",
+    "ci": "ci: every method, 2 + 2 short trials per case (a smoke test, not a result)",
+}
+
+
+def run_sweep(name: str, extra: list[str], sweep_root: Path) -> tuple[int, float]:
+    sweep_dir = sweep_root / name
+    cmd = [sys.executable, "-m", "benchmark", f"sweep={name}", f"hydra.sweep.dir={sweep_dir}", *extra]
+    print(f"regenerate: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    rc = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode
+    wall = time.perf_counter() - t0
+    print(f"regenerate: sweep={name} exited {rc} after {wall:.0f} s", file=sys.stderr, flush=True)
+    return rc, wall
+
+
+def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, run: bool = True) -> int:
+    status = 0
+    sections, tables = [], []
+    for name in sweeps:
+        if run:
+            rc, _ = run_sweep(name, extra, sweep_root)
+            if rc == 2:  # a configuration error: nothing ran
+                return 2
+            status = max(status, int(rc != 0))
+        board = LB.build(sweep_root / name)
+        if board is None:
+            continue
+        LB.write(board)
+        status = max(status, int(bool(board.failed_jobs())))
+        sections.append(LB.to_markdown(board, title=TITLES.get(name, name), heading="##"))
+        t = board.methods.copy()
+        t.insert(0, "sweep", name)
+        tables.append(t)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    head = ("# Leaderboard\n\n"
+            "Detection and isolation of leaks in the servovalve-driven cylinder (An & Sepehri 2005), "
+            "scored by `benchmark/leaderboard.py` from every job of each named sweep "
+            "(`conf/sweep/<name>.yaml`). One row per method; per-kind tables below it.\n\n"
+            + stamp(command) + "\n")
+    (out_dir / "LEADERBOARD.md").write_text(head + "\n".join(sections))
+    pd.concat(tables, ignore_index=True).to_csv(out_dir / "LEADERBOARD.csv", index=False, float_format="%.6g") \
+        if tables else None
+    print(f"wrote {out_dir}/LEADERBOARD.md, LEADERBOARD.csv", file=sys.stderr)
+    return status
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="python -m benchmark.regenerate")
+    ap.add_argument("what", choices=["leaderboard"])
+    ap.add_argument("--sweeps", default=",".join(DEFAULT_SWEEPS),
+                    help="comma-separated named sweeps (default: %(default)s)")
+    ap.add_argument("--sweep-root", default=str(ROOT / "multirun"),
+                    help="where the sweep directories are (default: multirun/ of the repository)")
+    ap.add_argument("--out", default=str(RESULTS), help="output directory (default: results/)")
+    ap.add_argument("--no-run", action="store_true", help="only rebuild from the existing sweep directories")
+    ap.add_argument("--fresh", action="store_true",
+                    help="delete the sweep directories first, so that no job is skipped (a job is "
+                         "skipped on its config hash alone, which does not see code changes)")
+    args, extra = ap.parse_known_args(argv)
+    sweeps = [s for s in args.sweeps.split(",") if s]
+    if args.fresh and not args.no_run:
+        for name in sweeps:
+            shutil.rmtree(Path(args.sweep_root) / name, ignore_errors=True)
+    # the stamp names the command that regenerates from scratch (--no-run gives the same tables)
+    command = "python -m benchmark.regenerate " + " ".join(a for a in argv if a not in ("--no-run", "--fresh"))
+    return leaderboard(sweeps, extra, Path(args.sweep_root), Path(args.out), command.strip(),
+                       run=not args.no_run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

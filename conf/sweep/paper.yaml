@@ -1,0 +1,25 @@
+# @package _global_
+# The paper's grid: every method (tests/benchmark/test_sweeps.py checks this list against
+# conf/method/) x the three leaks x Table 2's two levels, 20 faulty + 20 healthy trials per
+# case (the healthy trials are the same in every case, shared by seed). One job per
+# (method, fault, level); `python -m benchmark sweep=paper` (no -m needed) writes
+# multirun/paper/<overrides>/ and multirun/paper/leaderboard.{csv,md}.
+defaults:
+  - override /fault: external_1  # a leak in the base config, so fault.* overrides apply; the grid picks each
+
+hydra:
+  mode: MULTIRUN
+  sweep:
+    dir: multirun/paper
+    subdir: ${hydra.job.override_dirname}  # no job number: a job keeps its directory when the grid grows
+  job:
+    config:
+      override_dirname:
+        exclude_keys: [sweep]
+  sweeper:
+    params:
+      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      fault: external_1,external_2,internal
+      fault.level: low,high
+trials: 20
+figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at them

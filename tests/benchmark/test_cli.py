@@ -1,0 +1,63 @@
+"""The command line's up-front validation: unknown names give one line naming them, exit status
+2 and no file; named sweeps and launcher overrides validate."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from benchmark.cli import validate
+from datasets.errors import ConfigError
+
+
+def run(args, cwd):
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args", [
+    ["method=nope"],
+    ["fault=nope"],
+    ["sweep=nope"],
+    ["-m", "method=ekf,nope"],
+    ["-m", "fault=internal,nope"],
+    ["sweep=ci", "method=ekf,nope"],
+    ["sweep=paper", "fault=nope"],
+])
+def test_unknown_name_is_one_line_exit_2_no_file(tmp_path, args):
+    r = run(args, tmp_path)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "nope" in lines[0], r.stderr
+    group = next(a for a in args if "nope" in a).split("=")[0]
+    assert f"unknown {group}" in lines[0]
+    assert list(tmp_path.iterdir()) == []  # no Hydra job or sweep directory
+
+
+def test_bad_value_inside_a_named_sweep_names_the_key(tmp_path):
+    r = run(["sweep=ci", "fault.onset_s=3"], tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "fault.onset_s=3" in lines[0], r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local", "submitit_slurm"])
+def test_launcher_overrides_are_accepted(launcher):
+    validate(["sweep=ci", f"hydra/launcher={launcher}", "hydra.launcher.timeout_min=5"])
+
+
+@pytest.mark.parametrize("args", [
+    ["sweep=paper", "method=ekf"],            # a command-line axis replaces the sweep's
+    ["sweep=paper", "fault.level=high"],      # fault.* keys apply under a named sweep
+    ["sweep=levels", "fault=internal", "fault.coefficient=1e-12,2e-12"],
+    ["-m", "method=ekf,ekf_paper", "fault=internal", "trials=2"],
+])
+def test_sweep_restrictions_validate(args):
+    validate(args)
+
+
+def test_command_line_axis_is_validated_not_the_replaced_grid():
+    with pytest.raises(ConfigError, match="fault.coefficient=-1"):
+        validate(["sweep=levels", "fault.coefficient=-1"])
