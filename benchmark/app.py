@@ -27,6 +27,22 @@ def hydra_entry(cfg: DictConfig):
         from benchmark.tasks.export import run_export
 
         return run_export(job)
+    if job.task == "monitor":  # issue 11
+        from benchmark.tasks.monitor import run_monitor
+
+        try:
+            return run_monitor(job)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+    if job.task == "identify":  # issue 11
+        from benchmark.tasks.identify import run_identify
+
+        try:
+            return run_identify(job)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
     from benchmark.tasks.evaluate import run_evaluate
 
     return run_evaluate(job, choices, HydraConfig.get())

@@ -26,6 +26,11 @@
   limit-cycle plant: reported, not gated); `ref_cpu_s_*` the reference's cost; the gate:
   `gate_rms_p_pa` (5e3) and `gate_max_x_m` (1e-5).
 
+`measure_conditions()` (issue 10): `cpu_ms_per_trial_default` and, for each operating-condition
+axis on (one at a time, the conf/ defaults of its group), `cpu_ms_per_trial_<axis>=<kind>` and
+its ratio to the default `ratio_<axis>=<kind>` (target `target_condition_ratio`, 1.2); the same
+best-of-n protocol as `cpu_ms_per_trial`.
+
 Reports, never asserts. The reference costs about 30-40 s of CPU per 40 s trajectory.
 """
 from __future__ import annotations
@@ -171,6 +176,47 @@ def measure(n_cpu_trials: int = 3, substeps=SUBSTEPS, accuracy: bool = True,
     return out
 
 
+TARGET_CONDITION_RATIO = 1.2
+
+
+def condition_cases() -> dict:
+    """'<axis>=<kind>' -> Conditions with that one axis on, with its conf/<axis>/<kind>.yaml values."""
+    from omegaconf import OmegaConf
+
+    from datasets.conditions import conditions_from_config
+    from datasets.plant import CONF_DIR
+
+    cases = {}
+    for axis, kinds in (("load", ("spring", "mass", "force")), ("control", ("position",)),
+                        ("drift", ("thermal",)), ("confounder", ("sensor_bias", "supply_drop"))):
+        for kind in kinds:
+            data = OmegaConf.to_container(OmegaConf.load(CONF_DIR / axis / f"{kind}.yaml"))
+            if axis == "confounder" and data.get("onset_s") is None:
+                data["onset_s"] = 18.0
+            cases[f"{axis}={kind}"] = conditions_from_config({axis: data})
+    return cases
+
+
+def measure_conditions(n_cpu_trials: int = 5) -> dict:
+    from datasets.plant import load_plant
+    from datasets.scenario import Scenario
+
+    default = Scenario(load_plant("paper_stable"))
+    out = {"target_condition_ratio": TARGET_CONDITION_RATIO,
+           "cpu_ms_per_trial_default": _simulate_cpu_ms(default, n_cpu_trials)}
+    for name, cond in condition_cases().items():
+        ms = _simulate_cpu_ms(dataclasses.replace(default, conditions=cond), n_cpu_trials)
+        out[f"cpu_ms_per_trial_{name}"] = ms
+        out[f"ratio_{name}"] = ms / out["cpu_ms_per_trial_default"]
+    return out
+
+
 if __name__ == "__main__":
+    import sys
+
+    if "--conditions" in sys.argv[1:]:
+        for key, value in measure_conditions().items():
+            print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+        raise SystemExit(0)
     for key, value in measure().items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")

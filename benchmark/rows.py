@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from datasets.faults import KINDS
+from datasets.faults import ALL_KINDS, CONFOUNDER_KINDS, KINDS
 
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
            "coefficient_m3pspa", "mean_leak_lpm", "seed", "role", "index", "onset_s",
@@ -32,7 +32,7 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, warmup_s: float,
     duration = float(t_s[-1] + batch.dt_s)
     onset = tr["onset_s"].to_numpy(dtype=np.float64)
     healthy = np.isnan(onset)
-    true_code = np.array([KINDS.index(x) for x in tr["fault_kind"]])
+    true_code = np.array([ALL_KINDS.index(x) for x in tr["fault_kind"]])
     first_any = M.first_alarm_time(det.alarm, t_s, hold, t_from=warmup_s)
     first_after = M.first_alarm_time(det.alarm, t_s, hold, t_from=onset)
     delay = M.detection_delay(first_after, onset)
@@ -76,11 +76,14 @@ def _flag(col) -> np.ndarray:
 def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
     """The aggregates of `summary.json` over one job's rows (faulty and healthy trials)."""
     healthy = rows["fault_kind"].to_numpy() == "none"
-    faulty = ~healthy
+    # A confounder (a non-leak fault, codes >= 4) is neither healthy nor a leak: its alarms are
+    # confounder alarms and a leak isolated on it is a false isolation, never a detection.
+    confounded = np.isin(rows["fault_kind"].to_numpy(), CONFOUNDER_KINDS)
+    faulty = ~healthy & ~confounded
     det = _flag(rows["detected"])
     fa = _flag(rows["false_alarm"])
     early = _flag(rows["early_alarm"])
-    true_code = np.array([KINDS.index(x) for x in rows["fault_kind"]])
+    true_code = np.array([ALL_KINDS.index(x) for x in rows["fault_kind"]])
     iso_code = np.array([KINDS.index(x) if x else -1 for x in rows["isolated_kind"].fillna("")])
     delays = rows["detection_delay_s"].to_numpy(float)[faulty & det]
     n_h = int(healthy.sum())
@@ -98,4 +101,8 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
         "mean_change_p1_pa": float(np.nanmean(rows["change_p1_pa"][faulty])) if faulty.any() else None,
         "mean_change_p2_pa": float(np.nanmean(rows["change_p2_pa"][faulty])) if faulty.any() else None,
     }
+    if confounded.any():  # issue 10
+        out["n_confounded"] = int(confounded.sum())
+        out["confounder_alarm_rate"] = float(det[confounded].mean())
+        out["false_isolation_rate"] = float((iso_code[confounded] >= 1).mean())
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}

@@ -7,6 +7,10 @@ defaults:
   - signal: sine
   - noise: default
   - variability: paper
+  - load: none          # operating conditions (datasets.conditions): none leaves trials as the paper's
+  - control: open
+  - drift: none
+  - confounder: none    # a non-leak fault, with fault=none
   - method: ekf
   - decision: ma
   - metrics: default
@@ -20,10 +24,21 @@ calibration_trials: 500 # healthy trials the thresholds are calibrated on (about
 out: null               # export: the output file (.parquet or .csv)
 cache_dir: null         # null: $LEAKBENCH_CACHE or ~/.cache/leakbench
 progress: true          # progress lines on stderr during long work
+figures: true           # evaluate: paper-style PNGs in the job's figures/ (named sweeps turn them off)
+# issue 11: your own rig (datasets/recordings.py documents the recording format)
+data: null              # evaluate/identify on these recordings (.csv/.parquet; a list [a.csv,b.csv] for several)
+calibration_data: null  # healthy recordings to calibrate on (null: simulated healthy trials of the plant)
+plant_file: null        # a plant YAML outside conf/plant (Hydra's plant= group takes names only)
+detector: null          # monitor: the fitted detector (.npz written by task=evaluate)
+follow: null            # monitor: follow this growing CSV file instead of reading stdin
 
 hydra:
   job:
     chdir: false
+    config:
+      override_dirname:
+        # paths would nest the run directory; the job's config records them
+        exclude_keys: [data, calibration_data, plant_file, detector, follow, out, cache_dir]
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
   sweep:

@@ -18,6 +18,11 @@ from .errors import ConfigError
 
 KINDS = ("none", "external_1", "external_2", "internal")
 CODES = {k: i for i, k in enumerate(KINDS)}
+# Faults that are not leaks (datasets.conditions.Confounder): codes after the leak codes; they
+# never count as a detection or a correct isolation (benchmark.metrics: codes >= 4).
+CONFOUNDER_KINDS = ("sensor_bias", "supply_drop")
+ALL_KINDS = KINDS + CONFOUNDER_KINDS
+CODES.update({k: len(KINDS) + i for i, k in enumerate(CONFOUNDER_KINDS)})
 PROFILES = ("step", "ramp")
 LAWS = ("laminar", "orifice")
 

@@ -28,9 +28,18 @@ import numpy as np
 from numba import njit, prange
 
 # Per-trial parameter vector layout (float64), filled by `datasets.simulator.pack_params`.
+# P_KL, P_XL0, P_FEXT: an external load on the ram the detectors do not know (datasets.conditions):
+# F_load = P_FEXT - P_KL * (x - P_XL0) (N); all zero by default, which adds an exact 0.0.
 P_A, P_M, P_XMIN, P_XMAX, P_D, P_FSL, P_FST, P_ASTR, P_KSP, P_WN, P_DM, P_V10, P_V20, P_PS, P_PE, \
-    P_BETA, P_KV = range(17)
-N_PARAMS = 17
+    P_BETA, P_KV, P_KL, P_XL0, P_FEXT = range(20)
+N_PARAMS = 20
+# Controller vector of `simulate_trial_cl` (datasets.conditions.Control): on (0/1), kp (V/m),
+# ki (V/(m s)), u limit (V), encoder step (m) of the measured position the loop closes on.
+C_ON, C_KP, C_KI, C_ULIM, C_ENC = range(5)
+N_CTRL = 5
+# Per-sample schedule rows of `simulate_trial_cl` (held over each sample period): the load
+# force P_FEXT (N), supply pressure P_PS (Pa), bulk modulus P_BETA (Pa).
+S_FEXT, S_PS, S_BETA = range(3)
 # Leak table layout (per trial, per leak): kind code, coefficient, onset, profile (0 step,
 # 1 ramp), ramp_s, law (0 laminar, 1 orifice), sqrt(orifice_dp_pa).
 L_KIND, L_COEF, L_ONSET, L_PROFILE, L_RAMP, L_LAW, L_SQDP = range(7)
@@ -78,6 +87,12 @@ def leak_flows(y, t, t_on, P, leaks, out):
 
 
 @njit(cache=True)
+def drive_force(y, P):
+    """The force driving the ram, f_a = A (p1 - p2) + the external load F_load (N)."""
+    return P[P_A] * (y[2] - y[3]) + (P[P_FEXT] - P[P_KL] * (y[4] - P[P_XL0]))
+
+
+@njit(cache=True)
 def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
     """dy/dt of the truth model (PAPER_NOTES section 1) for friction mode `mode`."""
     xsp = y[0]
@@ -114,7 +129,7 @@ def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
         fsl = P[P_FSL]
         fc = (fsl + (fst - fsl) * math.exp(-abs(v) / P[P_ASTR])) * s + P[P_D] * v
         dy[4] = v
-        dy[5] = (A * (p1 - p2) - fc) / P[P_M]
+        dy[5] = (drive_force(y, P) - fc) / P[P_M]
 
 
 @njit(cache=True)
@@ -176,12 +191,6 @@ def pressure_stiffness(y, P, leaks):
     V1 = P[P_V10] + A * (y[4] - P[P_XMIN])
     V2 = P[P_V20] + A * (P[P_XMAX] - y[4])
     return P[P_BETA] * max(g1 / V1, g2 / V2)
-
-
-@njit(cache=True)
-def drive_force(y, P):
-    """The hydraulic force on the ram, f_a = A (p1 - p2) (N)."""
-    return P[P_A] * (y[2] - y[3])
 
 
 @njit(cache=True)
@@ -281,6 +290,49 @@ def advance(y, mode, stop, u, t, h, P, leaks, w):
 
 
 @njit(cache=True)
+def step_sample(y, mode, stop, uk, t0, dt, nsub, P, leaks, w, first_contact):
+    """Advance y over one sample period [t0, t0 + dt) with input uk held; returns (mode, stop,
+    first_contact)."""
+    hs = dt / nsub
+    for s in range(nsub):
+        ts = t0 + s * hs
+        te = ts + hs
+        t = ts
+        while t < te - 1e-13:
+            # A leak onset inside the sub-step ends the segment there.
+            seg_end = te
+            for j in range(leaks.shape[0]):
+                on = leaks[j, L_ONSET]
+                if leaks[j, L_KIND] != 0.0 and t + 1e-12 < on < seg_end - 1e-12:
+                    seg_end = on
+            h = seg_end - t
+            lam = pressure_stiffness(y, P, leaks)
+            m = 1
+            if lam * h > RK4_STABLE:
+                m = min(MAX_SUBCYCLE, int(math.ceil(lam * h / RK4_STABLE)))
+            hh = h / m
+            for i in range(m):
+                mode, stop, c = advance(y, mode, stop, uk, t + i * hh, hh, P, leaks, w)
+                if c >= 0.0 and first_contact != first_contact:
+                    first_contact = c
+            t = seg_end
+    return mode, stop, first_contact
+
+
+@njit(cache=True)
+def _record(y, t0, k, P, leaks, ql, rec, flows):
+    rec[0, k] = y[0]
+    rec[1, k] = y[2]
+    rec[2, k] = y[3]
+    rec[3, k] = y[4]
+    rec[4, k] = y[5]
+    leak_flows(y, t0, t0, P, leaks, ql)
+    flows[0, k] = ql[0]
+    flows[1, k] = ql[1]
+    flows[2, k] = ql[2]
+
+
+@njit(cache=True)
 def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
     """Integrate one trial. rec (5, n): xsp, p1, p2, x, v at each sample time t_k = k*dt;
     flows (3, n): q_el1, q_el2, q_i at t_k; state (2,): first end-stop contact time (s, or NaN)
@@ -297,40 +349,67 @@ def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
     nsub = max(1, int(math.ceil(dt / h_max - 1e-9)))
     for k in range(n):
         t0 = k * dt
-        rec[0, k] = y[0]
-        rec[1, k] = y[2]
-        rec[2, k] = y[3]
-        rec[3, k] = y[4]
-        rec[4, k] = y[5]
-        leak_flows(y, t0, t0, P, leaks, ql)
-        flows[0, k] = ql[0]
-        flows[1, k] = ql[1]
-        flows[2, k] = ql[2]
+        _record(y, t0, k, P, leaks, ql, rec, flows)
         if k == n - 1:
             break
-        hs = dt / nsub
-        for s in range(nsub):
-            ts = t0 + s * hs
-            te = ts + hs
-            t = ts
-            while t < te - 1e-13:
-                # A leak onset inside the sub-step ends the segment there.
-                seg_end = te
-                for j in range(leaks.shape[0]):
-                    on = leaks[j, L_ONSET]
-                    if leaks[j, L_KIND] != 0.0 and t + 1e-12 < on < seg_end - 1e-12:
-                        seg_end = on
-                h = seg_end - t
-                lam = pressure_stiffness(y, P, leaks)
-                m = 1
-                if lam * h > RK4_STABLE:
-                    m = min(MAX_SUBCYCLE, int(math.ceil(lam * h / RK4_STABLE)))
-                hh = h / m
-                for i in range(m):
-                    mode, stop, c = advance(y, mode, stop, u[k], t + i * hh, hh, P, leaks, w)
-                    if c >= 0.0 and first_contact != first_contact:
-                        first_contact = c
-                t = seg_end
+        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, w,
+                                                first_contact)
+    state[0] = first_contact
+
+
+@njit(cache=True)
+def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, state):
+    """`simulate_trial` under operating conditions (datasets.conditions): before each sample
+    period the schedule `sched` (3, n) sets the load force, supply pressure and bulk modulus
+    (P is modified: pass a copy), and with ctrl[C_ON] a position loop sets the input from the
+    measured (encoder-quantised) position x_m(t_k):
+
+        e_k = ref_k - x_m(t_k);  u_k = clip(kp e_k + ki I_k, +-u_lim),  I_{k+1} = I_k + e_k dt
+
+    (the integral is frozen while the output is saturated in the direction of e_k: anti-windup).
+    The input actually applied is written to u[k] (what the detectors see as u_v); with the loop
+    off u is the open-loop input and ref is ignored."""
+    n = u.shape[0]
+    y = y0.copy()
+    w = np.empty((10, 6))
+    ql = np.empty(3)
+    mode = 0
+    stop = 0
+    if y[5] != 0.0:
+        mode = 1 if y[5] > 0.0 else -1
+    first_contact = np.nan
+    nsub = max(1, int(math.ceil(dt / h_max - 1e-9)))
+    integ = 0.0
+    closed = ctrl[C_ON] != 0.0
+    enc = ctrl[C_ENC]
+    ulim = ctrl[C_ULIM]
+    for k in range(n):
+        t0 = k * dt
+        P[P_FEXT] = sched[S_FEXT, k]
+        P[P_PS] = sched[S_PS, k]
+        P[P_BETA] = sched[S_BETA, k]
+        _record(y, t0, k, P, leaks, ql, rec, flows)
+        if closed:
+            xm = y[4]
+            if enc > 0.0:
+                xm = np.rint(xm / enc) * enc
+            e = ref[k] - xm
+            uc = ctrl[C_KP] * e + ctrl[C_KI] * integ
+            if uc > ulim:
+                uc = ulim
+                if e < 0.0:
+                    integ += e * dt
+            elif uc < -ulim:
+                uc = -ulim
+                if e > 0.0:
+                    integ += e * dt
+            else:
+                integ += e * dt
+            u[k] = uc
+        if k == n - 1:
+            break
+        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, w,
+                                                first_contact)
     state[0] = first_contact
 
 
@@ -340,3 +419,12 @@ def simulate_batch(u, dt, h_max, P, leaks, y0, rec, flows, state):
     leaks (k, L, N_LEAKF), y0 (k, 6); outputs rec (k, 5, n), flows (k, 3, n), state (k, 2)."""
     for i in prange(u.shape[0]):
         simulate_trial(u[i], dt, h_max, P[i], leaks[i], y0[i], rec[i], flows[i], state[i])
+
+
+@njit(parallel=True, cache=True)
+def simulate_batch_cl(u, ref, ctrl, schedule, dt, h_max, P, leaks, y0, rec, flows, state):
+    """`simulate_trial_cl` for every trial: as `simulate_batch` plus ref (k, n), ctrl (k, N_CTRL),
+    schedule (k, 3, n); u is overwritten with the applied input in closed loop."""
+    for i in prange(u.shape[0]):
+        simulate_trial_cl(u[i], ref[i], ctrl[i], schedule[i], dt, h_max, P[i], leaks[i], y0[i],
+                          rec[i], flows[i], state[i])

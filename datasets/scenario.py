@@ -10,6 +10,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 
+from .conditions import Conditions
 from .errors import ConfigError
 from .faults import Leak
 from .plant import PlantParams
@@ -63,7 +64,8 @@ class Scenario:
 
     duration_s, sample_rate_hz: the trial length (s) and sampling (Hz); substep_s: the
     integrator's largest sub-step (s); x0_m: nominal start position (m); signal: the input's
-    kind and parameters (a tuple of (name, value) pairs, so the scenario is hashable).
+    kind and parameters (a tuple of (name, value) pairs, so the scenario is hashable);
+    conditions: the operating-condition axes (datasets.conditions; default: all off).
     """
 
     plant: PlantParams
@@ -76,6 +78,7 @@ class Scenario:
     noise: Noise = field(default_factory=Noise)
     variability: Variability = field(default_factory=Variability)
     leaks: tuple = ()
+    conditions: Conditions = field(default_factory=Conditions)
 
     def __post_init__(self):
         object.__setattr__(self, "duration_s", _finite("scenario.duration_s", self.duration_s, positive=True))
@@ -95,6 +98,14 @@ class Scenario:
             if lk.onset_s >= self.duration_s:
                 raise ConfigError("fault.onset_s", lk.onset_s, f"must be < scenario.duration_s={self.duration_s}")
         object.__setattr__(self, "leaks", leaks)
+        if not isinstance(self.conditions, Conditions):
+            raise TypeError("Scenario.conditions is a datasets.conditions.Conditions")
+        cf = self.conditions.confounder
+        if cf.kind != "none":
+            if leaks:
+                raise ConfigError("confounder", cf.kind, "is used with fault=none (a trial has one fault)")
+            if cf.onset_s is not None and cf.onset_s >= self.duration_s:
+                raise ConfigError("confounder.onset_s", cf.onset_s, f"must be < scenario.duration_s={self.duration_s}")
         object.__setattr__(self, "signal_params", tuple(sorted((str(k), float(v)) for k, v in dict(self.signal_params).items())))
 
     @property
@@ -108,6 +119,9 @@ class Scenario:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["signal_params"] = dict(self.signal_params)
+        if self.conditions.is_default:
+            # the default conditions leave trials bit-identical: keep the cache key unchanged
+            del d["conditions"]
         return d
 
     def canonical_json(self) -> str:

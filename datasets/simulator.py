@@ -3,7 +3,10 @@
 Trial i of role r under seed s draws everything random from `SeedSequence([s, r, i])`, spawned
 into three independent streams: plant deviations, input (for `signal=random`), sensor noise. So
 trial i has the same deviations and noise whatever its fault kind, level or input (common random
-numbers), and `variability=none` changes only the noise between seeds.
+numbers), and `variability=none` changes only the noise between seeds. Operating conditions
+(`datasets.conditions`: load, control, drift, confounder) draw from a fourth child of the same
+SeedSequence (`condition_stream`), leaving the first three unchanged; with all of them off a
+trial takes exactly the original kernel path (bit-identical, same cache key).
 """
 from __future__ import annotations
 
@@ -44,6 +47,9 @@ def pack_params(p: PlantParams, beta=None, ps=None, friction=1.0) -> np.ndarray:
     P[K.P_PE] = p.pe_pa
     P[K.P_BETA] = p.beta_pa if beta is None else beta
     P[K.P_KV] = p.valve_coeff
+    P[K.P_KL] = 0.0    # no external load (datasets.conditions sets these)
+    P[K.P_XL0] = 0.0
+    P[K.P_FEXT] = 0.0
     return P
 
 
@@ -67,6 +73,25 @@ def trial_streams(seed: int, role: int, index: int):
     return [np.random.default_rng(s) for s in ss.spawn(3)]
 
 
+def condition_stream(seed: int, role: int, index: int):
+    """The trial's fourth generator, for its operating conditions (datasets.conditions): the
+    fourth child of the same SeedSequence (children are keyed by their index, so the first three
+    are exactly `trial_streams`'s and adding this stream changes none of them)."""
+    ss = np.random.SeedSequence([int(seed), int(role), int(index)])
+    return np.random.default_rng(ss.spawn(4)[3])
+
+
+CONFOUNDER_DEFAULT_ONSET_S = 18.0  # a Confounder without onset_s (build_job sets fault.onset_s)
+
+
+def confounder_onset(scenario: Scenario):
+    """The confounder's onset (s), or None without one."""
+    cf = scenario.conditions.confounder
+    if cf.kind == "none":
+        return None
+    return CONFOUNDER_DEFAULT_ONSET_S if cf.onset_s is None else cf.onset_s
+
+
 def draw_deviations(scenario: Scenario, rng) -> dict:
     """Plant deviations of one trial: four uniforms on [-1, 1] always drawn (so spreads of zero
     leave the noise stream untouched), scaled by the scenario's spreads."""
@@ -84,6 +109,9 @@ def draw_deviations(scenario: Scenario, rng) -> dict:
 def _label(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
     """Label codes per sample: the kind of the earliest-onset leak from its onset on, else 0."""
     lab = np.zeros(t_s.shape[0], dtype=np.int8)
+    cf_onset = confounder_onset(scenario)
+    if cf_onset is not None:
+        lab[t_s >= cf_onset] = scenario.conditions.confounder.code
     if scenario.leaks:
         first = min(scenario.leaks, key=lambda lk: lk.onset_s)
         lab[t_s >= first.onset_s] = first.code
@@ -129,6 +157,14 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     rows = []
     noise_rngs = []
     signal_params = dict(scenario.signal_params)
+    cond = scenario.conditions
+    on = not cond.is_default
+    if on:  # operating conditions (datasets.conditions): the kernel's per-sample path
+        from .conditions import realise
+        ref = np.zeros((k, n))
+        ctrl = np.zeros((k, K.N_CTRL))
+        sched = np.empty((k, 3, n))
+        cf_onset = confounder_onset(scenario)
     for j, idx in enumerate(indices):
         r_dev, r_in, r_noise = trial_streams(seed, role, idx)
         dev = draw_deviations(scenario, r_dev)
@@ -138,10 +174,18 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         u[j] = make_input(scenario.signal_kind, signal_params, t_s, r_in)
         noise_rngs.append(r_noise)
         rows.append({"seed": int(seed), "role": int(role), "index": idx, **dev})
+        if on:
+            ref[j], ctrl[j], sched[j], extra = realise(cond, scenario, dev, P[j], t_s,
+                                                       condition_stream(seed, role, idx),
+                                                       cf_onset if cf_onset is not None else np.inf)
+            rows[-1].update(extra)
     rec = np.empty((k, 5, n))
     flows = np.empty((k, 3, n))
     state = np.empty((k, 2))
-    K.simulate_batch(u, dt, scenario.substep_s, P, leaks, y0, rec, flows, state)
+    if on:
+        K.simulate_batch_cl(u, ref, ctrl, sched, dt, scenario.substep_s, P, leaks, y0, rec, flows, state)
+    else:
+        K.simulate_batch(u, dt, scenario.substep_s, P, leaks, y0, rec, flows, state)
 
     noise = scenario.noise
     x_m = np.empty((k, n), dtype=np.float32)
@@ -151,6 +195,8 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         e = noise_rngs[j].standard_normal((2, n)) * noise.pressure_sigma_pa
         p1[j] = rec[j, 1] + e[0]
         p2[j] = rec[j, 2] + e[1]
+        if on and cond.confounder.kind == "sensor_bias":  # the transducer, not the chamber
+            (p1 if cond.confounder.chamber == 1 else p2)[j, t_s >= cf_onset] += cond.confounder.offset_pa
         x = rec[j, 3]
         x_m[j] = np.round(x / noise.encoder_step_m) * noise.encoder_step_m if noise.encoder_step_m > 0 else x
 
@@ -159,11 +205,12 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     qsum = np.abs(flows).sum(axis=1)
     after = t_s >= first.onset_s if first is not None else np.zeros(n, bool)
     mean_lpm = qsum[:, after].mean(axis=1) * M3PS_TO_LPM if after.any() else np.zeros(k)
+    cf_kind = cond.confounder.kind
     for j, row in enumerate(rows):
         row.update({
-            "fault_kind": first.kind if first else "none",
+            "fault_kind": first.kind if first else cf_kind,
             "coefficient_m3pspa": first.coefficient_m3pspa if first else 0.0,
-            "onset_s": first.onset_s if first else np.nan,
+            "onset_s": first.onset_s if first else (cf_onset if on and cf_kind != "none" else np.nan),
             "profile": first.profile if first else "",
             "law": first.law if first else "",
             "n_leaks": len(scenario.leaks),

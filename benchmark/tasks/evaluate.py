@@ -24,8 +24,23 @@ from datasets.cache import TrialCache
 from datasets.simulator import simulate
 
 
+def code_digest() -> str:
+    """sha256 of the project's Python sources (benchmark/, datasets/, methods/)."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parents[2]
+    for pkg in ("benchmark", "datasets", "methods"):
+        for f in sorted((root / pkg).rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def config_hash(raw: dict) -> str:
-    return hashlib.sha256(json.dumps(raw, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+    """The job's identity: its resolved config and the code that runs it, so a finished job is
+    skipped on a re-run only when neither changed."""
+    h = hashlib.sha256(json.dumps(raw, sort_keys=True, default=repr).encode())
+    h.update(code_digest().encode())
+    return h.hexdigest()[:16]
 
 
 def _safe_run(detector, data):
@@ -59,8 +74,15 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
     """Calibrate (or load) the job's detector, run it on N faulty (role 2) and N healthy (role 5)
     evaluation trials, and score every trial."""
     cache = cache if cache is not None else TrialCache(job.cache_dir)
+    if getattr(job, "data", ()):  # issue 11: the user's recordings
+        from benchmark.tasks.recorded import evaluate_recordings
+
+        return evaluate_recordings(job, choices, cache)
     detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
     fault_kind = job.fault.get("kind", "none")
+    confounder = job.scenario.conditions.confounder  # issue 10: a non-leak fault (fault=none)
+    if confounder.kind != "none":
+        fault_kind = confounder.kind
     parts = []
     if fault_kind != "none":
         parts.append(simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), cache=cache))
@@ -75,11 +97,13 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
     warmup = float(rule.get("warmup_s", 0.0))
     ref = rule.get("reference_s") or [0.0, 0.0]
     nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
+    if confounder.kind != "none":
+        nominal_onset = confounder.onset_s
     labels = {"method": detector.name, "plant": choices.get("plant", job.plant.name),
               "variability": choices.get("variability", "custom"),
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
-              "conditions": "default", "level": job.level}
+              "conditions": job.scenario.conditions.label, "level": job.level}
     rows = trial_rows(det, batch, labels, job.metrics, warmup, float(ref[0]), nominal_onset)
     # A rule cannot alarm before its reference window is complete (methods.decision), so the
     # monitored healthy time per trial starts at max(warm-up, reference end).
@@ -111,13 +135,27 @@ def run_evaluate(job, choices: dict, hydra_cfg):
     out_dir.mkdir(parents=True, exist_ok=True)
     ev.rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
     shutil.copyfile(ev.state_path, out_dir / "detector.npz")
-    figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {}, job.metrics)
+    write_detector_json(job, out_dir / "detector.json")
+    if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
+        from benchmark.tasks.recorded import write_timelines
+
+        write_timelines(ev, out_dir)
+    if job.raw.get("figures", True):
+        figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {}, job.metrics)
     tmp = summary_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(ev.summary, indent=2, default=str))
     tmp.replace(summary_path)  # written last: its presence marks a finished job
     print_summary(ev.summary, ev.rows)
     print(f"wrote {out_dir}/trials.csv, summary.json, figures/", file=sys.stderr)
     return ev.summary
+
+
+def write_detector_json(job, path: Path) -> None:
+    """What rebuilds `detector.npz` into a detector (task=monitor): the method and decision
+    config, the plant and the sample rate."""
+    path.write_text(json.dumps({"method": job.method, "decision": job.decision,
+                                "plant": job.plant.to_dict(),
+                                "sample_rate_hz": job.scenario.sample_rate_hz}, indent=2, default=str))
 
 
 def _fmt(v, scale=1.0, digits=3):

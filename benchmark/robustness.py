@@ -1,0 +1,208 @@
+"""The robustness table (issue 10): every method under each operating condition.
+
+    python -m benchmark.robustness                 # run the sweeps, then write the table
+    python -m benchmark.robustness --table-only    # rebuild the table from multirun/robustness
+
+runs `sweep=robustness` (conf/sweep/robustness.yaml) once per condition in `CONDITIONS`, each
+time for the leak grid (every method x every leak at the low level, with its healthy trials) and
+for the confounder grid (`fault=none confounder=sensor_bias,supply_drop`), into
+multirun/robustness/, then reads every job's trials.csv and writes results/ROBUSTNESS.csv and
+results/ROBUSTNESS.md.
+
+Metrics per method and condition, each with a 95 % percentile bootstrap interval
+(`benchmark.metrics.bootstrap_ci`, over trials) and its change from the `default` condition
+(bootstrap interval of the difference, the two sets of trials resampled independently):
+
+- detection_rate: leak trials with a counted alarm after the onset;
+- false_alarm_rate: healthy trials with a counted alarm after the warm-up;
+- isolation_accuracy: detected leak trials whose majority isolated kind is the true kind;
+- confounder_alarm_rate: confounder trials (sensor_bias, supply_drop) with an alarm after its
+  onset; never a detection;
+- false_isolation_rate: confounder trials on which a leak kind was isolated (never correct).
+
+Healthy trials are the same in every job of a method and condition (same seeds, same
+calibration), so they are counted once.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchmark import metrics as M
+from datasets.faults import CONFOUNDER_KINDS
+
+ROOT = Path(__file__).resolve().parent.parent
+SWEEP_DIR = ROOT / "multirun" / "robustness"
+RESULTS = ROOT / "results"
+# condition label (the trials' `conditions` column) -> its overrides
+CONDITIONS = {
+    "default": [],
+    "load=spring": ["load=spring"],
+    "load=mass": ["load=mass"],
+    "load=force": ["load=force"],
+    "control=position": ["control=position"],
+    "drift=thermal": ["drift=thermal"],
+}
+CONFOUNDER_GRID = ["fault=none", "confounder=" + ",".join(CONFOUNDER_KINDS)]
+LEAK_KINDS = ("external_1", "external_2", "internal")
+METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confounder_alarm_rate",
+           "false_isolation_rate")
+N_BOOT = 2000
+
+
+def commands(conditions=None, extra=()) -> list[list[str]]:
+    """The `python -m benchmark` argument lists the full table needs (two per condition)."""
+    out = []
+    for name in (conditions or CONDITIONS):
+        base = ["sweep=robustness", *CONDITIONS[name], *extra]
+        out.append(base)
+        out.append(base + CONFOUNDER_GRID)
+    return out
+
+
+def run_sweeps(conditions=None, extra=(), cwd=ROOT) -> None:
+    for args in commands(conditions, extra):
+        print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
+        r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
+                           env=dict(os.environ, MPLBACKEND="Agg"))
+        if r.returncode != 0:
+            raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
+
+
+def collect(sweep_dir: Path) -> pd.DataFrame:
+    """Every job's trials.csv under sweep_dir, healthy trials once per (method, condition)."""
+    parts = [pd.read_csv(p, keep_default_na=False, na_values=[""]) for p in sorted(Path(sweep_dir).glob("**/trials.csv"))]
+    if not parts:
+        raise FileNotFoundError(f"no trials.csv under {sweep_dir}")
+    rows = pd.concat(parts, ignore_index=True)
+    healthy = rows["fault_kind"] == "none"
+    h = rows[healthy].drop_duplicates(subset=["method", "conditions", "seed", "role", "index"])
+    return pd.concat([rows[~healthy], h], ignore_index=True)
+
+
+def _flag(col) -> np.ndarray:
+    def one(v):
+        if isinstance(v, str):
+            return v.strip().lower() == "true"
+        return bool(v) if v is not None and v == v else False
+    return np.array([one(v) for v in col], dtype=bool)
+
+
+def trial_values(rows: pd.DataFrame) -> dict:
+    """metric -> 0/1 per-trial values (the trials each metric is a rate over)."""
+    kind = rows["fault_kind"].to_numpy()
+    iso = rows["isolated_kind"].fillna("").astype(str).to_numpy()
+    det = _flag(rows["detected"])
+    leak = np.isin(kind, LEAK_KINDS)
+    conf = np.isin(kind, CONFOUNDER_KINDS)
+    healthy = kind == "none"
+    return {
+        "detection_rate": det[leak].astype(float),
+        "false_alarm_rate": _flag(rows["false_alarm"])[healthy].astype(float),
+        "isolation_accuracy": (iso[leak & det] == kind[leak & det]).astype(float),
+        "confounder_alarm_rate": det[conf].astype(float),
+        "false_isolation_rate": np.isin(iso[conf], LEAK_KINDS).astype(float),
+    }
+
+
+def delta_ci(a, b, n_boot: int = N_BOOT, alpha: float = 0.05, seed: int = 0):
+    """(lo, hi) percentile bootstrap interval of mean(a) - mean(b), each resampled on its own."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    if a.size == 0 or b.size == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    da = a[rng.integers(0, a.size, (n_boot, a.size))].mean(axis=1)
+    db = b[rng.integers(0, b.size, (n_boot, b.size))].mean(axis=1)
+    lo, hi = np.quantile(da - db, [alpha / 2, 1 - alpha / 2])
+    return float(lo), float(hi)
+
+
+def table(rows: pd.DataFrame, baseline: str = "default") -> pd.DataFrame:
+    """One row per (method, conditions, metric): n, value, lo, hi, delta, delta_lo, delta_hi."""
+    out = []
+    groups = {key: trial_values(g) for key, g in rows.groupby(["method", "conditions"], sort=True)}
+    for (method, cond), vals in groups.items():
+        base = groups.get((method, baseline))
+        for m in METRICS:
+            v = vals[m]
+            lo, hi = M.bootstrap_ci(v, n_boot=N_BOOT) if v.size else (np.nan, np.nan)
+            rec = {"method": method, "conditions": cond, "metric": m, "n": int(v.size),
+                   "value": float(v.mean()) if v.size else np.nan, "lo": lo, "hi": hi,
+                   "delta": np.nan, "delta_lo": np.nan, "delta_hi": np.nan}
+            if base is not None and cond != baseline and v.size and base[m].size:
+                rec["delta"] = float(v.mean() - base[m].mean())
+                rec["delta_lo"], rec["delta_hi"] = delta_ci(v, base[m])
+            out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _cell(r) -> str:
+    if not np.isfinite(r["value"]):
+        return "-"
+    s = f"{r['value']:.2f} [{r['lo']:.2f}, {r['hi']:.2f}]"
+    if np.isfinite(r["delta"]):
+        s += f" ({r['delta']:+.2f} [{r['delta_lo']:+.2f}, {r['delta_hi']:+.2f}])"
+    return s
+
+
+def markdown(t: pd.DataFrame, command: str) -> str:
+    conds = [c for c in CONDITIONS if c in set(t["conditions"])] + sorted(set(t["conditions"]) - set(CONDITIONS))
+    lines = ["# Robustness: every method under each operating condition", "",
+             f"Regenerate: `{command}`. Each cell: rate [95 % bootstrap interval] (change from the "
+             "`default` condition [its interval]); n = trials the rate is over. Leaks at Table 2's "
+             "low level; confounders (`sensor_bias`, `supply_drop`) with fault=none. Detectors are "
+             "calibrated on healthy trials of the same condition; no model knows the load, the loop "
+             "or the drift.", ""]
+    for m in METRICS:
+        sub = t[t["metric"] == m]
+        lines += [f"## {m}", "", "| method | " + " | ".join(conds) + " |",
+                  "|---|" + "---|" * len(conds)]
+        for method, g in sub.groupby("method", sort=True):
+            by = {r["conditions"]: r for _, r in g.iterrows()}
+            cells = [(_cell(by[c]) + f" n={by[c]['n']}") if c in by else "-" for c in conds]
+            lines.append(f"| {method} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
+          command: str = "python -m benchmark.robustness") -> pd.DataFrame:
+    t = table(collect(sweep_dir))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
+    (out_dir / "ROBUSTNESS.md").write_text(markdown(t, command) + "\n")
+    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md", file=sys.stderr)
+    return t
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table-only", action="store_true", help="only rebuild the table")
+    ap.add_argument("--conditions", default=",".join(CONDITIONS),
+                    help="comma-separated subset of: " + ", ".join(CONDITIONS))
+    ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
+    ap.add_argument("--out-dir", default=str(RESULTS))
+    ap.add_argument("overrides", nargs="*", help="extra overrides for every sweep (e.g. trials=5)")
+    a = ap.parse_args(argv)
+    conds = [c for c in a.conditions.split(",") if c]
+    for c in conds:
+        if c not in CONDITIONS:
+            raise SystemExit(f"unknown condition {c!r} (one of {', '.join(CONDITIONS)})")
+    if not a.table_only:
+        extra = list(a.overrides)
+        if Path(a.sweep_dir).resolve() != SWEEP_DIR.resolve():
+            extra.append(f"hydra.sweep.dir={a.sweep_dir}")
+        run_sweeps(conds, extra)
+    write(Path(a.sweep_dir), Path(a.out_dir))
+
+
+if __name__ == "__main__":
+    main()

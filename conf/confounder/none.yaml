@@ -1,0 +1,2 @@
+# No non-leak fault.
+kind: none

@@ -1,0 +1,2 @@
+# Constant oil properties within a trial.
+kind: none

@@ -1,0 +1,2 @@
+# No external load: the paper's unloaded ram (datasets.conditions.Load).
+kind: none

@@ -1,0 +1,72 @@
+"""The robustness table (benchmark/robustness.py) on synthetic rows, and its sweep commands."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmark import robustness as R
+
+
+def _rows():
+    recs = []
+    for cond, det_rate, fa in (("default", 1.0, 0), ("control=position", 0.5, 1)):
+        for i in range(4):
+            for kind in ("external_1", "internal"):
+                detected = i < 4 * det_rate
+                recs.append(dict(method="m", conditions=cond, fault_kind=kind, seed=0, role=2, index=i,
+                                 detected=detected, false_alarm=None,
+                                 isolated_kind=kind if detected else ""))
+            for kind in ("sensor_bias", "supply_drop"):
+                recs.append(dict(method="m", conditions=cond, fault_kind=kind, seed=0, role=2, index=i,
+                                 detected=True, false_alarm=None,
+                                 isolated_kind="external_1" if kind == "sensor_bias" else ""))
+            recs.append(dict(method="m", conditions=cond, fault_kind="none", seed=0, role=5, index=i,
+                             detected=None, false_alarm=i < fa, isolated_kind=""))
+    return pd.DataFrame(recs)
+
+
+def test_table_rates_deltas_and_intervals():
+    t = R.table(_rows()).set_index(["conditions", "metric"])
+    d = t.loc[("default", "detection_rate")]
+    assert d["value"] == 1.0 and d["n"] == 8 and (d["lo"], d["hi"]) == (1.0, 1.0)
+    assert np.isnan(d["delta"])
+    c = t.loc[("control=position", "detection_rate")]
+    assert c["value"] == 0.5 and c["delta"] == -0.5 and c["delta_lo"] <= -0.5 <= c["delta_hi"]
+    assert c["lo"] < 0.5 < c["hi"]
+    assert t.loc[("control=position", "false_alarm_rate")]["value"] == 0.25
+    assert t.loc[("default", "isolation_accuracy")]["value"] == 1.0
+    # confounders never count as detections; a leak isolated on one is a false isolation
+    assert t.loc[("default", "confounder_alarm_rate")]["value"] == 1.0
+    assert t.loc[("default", "false_isolation_rate")]["value"] == 0.5
+    assert t.loc[("default", "false_isolation_rate")]["n"] == 8
+
+
+def test_collect_counts_shared_healthy_trials_once_and_writes(tmp_path):
+    rows = _rows()
+    for j, kind in enumerate(("external_1", "internal")):
+        d = tmp_path / "sweep" / f"job{j}"
+        d.mkdir(parents=True)
+        part = rows[(rows.fault_kind == kind) | (rows.fault_kind == "none")]
+        part.to_csv(d / "trials.csv", index=False)
+    got = R.collect(tmp_path / "sweep")
+    assert (got.fault_kind == "none").sum() == 8  # 4 per condition, not 8
+    t = R.write(tmp_path / "sweep", tmp_path / "out", command="cmd")
+    md = (tmp_path / "out" / "ROBUSTNESS.md").read_text()
+    assert "## detection_rate" in md and "control=position" in md and "`cmd`" in md
+    assert len(pd.read_csv(tmp_path / "out" / "ROBUSTNESS.csv")) == len(t)
+
+
+def test_commands_cover_each_condition_with_its_confounder_grid():
+    cmds = R.commands()
+    assert len(cmds) == 2 * len(R.CONDITIONS)
+    assert all(c[0] == "sweep=robustness" for c in cmds)
+    assert ["sweep=robustness", "control=position", "fault=none",
+            "confounder=sensor_bias,supply_drop"] in cmds
+
+
+@pytest.mark.parametrize("args", R.commands(["default", "load=spring"]))
+def test_every_robustness_command_validates(args):
+    from benchmark.cli import validate
+
+    validate(list(args))
