@@ -24,13 +24,7 @@ import numpy as np
 METHODS = ("linear_kf", "arx", "observer", "ekf")
 
 
-def _best_of(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from benchmark.perf_ekf import _best_of  # noqa: E402  (one timing helper)
 
 
 def _filterpy_seconds(det, data, n_steps):

@@ -31,13 +31,7 @@ import numpy as np
 RULES = ("ma", "cusum", "glr", "chi2")
 
 
-def _best_of(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from benchmark.perf_ekf import _best_of  # noqa: E402  (one timing helper)
 
 
 def synthetic(k, n, dt_s, seed, rho=0.5, sigma_pa=1e5, sign_period_s=2.0):
