@@ -352,6 +352,27 @@ class DecisionRule:
     def _restore(self, name: str, value: np.ndarray) -> None:
         setattr(self, name, value.item() if value.ndim == 0 else value.copy())
 
+    # Shared by every rule: the reference window, the calibration method, the monitor windows.
+    def _validate_reference(self, k: str) -> None:
+        """reference_s must be a pair [start, end] with 0 <= start < end (s)."""
+        ref = self.reference_s
+        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
+            raise ConfigError(f"{k}.reference_s", ref, "must be a pair [start, end] in s")
+        r0 = _number(f"{k}.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
+        _number(f"{k}.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
+
+    @property
+    def _reference(self) -> tuple:
+        return tuple(float(v) for v in self.reference_s)
+
+    @property
+    def calibration_method_(self) -> str:
+        """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
+        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+
+    def _windows(self, t_s) -> MonitorWindows:
+        return monitor_windows(t_s, self._reference, self.warmup_s, self.hold_s, self._key)
+
 
 class MovingAverage(DecisionRule):
     """The paper's rule: the moving average of |e| per chamber, compared with the trial's own level.
@@ -422,24 +443,9 @@ class MovingAverage(DecisionRule):
             raise ConfigError(f"{k}.tail", self.tail, f"must be one of {', '.join(TAILS)}")
         if not isinstance(self.two_sided, (bool, np.bool_)):
             raise ConfigError(f"{k}.two_sided", self.two_sided, "must be true or false")
-        ref = self.reference_s
-        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
-            raise ConfigError(f"{k}.reference_s", ref, "must be a pair [start, end] in s")
-        r0 = _number(f"{k}.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
-        _number(f"{k}.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
-
-    @property
-    def _reference(self) -> tuple:
-        return tuple(float(v) for v in self.reference_s)
-
-    @property
-    def calibration_method_(self) -> str:
-        """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
-        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+        self._validate_reference(k)
 
     # ---- pieces -----------------------------------------------------------------------------
-    def _windows(self, t_s) -> MonitorWindows:
-        return monitor_windows(t_s, self._reference, self.warmup_s, self.hold_s, self._key)
 
     def _check(self, residual, t_s) -> np.ndarray:
         residual = np.asarray(residual)
@@ -1009,24 +1015,9 @@ class _SignedRule(DecisionRule):
                               f"must be one of {', '.join(SIGNED_ISOLATION_RULES)}")
         if self.tail not in TAILS:
             raise ConfigError(f"{k}.tail", self.tail, f"must be one of {', '.join(TAILS)}")
-        ref = self.reference_s
-        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
-            raise ConfigError(f"{k}.reference_s", ref, "must be a pair [start, end] in s")
-        r0 = _number(f"{k}.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
-        _number(f"{k}.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
-
-    @property
-    def _reference(self) -> tuple:
-        return tuple(float(v) for v in self.reference_s)
-
-    @property
-    def calibration_method_(self) -> str:
-        """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
-        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
+        self._validate_reference(k)
 
     # ---- pieces -----------------------------------------------------------------------------
-    def _windows(self, t_s) -> MonitorWindows:
-        return monitor_windows(t_s, self._reference, self.warmup_s, self.hold_s, self._key)
 
     def _check(self, residual, t_s, context):
         residual = np.asarray(residual)
