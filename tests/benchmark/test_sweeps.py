@@ -42,11 +42,27 @@ def test_the_named_sweeps_exist():
     assert {"paper", "levels", "rig", "ci"} <= set(SWEEPS)
 
 
+def residual_methods():
+    """The methods whose class takes a `decision` rule (the residual methods)."""
+    import inspect
+
+    from hydra.utils import get_class
+
+    out = []
+    for m in METHODS:
+        cls = get_class(OmegaConf.load(CONF / "method" / f"{m}.yaml")["_target_"])
+        if "decision" in inspect.signature(cls.__init__).parameters:
+            out.append(m)
+    return out
+
+
 @pytest.mark.parametrize("name", SWEEPS)
 def test_sweep_lists_every_method_of_conf_method(name):
-    # a new conf/method/<name>.yaml must be added to every named sweep
-    assert sorted(values(name, "method")) == METHODS, (
-        f"conf/sweep/{name}.yaml lists {sorted(values(name, 'method'))}, conf/method/ has {METHODS}")
+    # a new conf/method/<name>.yaml must be added to every named sweep; a sweep over decision
+    # rules lists every residual method (the others take no rule)
+    expected = residual_methods() if "decision" in params(name) else METHODS
+    assert sorted(values(name, "method")) == expected, (
+        f"conf/sweep/{name}.yaml lists {sorted(values(name, 'method'))}, expected {expected}")
 
 
 @pytest.mark.parametrize("name", SWEEPS)
