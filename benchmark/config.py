@@ -222,9 +222,9 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
     if data and task in ("evaluate", "identify"):  # bad recordings exit 2 before Hydra writes anything
         from datasets.recordings import load_recordings
 
-        rule = decision or {}
-        ref = rule.get("reference_s") or [0.0, 0.0]
-        min_s = max(float(ref[1]), float(rule.get("warmup_s", 0.0)))
+        from benchmark.protocol import decision_windows
+
+        min_s = decision_windows(decision)[3]
         for key, paths in (("data", data), ("calibration_data", calibration_data)):
             if paths:
                 load_recordings(list(paths), plant, healthy.sample_rate_hz, min_s, key=key)

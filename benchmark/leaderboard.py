@@ -251,9 +251,9 @@ def _nan(v):
 def _monitored_h(summary: dict | None, duration_s: float) -> float:
     """Healthy monitored hours per trial: after max(warm-up, reference end), as summary.json."""
     cfg = (summary or {}).get("config") or {}
-    rule = cfg.get("decision") or {}
-    ref = rule.get("reference_s") or [0.0, 0.0]
-    return (float(duration_s) - max(float(rule.get("warmup_s", 0.0)), float(ref[1]))) / 3600.0
+    from benchmark.protocol import decision_windows
+
+    return (float(duration_s) - decision_windows(cfg.get("decision"))[3]) / 3600.0
 
 
 def _metrics_cfg(jobs, mcfg) -> dict:

@@ -15,3 +15,15 @@ ROLE_VALIDATION = 4
 ROLE_EVAL_HEALTHY = 5
 ROLE_NAMES = {1: "calibration", 2: "evaluation_faulty", 3: "training", 4: "validation",
               5: "evaluation_healthy"}
+
+
+def decision_windows(rule: dict | None) -> tuple[float, float, float, float]:
+    """(warmup_s, reference start, reference end, t_monitor_s) of a `decision` config (s).
+
+    t_monitor = max(warm-up, reference end): no rule can alarm before its reference window
+    closes, so the monitored healthy time of a trial starts there (missing keys count as 0).
+    """
+    rule = rule or {}
+    warmup = float(rule.get("warmup_s", 0.0))
+    ref = rule.get("reference_s") or [0.0, 0.0]
+    return warmup, float(ref[0]), float(ref[1]), max(warmup, float(ref[1]))

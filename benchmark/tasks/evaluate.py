@@ -16,7 +16,7 @@ import pandas as pd
 from benchmark import figures
 from benchmark.fitted import takes_decision, fitted_detector
 from benchmark.paper import TABLE2
-from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY
+from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.metrics import us_per_sample_per_trial
 from datasets.batch import TrialBatch
@@ -43,8 +43,15 @@ def config_hash(raw: dict) -> str:
     return h.hexdigest()[:16]
 
 
+def timed_run(detector, data):
+    """(Detections, run_s): run the detector and time it; a method that raises marks every
+    trial `error` (never a crash)."""
+    t0 = time.perf_counter()
+    det = _safe_run(detector, data)
+    return det, time.perf_counter() - t0
+
+
 def _safe_run(detector, data):
-    """Run the detector; a method that raises marks every trial `error` (never a crash)."""
     from methods.base import Detections
 
     try:
@@ -89,13 +96,9 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
     parts.append(simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(job.trials), cache=cache))
     batch = TrialBatch.concat(parts) if len(parts) > 1 else parts[0]
     data = batch.measurements()
-    t0 = time.perf_counter()
-    det = _safe_run(detector, data)
-    run_s = time.perf_counter() - t0
+    det, run_s = timed_run(detector, data)
 
-    rule = job.decision or {}
-    warmup = float(rule.get("warmup_s", 0.0))
-    ref = rule.get("reference_s") or [0.0, 0.0]
+    warmup, ref_start, _, t_monitor = decision_windows(job.decision)
     nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
     if confounder.kind != "none":
         nominal_onset = confounder.onset_s
@@ -104,10 +107,8 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
               "conditions": job.scenario.conditions.label, "level": job.level}
-    rows = trial_rows(det, batch, labels, job.metrics, warmup, float(ref[0]), nominal_onset)
-    # A rule cannot alarm before its reference window is complete (methods.decision), so the
-    # monitored healthy time per trial starts at max(warm-up, reference end).
-    agg = summarize(rows, (job.scenario.duration_s - max(warmup, float(ref[1]))) / 3600.0)
+    rows = trial_rows(det, batch, labels, job.metrics, warmup, ref_start, nominal_onset)
+    agg = summarize(rows, (job.scenario.duration_s - t_monitor) / 3600.0)
     coefficient = rows["coefficient_m3pspa"].dropna()
     summary = {
         "method": detector.name, "fault_kind": fault_kind, "level": job.level,

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmark.protocol import decision_windows
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 from datasets.recordings import load_recordings
@@ -28,9 +29,7 @@ LABEL_DEPENDENT = ("fault_kind", "level", "coefficient_m3pspa", "mean_leak_lpm",
 
 
 def min_duration_s(job) -> float:
-    rule = job.decision or {}
-    ref = rule.get("reference_s") or [0.0, 0.0]
-    return max(float(ref[1]), float(rule.get("warmup_s", 0.0)))
+    return decision_windows(job.decision)[3]
 
 
 def load_job_recordings(job, paths, key="data"):
@@ -91,7 +90,7 @@ def evaluate_recordings(job, choices: dict, cache):
     from benchmark.fitted import fitted_detector, takes_decision
     from benchmark.metrics import us_per_sample_per_trial
     from benchmark.rows import summarize, trial_rows
-    from benchmark.tasks.evaluate import Evaluation, _safe_run, config_hash
+    from benchmark.tasks.evaluate import Evaluation, config_hash, timed_run
 
     batch = load_job_recordings(job, job.data)  # bad recordings fail before any calibration
     if job.calibration_data:
@@ -102,13 +101,9 @@ def evaluate_recordings(job, choices: dict, cache):
               file=sys.stderr, flush=True)
         detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
     data = batch.measurements()
-    t0 = time.perf_counter()
-    det = _safe_run(detector, data)
-    run_s = time.perf_counter() - t0
+    det, run_s = timed_run(detector, data)
 
-    rule = job.decision or {}
-    warmup = float(rule.get("warmup_s", 0.0))
-    ref = rule.get("reference_s") or [0.0, 0.0]
+    warmup, ref_start, _, t_monitor = decision_windows(job.decision)
     tr = batch.trials
     labelled = tr["labelled"].to_numpy(bool)
     kinds = tr["fault_kind"].where(labelled, "none")
@@ -122,9 +117,9 @@ def evaluate_recordings(job, choices: dict, cache):
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
               "conditions": "recorded", "level": "custom"}
-    rows = trial_rows(det, scored, labels, job.metrics, warmup, float(ref[0]), nominal_onset)
+    rows = trial_rows(det, scored, labels, job.metrics, warmup, ref_start, nominal_onset)
     rows["index"] = tr["index"].to_numpy()
-    monitored_h = (batch.n_samples * batch.dt_s - max(warmup, float(ref[1]))) / 3600.0
+    monitored_h = (batch.n_samples * batch.dt_s - t_monitor) / 3600.0
     if labelled.all():
         agg = summarize(rows, monitored_h)
     else:
