@@ -54,20 +54,6 @@ def _explain(override: str, exc: Exception) -> str:
     return f"{key}={value}: {msg}"
 
 
-def _sweep_values(parsed):
-    """Each override as a list of concrete `key=value` strings (one per sweep value)."""
-    out = []
-    for o in parsed:
-        key = o.get_key_element()
-        if o.is_sweep_override():
-            vals = list(o.sweep_string_iterator())
-        else:
-            vals = [o.get_value_element_as_str()]
-        prefix = "+" if o.is_add() else ("~" if o.is_delete() else "")
-        out.append([f"{prefix}{key}={v}" for v in vals])
-    return out
-
-
 def validate(argv) -> None:
     """Compose and validate every value of every override; raise ConfigError/UsageError."""
     from hydra import compose, initialize_config_dir
@@ -77,6 +63,7 @@ def validate(argv) -> None:
     from omegaconf import OmegaConf
 
     from benchmark.config import build_job
+    from benchmark.sweep_grid import sweep_axes, sweep_values as _sweep_values
     from datasets.errors import ConfigError
 
     overrides, _ = _split_argv(argv)
@@ -106,7 +93,7 @@ def validate(argv) -> None:
                 raise
             HydraConfig.instance().set_config(cfg)
             choice_map = OmegaConf.to_container(cfg.hydra.runtime.choices)
-            sweep_params = OmegaConf.select(cfg, "hydra.sweeper.params")
+            sweeper = OmegaConf.to_container(cfg.hydra.sweeper)
             job = build_job(_without_hydra(cfg), choice_map)
             if job.task == "evaluate" and job.method is not None:
                 from benchmark.fitted import build_detector
@@ -116,22 +103,20 @@ def validate(argv) -> None:
                     from benchmark.training import training_config
 
                     training_config(job)  # a supervised method's training keys, likewise
-            return sweep_params
+            return sweeper, choice_map.get("sweep")
 
-        sweep_params = check(base)
+        sweeper, sweep_name = check(base)
         for i, vals in enumerate(choices):
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])
-        if sweep_params:
-            # A named sweep's grid: each value of each axis, the others at their first value.
-            # An axis the command line also sets is replaced by it (as Hydra's sweeper does).
-            given = {o.get_key_element() for o in hydra_free}
-            grid = [f"{k}={v}" for k, v in sweep_params.items() if k not in given]
-            gchoices = _sweep_values(parser.parse_overrides(grid))
-            gbase = [c[0] for c in gchoices]
-            for i, vals in enumerate(gchoices):
-                for v in vals:
-                    check(base + gbase[:i] + [v] + gbase[i + 1:])
+        given = {o.get_key_element(): o.get_value_element_as_str() for o in hydra_free}
+        axes = sweep_axes(sweeper, given, sweep_name)
+        if axes:
+            # A named sweep's grid: each alternative of each axis, the others at their first.
+            first = [a[0] for a in axes]
+            for i, alts in enumerate(axes):
+                for alt in alts:
+                    check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
 
 
 def _without_hydra(cfg):

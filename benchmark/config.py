@@ -6,11 +6,13 @@ error is a `ConfigError` naming the key and value.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from datasets.conditions import Conditions
 from datasets.errors import ConfigError
 from datasets.faults_config import leaks_from_config, level_name
 from datasets.plant import PlantParams, load_plant
@@ -22,7 +24,7 @@ TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "met
             # issue 11: recordings, a plant file, identification and on-line monitoring
             "data", "calibration_data", "plant_file", "detector", "follow",
             # issue 10: operating conditions (datasets.conditions)
-            "load", "control", "drift", "confounder"}
+            "load", "control", "drift", "confounder", "calibration_conditions"}
 TASKS = ("evaluate", "export", "identify", "monitor")  # identify, monitor: issue 11
 
 
@@ -31,7 +33,7 @@ class Job:
     task: str
     plant: PlantParams
     scenario: Scenario            # with the configured fault's leaks
-    healthy: Scenario             # the same with no leak (calibration, healthy evaluation)
+    healthy: Scenario             # the same with no leak (the healthy evaluation trials)
     fault: dict
     level: str
     seed: int
@@ -48,6 +50,11 @@ class Job:
     data: tuple = ()                # issue 11: recording files to evaluate on (empty: simulate)
     calibration_data: tuple = ()    # healthy recordings to calibrate on (empty: simulate)
     plant_label: str | None = None  # the plant's name when it came from plant_file=PATH
+    calibration: Scenario | None = None  # calibration and training trials (see calibration_conditions)
+
+    def __post_init__(self):
+        if self.calibration is None:  # frozen: the one place it is set after construction
+            object.__setattr__(self, "calibration", self.healthy)
 
 
 def _paths(key, v) -> tuple:
@@ -89,8 +96,6 @@ def _check_finite(tree, prefix=""):
 def _conditions(raw: dict, fault: dict):
     """The load/control/drift/confounder groups as `Conditions` (absent groups: off); a
     confounder's onset_s null takes fault.onset_s, else 18 s; a confounder needs fault=none."""
-    import dataclasses
-
     from datasets.conditions import conditions_from_config
     from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S
 
@@ -155,6 +160,11 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
     make_input(kind, signal, np.arange(4) * healthy.dt_s, np.random.default_rng(0))  # validates keys
     scenario = Scenario(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()),
                         noise=noise, variability=var, leaks=leaks, conditions=conditions, **sc)
+    # issue 10: robustness judges a detector on conditions it was not tuned on
+    cal_cond = raw.get("calibration_conditions", "same")
+    if cal_cond not in ("same", "nominal"):
+        raise ConfigError("calibration_conditions", cal_cond, "must be same or nominal")
+    calibration = healthy if cal_cond == "same" else dataclasses.replace(healthy, conditions=Conditions())
     trials = _int("trials", raw.get("trials"), 1)
     cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
     seed = _int("seed", raw.get("seed"), 0)
@@ -234,4 +244,4 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
                out=out, cache_dir=raw.get("cache_dir"), progress=bool(raw.get("progress", True)),
                method=raw.get("method"), decision=decision, metrics=raw["metrics"],
                variability_name=var_name, raw=raw, data=data,
-               calibration_data=calibration_data, plant_label=plant_label)
+               calibration_data=calibration_data, plant_label=plant_label, calibration=calibration)

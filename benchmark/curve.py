@@ -1,22 +1,29 @@
 """The detection curve: probability of detection, delay and isolation against leak size in L/min.
 
-    python -m benchmark.curve                # writes results/detection_curve.{md,csv,png}
+    python -m benchmark.curve                          # runs the jobs, writes results/detection_curve.*
+    python -m benchmark.curve --sweep-dir multirun/curve   # the same tables from `sweep=curve`
 
-For each leak kind, eight coefficients whose nominal mean flows span 0.01-2 L/min (the
-x-axis is each trial's measured `mean_leak_lpm`), every method with each decision rule that
-applies to it, under `variability=paper` and `variability=rig`, and `ekf_aug` also under
-`fault.law=orifice` and `fault.profile=ramp`. Thresholds are calibrated on the healthy
-calibration trials only, at `decision.target_fa_per_h` (1 per hour), so every rule and method
-is compared at an equal false-alarm rate. Residual methods run their generator once per trial
-for all rules (`methods.base` memoises residuals in the process). The same jobs can be run as a
-Hydra multirun with `python -m benchmark sweep=curve`; this module is the faster path that
-regenerates the committed tables.
+The jobs are those of `sweep=curve` (conf/sweep/curve.yaml, read through
+`benchmark.sweep_grid.sweep_jobs`): for each leak kind nine coefficients on one log grid (eight
+of each kind's nominal mean flows in 0.01-2 L/min; the x-axis is each trial's measured
+`mean_leak_lpm`), every method with each decision rule that applies to it, under
+`variability=paper` and `variability=rig`, and `ekf_aug` also under `fault.law=orifice` and
+`fault.profile=ramp`. Thresholds are calibrated on the healthy calibration trials only, at
+`decision.target_fa_per_h` (1 per hour), so every rule and method is compared at an equal
+false-alarm rate. By default the jobs run in this process (composed exactly as Hydra composes
+them, without Hydra's per-job directories), in `--workers` processes that each take whole
+(method, trial set) groups, so that a residual method runs its generator once per trial for all
+its rules (`methods.base` memoises residuals in the process). `--sweep-dir` reads the
+trials.csv of a finished `python -m benchmark sweep=curve` instead; the ramp lag of ekf_aug
+needs its per-sample estimates, which only the in-process run has.
 """
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -26,63 +33,93 @@ from scipy import stats
 from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.provenance import stamp
+from benchmark.sweep_grid import sweep_jobs
 from benchmark.tasks.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMAND = "python -m benchmark.curve"
-# (method, rule) pairs: every rule each method can use (chi2 needs the filter's own innovation
-# covariance, which only the Kalman filters give); ekf_aug and mlp decide for themselves.
-PAIRS = [("ekf", r) for r in ("ma", "cusum", "glr", "chi2")] + \
-        [("linear_kf", r) for r in ("ma", "cusum", "glr", "chi2")] + \
-        [("observer", r) for r in ("ma", "cusum", "glr")] + \
-        [("arx", r) for r in ("ma", "cusum", "glr")] + [("ekf_aug", None), ("mlp", None)]
-TARGET_LPM = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
-# Nominal mean flows (L/min) of Table 2's low coefficients on the default scenario
-# (results/paper_table2.csv); only used to place the grid, the x-axis is the measured flow.
-LOW_FLOW_LPM = {"external_1": 0.597, "external_2": 0.628, "internal": 1.74}
-LOW_COEF = {"external_1": 1.589e-12, "external_2": 1.676e-12, "internal": 8.854e-12}
 LITERATURE = ("internal about 0.12 L/min offline and 0.2-0.25 L/min online, external 0.3 L/min "
               "(wavelet and Hilbert-Huang methods; no false-alarm rate or delay stated)")
 
 
-def coefficients(kind: str) -> list:
-    return [LOW_COEF[kind] * f / LOW_FLOW_LPM[kind] for f in TARGET_LPM]
+def condition_label(overrides) -> str:
+    """The curve a job belongs to: `law=orifice`, `profile=ramp`, else `variability=NAME`."""
+    d = dict(o.split("=", 1) for o in overrides)
+    if d.get("fault.law", "laminar") != "laminar":
+        return f"law={d['fault.law']}"
+    if d.get("fault.profile", "step") != "step":
+        return f"profile={d['fault.profile']}"
+    return f"variability={d.get('variability', 'paper')}"
 
 
-def conditions():
-    """(label, variability, extra overrides, pairs) of every curve."""
-    out = [(f"variability={v}", v, [], PAIRS) for v in ("paper", "rig")]
-    aug = [p for p in PAIRS if p[0] == "ekf_aug"]
-    out.append(("law=orifice", "paper", ["fault.law=orifice"], aug))
-    out.append(("profile=ramp", "paper", ["fault.profile=ramp"], aug))
-    return out
+def jobs(extra=()) -> list[list[str]]:
+    """The override lists of every job of sweep=curve, `extra` appended to each."""
+    return [["sweep=curve", *j, *extra] for j in sweep_jobs("curve")]
 
 
-def run_grid(trials: int, extra=(), log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(rows of every evaluated trial, ramp lags of ekf_aug)."""
+def groups(job_list) -> list[list[list[str]]]:
+    """The jobs split into groups that share trials and a residual run: one group per
+    (method, variability, law, profile); a group is never split across workers."""
+    out: dict = {}
+    for j in job_list:
+        d = dict(o.split("=", 1) for o in j)
+        key = (d["method"], d.get("variability"), d.get("fault.law"), d.get("fault.profile"))
+        out.setdefault(key, []).append(j)
+    return list(out.values())
+
+
+def run_jobs(job_list) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(rows of every evaluated trial, ramp lags of ekf_aug) of `job_list`, in this process."""
     frames, lags = [], []
+    for ovs in job_list:
+        job, choices = compose_job(ovs)
+        ev = evaluate(job, choices)
+        r = ev.rows.copy()
+        r["rule"] = r["decision"].where(r["decision"] != "none", "own")
+        r["condition"] = condition_label(ovs)
+        frames.append(r)
+        if job.fault.get("profile") == "ramp" and hasattr(ev.detections, "estimates") \
+                and ev.detections.estimates:
+            lags.append(ramp_lag(job, ev, job.fault["kind"]))
+    return (pd.concat(frames, ignore_index=True),
+            pd.concat(lags, ignore_index=True) if lags else pd.DataFrame())
+
+
+def run_grid(extra=(), workers: int = 1, log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Every job of sweep=curve: (rows, ramp lags), groups spread over `workers` processes."""
+    gs = groups(jobs(extra))
     t0 = time.perf_counter()
-    for label, var, ovs, pairs in conditions():
-        for method in dict.fromkeys(m for m, _ in pairs):
-            rules = [r for m, r in pairs if m == method]
-            for kind in ("external_1", "external_2", "internal"):
-                for coef in coefficients(kind):
-                    for rule in rules:  # innermost: one residual run serves every rule
-                        o = [f"method={method}", f"variability={var}", f"fault={kind}",
-                             f"fault.coefficient={coef:.6g}", f"trials={trials}", "progress=false",
-                             *ovs, *extra]
-                        if rule:
-                            o.append(f"decision={rule}")
-                        job, choices = compose_job(o)
-                        ev = evaluate(job, choices)
-                        r = ev.rows.copy()
-                        r["rule"] = rule or "own"
-                        r["condition"] = label
-                        frames.append(r)
-                        if "ramp" in label and method == "ekf_aug":
-                            lags.append(ramp_lag(job, ev, kind))
-                log(f"curve: {label} {method} {kind} done ({time.perf_counter() - t0:.0f} s)")
-    return pd.concat(frames, ignore_index=True), (pd.concat(lags, ignore_index=True) if lags else pd.DataFrame())
+    frames, lags = [], []
+    if workers <= 1:
+        results = map(run_jobs, gs)
+    else:
+        # spawn, not fork: the parent may hold numba's and torch's thread pools
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        results = pool.map(run_jobs, gs)
+    for k, (rows, lag) in enumerate(results, 1):
+        frames.append(rows)
+        lags.append(lag)
+        log(f"curve: group {k}/{len(gs)} ({rows['method'].iloc[0]}, {rows['condition'].iloc[0]}) "
+            f"done ({time.perf_counter() - t0:.0f} s)")
+    if workers > 1:
+        pool.shutdown()
+    return pd.concat(frames, ignore_index=True), pd.concat(lags, ignore_index=True)
+
+
+def from_sweep(sweep_dir: Path) -> pd.DataFrame:
+    """The rows of a finished `sweep=curve` (each job's trials.csv, labelled from its overrides)."""
+    frames = []
+    for p in sorted(Path(sweep_dir).glob("*/trials.csv")):
+        ovs = [o for o in (Path(p).parent / ".hydra" / "overrides.yaml").read_text().split("\n")
+               if o.startswith("- ")]
+        ovs = [o[2:].strip() for o in ovs]
+        r = pd.read_csv(p, keep_default_na=False, na_values=[""])
+        r["rule"] = r["decision"].where(r["decision"] != "none", "own")
+        r["condition"] = condition_label(ovs)
+        frames.append(r)
+    if not frames:
+        raise FileNotFoundError(f"no */trials.csv under {sweep_dir}")
+    return pd.concat(frames, ignore_index=True)
 
 
 def ramp_lag(job, ev, kind) -> pd.DataFrame:
@@ -236,16 +273,22 @@ def markdown(curve, mdl, fa, lags, trials) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--workers", type=int, default=2, help="processes for the in-process run")
+    ap.add_argument("--sweep-dir", default=None, help="read a finished sweep=curve instead of running")
     ap.add_argument("--out", default=str(ROOT / "results" / "detection_curve"))
-    ap.add_argument("overrides", nargs="*")
+    ap.add_argument("overrides", nargs="*", help="extra overrides for every job (e.g. trials=4)")
     args = ap.parse_args(argv)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    rows, lags = run_grid(args.trials, args.overrides, log)
+    if args.sweep_dir:
+        rows, lags = from_sweep(Path(args.sweep_dir)), pd.DataFrame()
+    else:
+        rows, lags = run_grid(args.overrides, args.workers, log)
     within, rate = 5.0, 0.95
     curve = curve_table(rows, within)
     mdl = mdl_table(rows, within, rate)
     fa = fa_table(rows)
+    trials = int(rows.groupby(["condition", "method", "rule", "fault_kind", "coefficient_m3pspa"]).size().max()) \
+        if (rows.fault_kind != "none").any() else 0
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
@@ -254,7 +297,7 @@ def main(argv=None):
     text = out.with_suffix(".md")
     head = text.read_text().split("<!-- generated -->")[0] if text.exists() and "<!-- generated -->" in text.read_text() \
         else "# Detection curve against leak size\n\n"
-    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, args.trials))
+    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, trials))
     log(f"wrote {text}, .csv and PNGs")
 
 

@@ -68,7 +68,7 @@ def _fit_key(job, detector) -> str:
     # job.method holds a supervised method's `training:` keys, so they key its fit too
     h.update(json.dumps({"method": method, "decision": job.decision if takes_decision(detector) else None},
                         sort_keys=True, default=repr).encode())
-    h.update(job.healthy.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
+    h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
     if detector.supervised:
         from benchmark.training import table2_low_levels
 
@@ -116,8 +116,8 @@ def fitted_detector(job, cache, training_specs=None):
             from benchmark.training import training_specs
         training, validation = training_specs(job, cache)
     log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
-        f"({job.calibration_trials * job.healthy.duration_s / 3600:.2f} h)")
-    cal = simulate(job.healthy, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
+        f"({job.calibration_trials * job.calibration.duration_s / 3600:.2f} h)")
+    cal = simulate(job.calibration, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
                    cache=cache, progress=job.progress)
     t0 = time.perf_counter()
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)

@@ -1,11 +1,11 @@
 """The robustness table (issue 10): every method under each operating condition.
 
-    python -m benchmark.robustness                 # run the sweeps, then write the table
+    python -m benchmark.robustness                 # run sweep=robustness, then write the table
     python -m benchmark.robustness --table-only    # rebuild the table from multirun/robustness
 
-runs `sweep=robustness` (conf/sweep/robustness.yaml) once per condition in `CONDITIONS`, each
-time for the leak grid (every method x every leak at the low level, with its healthy trials) and
-for the confounder grid (`fault=none confounder=sensor_bias,supply_drop`), into
+runs `python -m benchmark sweep=robustness` (conf/sweep/robustness.yaml: every method x every
+leak at the low level and each confounder with fault=none, under the default scenario and each
+condition in turn, detectors calibrated under the default conditions) into
 multirun/robustness/, then reads every job's trials.csv and writes results/ROBUSTNESS.csv and
 results/ROBUSTNESS.md.
 
@@ -40,39 +40,23 @@ from datasets.faults import CONFOUNDER_KINDS
 ROOT = Path(__file__).resolve().parent.parent
 SWEEP_DIR = ROOT / "multirun" / "robustness"
 RESULTS = ROOT / "results"
-# condition label (the trials' `conditions` column) -> its overrides
-CONDITIONS = {
-    "default": [],
-    "load=spring": ["load=spring"],
-    "load=mass": ["load=mass"],
-    "load=force": ["load=force"],
-    "control=position": ["control=position"],
-    "drift=thermal": ["drift=thermal"],
-}
-CONFOUNDER_GRID = ["fault=none", "confounder=" + ",".join(CONFOUNDER_KINDS)]
+# the conditions of conf/sweep/robustness.yaml, as the trials' `conditions` column names them
+# (the table's column order)
+CONDITIONS = ("default", "load=spring", "load=mass", "load=force", "control=position", "drift=thermal")
 LEAK_KINDS = ("external_1", "external_2", "internal")
 METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confounder_alarm_rate",
            "false_isolation_rate")
 N_BOOT = 2000
 
 
-def commands(conditions=None, extra=()) -> list[list[str]]:
-    """The `python -m benchmark` argument lists the full table needs (two per condition)."""
-    out = []
-    for name in (conditions or CONDITIONS):
-        base = ["sweep=robustness", *CONDITIONS[name], *extra]
-        out.append(base)
-        out.append(base + CONFOUNDER_GRID)
-    return out
-
-
-def run_sweeps(conditions=None, extra=(), cwd=ROOT) -> None:
-    for args in commands(conditions, extra):
-        print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
-        r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
-                           env=dict(os.environ, MPLBACKEND="Agg"))
-        if r.returncode != 0:
-            raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
+def run_sweep(overrides=(), cwd=ROOT) -> None:
+    """`python -m benchmark sweep=robustness [overrides]`; a failing sweep stops here."""
+    args = ["sweep=robustness", *overrides]
+    print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
+    r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
+                       env=dict(os.environ, MPLBACKEND="Agg"))
+    if r.returncode != 0:
+        raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
 
 
 def collect(sweep_dir: Path) -> pd.DataFrame:
@@ -158,8 +142,9 @@ def markdown(t: pd.DataFrame, command: str) -> str:
              f"Regenerate: `{command}`. Each cell: rate [95 % bootstrap interval] (change from the "
              "`default` condition [its interval]); n = trials the rate is over. Leaks at Table 2's "
              "low level; confounders (`sensor_bias`, `supply_drop`) with fault=none. Detectors are "
-             "calibrated on healthy trials of the same condition; no model knows the load, the loop "
-             "or the drift.", ""]
+             "calibrated (and the MLP trained) under the default conditions only "
+             "(`calibration_conditions: nominal`): they meet the load, the loop and the drift for the "
+             "first time on the evaluation trials, and no model knows them.", ""]
     for m in METRICS:
         sub = t[t["metric"] == m]
         lines += [f"## {m}", "", "| method | " + " | ".join(conds) + " |",
@@ -186,21 +171,15 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table-only", action="store_true", help="only rebuild the table")
-    ap.add_argument("--conditions", default=",".join(CONDITIONS),
-                    help="comma-separated subset of: " + ", ".join(CONDITIONS))
     ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
     ap.add_argument("--out-dir", default=str(RESULTS))
-    ap.add_argument("overrides", nargs="*", help="extra overrides for every sweep (e.g. trials=5)")
+    ap.add_argument("overrides", nargs="*", help="extra overrides for the sweep (e.g. trials=5)")
     a = ap.parse_args(argv)
-    conds = [c for c in a.conditions.split(",") if c]
-    for c in conds:
-        if c not in CONDITIONS:
-            raise SystemExit(f"unknown condition {c!r} (one of {', '.join(CONDITIONS)})")
     if not a.table_only:
         extra = list(a.overrides)
         if Path(a.sweep_dir).resolve() != SWEEP_DIR.resolve():
             extra.append(f"hydra.sweep.dir={a.sweep_dir}")
-        run_sweeps(conds, extra)
+        run_sweep(extra)
     write(Path(a.sweep_dir), Path(a.out_dir))
 
 

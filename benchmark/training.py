@@ -93,7 +93,7 @@ def training_config(job) -> dict:
             raise ConfigError(f"method.training.{k}", v, "must be an integer >= 4 (one trial of each kind)")
     coef = _pair("method.training.coefficient_range", cfg["coefficient_range"],
                  lambda lo, hi: lo > 0, "must satisfy 0 < lo <= hi")
-    duration = job.healthy.duration_s
+    duration = job.calibration.duration_s
     onset = _pair("method.training.onset_range_s", cfg["onset_range_s"],
                   lambda lo, hi: lo >= 0 and hi < duration,
                   f"must satisfy 0 <= lo <= hi < scenario.duration_s={duration:g}")
@@ -118,11 +118,11 @@ def trial_scenario(job, role: int, index: int, cfg: dict):
     """The scenario of trial `index` of `role`: the healthy scenario, or it with one leak."""
     kind = KINDS[index % len(KINDS)]
     if kind == "none":
-        return job.healthy
+        return job.calibration
     coefficient, onset = trial_draw(job.seed, role, index, kind, cfg["coefficient_range"],
                                     cfg["onset_range_s"])
     leak = Leak(kind=kind, coefficient_m3pspa=coefficient, onset_s=onset)
-    return dataclasses.replace(job.healthy, leaks=(leak,))
+    return dataclasses.replace(job.calibration, leaks=(leak,))
 
 
 def split(job, cache, role: int, n: int, cfg: dict, log=lambda m: None) -> TrialBatch:
@@ -131,7 +131,7 @@ def split(job, cache, role: int, n: int, cfg: dict, log=lambda m: None) -> Trial
     healthy = [i for i in range(n) if KINDS[i % len(KINDS)] == "none"]
     parts = {}
     if healthy:  # one call for the healthy trials (they share a scenario)
-        hb = simulate(job.healthy, job.seed, role, healthy, cache=cache)
+        hb = simulate(job.calibration, job.seed, role, healthy, cache=cache)
         parts.update({i: hb.select(j) for j, i in enumerate(healthy)})
     step = max(1, n // 10)
     for i in range(n):

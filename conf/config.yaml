@@ -21,6 +21,8 @@ defaults:
 seed: 0                 # base of every trial seed: SeedSequence([seed, role, index])
 trials: 10              # evaluate: N faulty and N healthy trials; export: exactly N trials
 calibration_trials: 500 # healthy trials the thresholds are calibrated on (about 3.5 h)
+calibration_conditions: same  # same: calibrate (and train) under the job's load/control/drift;
+                              # nominal: under the default conditions (sweep=robustness)
 out: null               # export: the output file (.parquet or .csv)
 cache_dir: null         # null: $LEAKBENCH_CACHE or ~/.cache/leakbench
 progress: true          # progress lines on stderr during long work

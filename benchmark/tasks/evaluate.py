@@ -147,7 +147,8 @@ def run_evaluate(job, choices: dict, hydra_cfg):
     tmp.write_text(json.dumps(ev.summary, indent=2, default=str))
     tmp.replace(summary_path)  # written last: its presence marks a finished job
     print_summary(ev.summary, ev.rows)
-    print(f"wrote {out_dir}/trials.csv, summary.json, figures/", file=sys.stderr)
+    wrote = "trials.csv, summary.json, detector.npz" + (", figures/" if job.raw.get("figures", True) else "")
+    print(f"wrote {out_dir}/{wrote}", file=sys.stderr)
     return ev.summary
 
 

@@ -1,16 +1,22 @@
 # @package _global_
-# Robustness (issue 10): every method x every leak at Table 2's low level, 20 faulty + 20 healthy
-# trials per case, under ONE operating condition per run: the condition (load=..., control=...,
-# drift=...) and the confounder runs (fault=none confounder=sensor_bias,supply_drop) are given
-# on the command line, which replaces this grid's axis of the same name. A grid cannot say "one
-# axis at a time" nor "a confounder only with fault=none", so `python -m benchmark.robustness`
-# runs this sweep once per condition (default, load=spring|mass|force, control=position,
-# drift=thermal), each with its leak grid and its confounder grid, into multirun/robustness/,
-# and writes results/ROBUSTNESS.md/.csv. Detectors are calibrated on healthy trials of the same
-# condition; their models never know the load, the loop or the drift.
+# Robustness (issue 10): every method x every leak at Table 2's low level and each confounder
+# (with fault=none), 20 faulty + 20 healthy trials per case, under the default scenario and
+# under each operating condition in turn. `python -m benchmark sweep=robustness` runs it all
+# (multirun/robustness/), `python -m benchmark.robustness` runs it and writes
+# results/ROBUSTNESS.md/.csv. The detectors are calibrated (and the MLP trained) under the
+# default conditions (`calibration_conditions: nominal`): they are judged on a load, a loop and
+# a drift they were neither tuned on nor modelled with, as a detector in the field is; their
+# fits are the same as sweep=paper's.
+#
+# Hydra's basic sweeper can only cross axes, and this grid is not a product (a confounder only
+# with fault=none, one condition at a time), so it uses hydra-list-sweeper: `grid_params` are
+# crossed, `list_params` are zipped (the cases), `ablative_params` repeat the whole grid with
+# one change each (the conditions).
 defaults:
-  - override /fault: external_1  # a leak in the base config; the grid picks each
+  - override /fault: external_1  # a leak in the base config; the cases pick each
+  - override /hydra/sweeper: list
 
+calibration_conditions: nominal
 hydra:
   mode: MULTIRUN
   sweep:
@@ -21,8 +27,16 @@ hydra:
       override_dirname:
         exclude_keys: [sweep]
   sweeper:
-    params:
+    grid_params:
       method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
-      fault: external_1,external_2,internal   # at each fault YAML's default level (low)
+    list_params:  # zipped: the three leaks (each YAML's default level, low), then the confounders
+      fault: external_1,external_2,internal,none,none
+      confounder: none,none,none,sensor_bias,supply_drop
+    ablative_params:  # the default conditions, then the same grid once per condition
+      - {load: spring}
+      - {load: mass}
+      - {load: force}
+      - {control: position}
+      - {drift: thermal}
 trials: 20
 figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at them

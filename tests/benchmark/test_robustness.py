@@ -57,16 +57,30 @@ def test_collect_counts_shared_healthy_trials_once_and_writes(tmp_path):
     assert len(pd.read_csv(tmp_path / "out" / "ROBUSTNESS.csv")) == len(t)
 
 
-def test_commands_cover_each_condition_with_its_confounder_grid():
-    cmds = R.commands()
-    assert len(cmds) == 2 * len(R.CONDITIONS)
-    assert all(c[0] == "sweep=robustness" for c in cmds)
-    assert ["sweep=robustness", "control=position", "fault=none",
-            "confounder=sensor_bias,supply_drop"] in cmds
+def _axes():
+    from benchmark.sweep_grid import sweep_axes, sweeper_config
+
+    return sweep_axes(sweeper_config("robustness"), {}, "robustness")
 
 
-@pytest.mark.parametrize("args", R.commands(["default", "load=spring"]))
-def test_every_robustness_command_validates(args):
-    from benchmark.cli import validate
+def test_sweep_crosses_every_method_with_each_case_under_each_condition():
+    methods, cases, conditions = _axes()
+    assert len(methods) == len(list((R.ROOT / "conf" / "method").glob("*.yaml")))
+    # the three leaks with no confounder, then each confounder with fault=none
+    assert [c for c in cases if "confounder=none" in c] == [
+        ["fault=external_1", "confounder=none"], ["fault=external_2", "confounder=none"],
+        ["fault=internal", "confounder=none"]]
+    assert ["fault=none", "confounder=sensor_bias"] in cases and ["fault=none", "confounder=supply_drop"] in cases
+    # one condition at a time: the default (no change), then one axis each, as the table names them
+    labels = ["default"] + [",".join(c) for c in conditions[1:]]
+    assert conditions[0] == [] and labels == list(R.CONDITIONS)
 
-    validate(list(args))
+
+def test_robustness_calibrates_under_the_default_conditions():
+    from benchmark.compose import compose_job
+
+    job, _ = compose_job(["sweep=robustness", "load=spring", "method=ekf", "fault=internal",
+                          "confounder=none"])
+    assert job.scenario.conditions.label == "load=spring"
+    assert job.healthy.conditions.label == "load=spring"       # healthy evaluation trials: the condition's
+    assert job.calibration.conditions.label == "default"       # calibration: the nominal conditions

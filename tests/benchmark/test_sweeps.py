@@ -25,7 +25,14 @@ KINDS = ("external_1", "external_2", "internal")
 
 
 def params(name):
-    return OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper.params
+    """The swept keys of a named sweep: the basic sweeper's `params`, or the list sweeper's
+    crossed `grid_params` and zipped `list_params` together."""
+    sw = OmegaConf.to_container(OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper)
+    return sw.get("params") or {**sw.get("grid_params", {}), **sw.get("list_params", {})}
+
+
+def is_product(name):
+    return "params" in OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper
 
 
 def values(name, key):
@@ -58,11 +65,12 @@ def residual_methods():
 
 @pytest.mark.parametrize("name", SWEEPS)
 def test_sweep_lists_every_method_of_conf_method(name):
-    # a new conf/method/<name>.yaml must be added to every named sweep; a sweep over decision
-    # rules lists every residual method (the others take no rule)
-    expected = residual_methods() if "decision" in params(name) else METHODS
-    assert sorted(values(name, "method")) == expected, (
-        f"conf/sweep/{name}.yaml lists {sorted(values(name, 'method'))}, expected {expected}")
+    # a new conf/method/<name>.yaml must be added to every named sweep; a product over decision
+    # rules lists every residual method (the others take no rule); a zipped list of
+    # method/rule pairs lists every method, some more than once
+    expected = residual_methods() if "decision" in params(name) and is_product(name) else METHODS
+    got = sorted(set(values(name, "method")))
+    assert got == expected, f"conf/sweep/{name}.yaml lists {got}, expected {expected}"
 
 
 @pytest.mark.parametrize("name", SWEEPS)

@@ -1,0 +1,90 @@
+"""The jobs of a named sweep (conf/sweep/<name>.yaml), as lists of overrides.
+
+Two sweepers are used: Hydra's basic sweeper (`hydra.sweeper.params`, a product of axes) and
+hydra-list-sweeper (`grid_params` crossed, `list_params` zipped, `ablative_params` the whole
+grid repeated with one change each), for grids that are not a product. `sweep_axes` gives the
+axes of either; `sweep_jobs` expands them in the list sweeper's order (the zipped list
+innermost, the ablative copies outermost), so code that runs a sweep's jobs in-process
+(`benchmark.curve`) runs the same jobs as Hydra does.
+"""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+def sweep_values(parsed):
+    """Each override as a list of concrete `key=value` strings (one per sweep value)."""
+    out = []
+    for o in parsed:
+        key = o.get_key_element()
+        if o.is_sweep_override():
+            vals = list(o.sweep_string_iterator())
+        else:
+            vals = [o.get_value_element_as_str()]
+        prefix = "+" if o.is_add() else ("~" if o.is_delete() else "")
+        out.append([f"{prefix}{key}={v}" for v in vals])
+    return out
+
+def sweep_axes(sweeper: dict, given: dict | None = None, sweep_name=None) -> list:
+    """The axes of a named sweep's grid, each a list of alternatives (lists of overrides).
+
+    Hydra's basic sweeper (`params`): one axis per key; a key the command line also sets is
+    replaced by it, as the sweeper does. The list sweeper (hydra-list-sweeper: `grid_params`
+    crossed, `list_params` zipped into one axis, `ablative_params` one more axis whose first
+    alternative is no change): a key the command line also sets would give a job two values,
+    so it is an error.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from datasets.errors import ConfigError
+
+    given = given or {}
+    parser = OverridesParser.create()
+
+    def values(k, v):
+        return sweep_values(parser.parse_overrides([f"{k}={v}"]))[0]
+
+    if sweeper.get("params"):
+        return [[[v] for v in values(k, v)] for k, v in sweeper["params"].items() if k not in given]
+    if not any(sweeper.get(k) for k in ("grid_params", "list_params", "ablative_params")):
+        return []
+    varied = {**(sweeper.get("grid_params") or {}), **(sweeper.get("list_params") or {})}
+    for ab in sweeper.get("ablative_params") or []:
+        varied.update(ab)
+    for k in varied:
+        if k in given:
+            raise ConfigError(k, given[k], f"sweep={sweep_name} varies {k} itself (leave it off the command line)")
+    axes = [[[v] for v in values(k, v)] for k, v in (sweeper.get("grid_params") or {}).items()]
+    zipped = [values(k, v) for k, v in (sweeper.get("list_params") or {}).items()]
+    if zipped:
+        if len({len(z) for z in zipped}) != 1:
+            raise ConfigError("hydra.sweeper.list_params", sweep_name, "lists of different lengths")
+        axes.append([list(t) for t in zip(*zipped)])
+    if sweeper.get("ablative_params"):
+        axes.append([[]] + [[f"{k}={v}" for k, v in ab.items()] for ab in sweeper["ablative_params"]])
+    return axes
+
+def sweeper_config(name: str) -> dict:
+    """conf/sweep/<name>.yaml's `hydra.sweeper` node as a dict."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.load(CONF_DIR / "sweep" / f"{name}.yaml")
+    return OmegaConf.to_container(cfg.hydra.sweeper)
+
+def sweep_jobs(name: str) -> list[list[str]]:
+    """Every job of named sweep `name` as its list of overrides, in the order Hydra runs them
+    (the basic sweeper: the product, last axis fastest; the list sweeper: grid then zipped list
+    fastest, each ablative change a repeat of the whole grid)."""
+    sw = sweeper_config(name)
+    axes = sweep_axes(sw, {}, name)
+    ablative = sw.get("ablative_params") and axes.pop()
+    jobs = [[o for alt in combo for o in alt] for combo in itertools.product(*axes)]
+    if not ablative:
+        return jobs
+    out = []
+    for change in ablative:
+        keys = {c.split("=", 1)[0] for c in change}
+        out += [[o for o in j if o.split("=", 1)[0] not in keys] + change for j in jobs]
+    return out

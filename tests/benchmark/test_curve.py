@@ -1,0 +1,94 @@
+"""The detection curve (benchmark/curve.py): its grid is sweep=curve's, and its tables."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmark import curve as C
+from benchmark.compose import compose_job
+from benchmark.sweep_grid import sweep_jobs
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+KINDS = ("external_1", "external_2", "internal")
+# nominal mean flow per unit coefficient on the default scenario (L/min per m^3/(s Pa)), from
+# Table 2's low levels (results/paper_table2.csv): the mean |dp| across each leak's path
+LPM_PER_COEF = {"external_1": 0.597 / 1.589e-12, "external_2": 0.628 / 1.676e-12,
+                "internal": 1.74 / 8.854e-12}
+
+
+def _jobs():
+    return [dict(o.split("=", 1) for o in j) for j in sweep_jobs("curve")]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_grid_has_eight_sizes_per_kind_between_0p01_and_2_lpm(kind):
+    coefs = sorted({float(j["fault.coefficient"]) for j in _jobs() if j["fault"] == kind})
+    flows = np.array(coefs) * LPM_PER_COEF[kind]
+    inside = flows[(flows >= 0.0095) & (flows <= 2.1)]
+    assert len(inside) >= 8
+    assert inside.min() < 0.012 and inside.max() > 1.8  # "about 0.01 to 2 L/min"
+
+
+def test_every_method_runs_with_each_rule_it_can_use():
+    from datasets.errors import ConfigError
+    from benchmark.fitted import build_detector, takes_decision
+
+    jobs = [j for j in _jobs() if j["variability"] == "paper" and j["fault.law"] == "laminar"
+            and j["fault.profile"] == "step"]
+    rules = sorted(p.stem for p in (CONF / "decision").glob("*.yaml"))
+    for m in sorted(p.stem for p in (CONF / "method").glob("*.yaml")):
+        usable = []
+        for r in rules:
+            job, _ = compose_job([f"method={m}", f"decision={r}"])
+            try:
+                det = build_detector(job.method, job.decision)
+            except ConfigError:
+                continue
+            usable.append(r if takes_decision(det) else "own")
+        got = sorted({j["decision"] if "own" not in usable else "own" for j in jobs if j["method"] == m})
+        assert got == sorted(set(usable)), m
+
+
+def test_orifice_and_ramp_curves_are_ekf_aug_only_and_every_curve_is_labelled():
+    labels = {}
+    for j in sweep_jobs("curve"):
+        labels.setdefault(C.condition_label(j), set()).add(dict(o.split("=", 1) for o in j)["method"])
+    assert set(labels) == {"variability=paper", "variability=rig", "law=orifice", "profile=ramp"}
+    assert labels["law=orifice"] == labels["profile=ramp"] == {"ekf_aug"}
+
+
+def test_groups_keep_each_method_and_trial_set_together():
+    gs = C.groups(C.jobs())
+    assert sum(len(g) for g in gs) == len(sweep_jobs("curve"))
+    for g in gs:
+        keys = {tuple(o for o in j if o.split("=")[0] in ("method", "variability", "fault.law", "fault.profile"))
+                for j in g}
+        assert len(keys) == 1
+
+
+SMOKE = ["trials=1", "calibration_trials=8", "scenario.duration_s=32.0"]
+
+
+def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("LEAKBENCH_CACHE", str(tmp_path / "cache"))
+    picked = [j for j in C.jobs(SMOKE) if "fault=internal" in j and "fault.coefficient=1.02e-11" in j
+              and "variability=paper" in j and ("method=ekf" in j or "method=mlp" in j)][:5]
+    assert {o for j in picked for o in j if o.startswith("decision=")} >= {"decision=ma", "decision=cusum"}
+    rows, _ = C.run_jobs(picked)
+    assert set(rows["condition"]) == {"variability=paper"}
+    assert set(rows.loc[rows.method == "mlp", "rule"]) == {"own"}
+    assert {"ma", "cusum"} <= set(rows.loc[rows.method == "ekf", "rule"])
+    # the same rows written as a sweep's job directories read back the same
+    for k, j in enumerate(picked):
+        d = tmp_path / "sweep" / f"job{k}"
+        (d / ".hydra").mkdir(parents=True)
+        (d / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in j))
+        sub = rows.iloc[2 * k:2 * k + 2].drop(columns=["rule", "condition"])
+        sub.to_csv(d / "trials.csv", index=False)
+    back = C.from_sweep(tmp_path / "sweep")
+    assert list(back["rule"]) == list(rows["rule"]) and list(back["condition"]) == list(rows["condition"])
+    table = C.curve_table(rows, 5.0)
+    assert set(table["rule"]) == set(rows.loc[rows.fault_kind != "none", "rule"])
