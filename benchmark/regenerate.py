@@ -35,7 +35,7 @@ TITLES = {
     "paper": "paper: every method x 3 leaks x Table 2's 2 levels, 20 + 20 trials per case",
     "levels": "levels: every method x 3 leaks x 11 coefficients (1e-13 to 3e-11 m^3/(s Pa)), 20 + 20 trials per case",
     "rig": "rig: the paper grid under rig-to-rig variability (variability=rig)",
-    "rules": "rules: every residual method with the sequential rules (cusum, glr) on the paper grid, 20 + 20 trials per case",
+    "rules": "rules: every residual method with each sequential rule it can use (cusum, glr; chi2 for the Kalman filters) on the paper grid, 20 + 20 trials per case",
     "ci": "ci: every method, 2 + 2 short trials per case (a smoke test, not a result)",
 }
 

@@ -31,10 +31,6 @@ def params(name):
     return sw.get("params") or {**sw.get("grid_params", {}), **sw.get("list_params", {})}
 
 
-def is_product(name):
-    return "params" in OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper
-
-
 def values(name, key):
     return [v.strip() for v in str(params(name)[key]).split(",")]
 
@@ -65,10 +61,10 @@ def residual_methods():
 
 @pytest.mark.parametrize("name", SWEEPS)
 def test_sweep_lists_every_method_of_conf_method(name):
-    # a new conf/method/<name>.yaml must be added to every named sweep; a product over decision
-    # rules lists every residual method (the others take no rule); a zipped list of
-    # method/rule pairs lists every method, some more than once
-    expected = residual_methods() if "decision" in params(name) and is_product(name) else METHODS
+    # a new conf/method/<name>.yaml must be added to every named sweep; a sweep over the
+    # sequential rules only lists every residual method (the others take no rule)
+    rules_only = "decision" in params(name) and "ma" not in values(name, "decision")
+    expected = residual_methods() if rules_only else METHODS
     got = sorted(set(values(name, "method")))
     assert got == expected, f"conf/sweep/{name}.yaml lists {got}, expected {expected}"
 
