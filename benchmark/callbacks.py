@@ -12,6 +12,10 @@
   sweep directory (`benchmark.leaderboard`), prints the Markdown on stdout, and exits with
   status 1 when any job errored or the leaderboard itself could not be built. Hydra turns an
   exception of a callback into a warning, so the failure is signalled with `sys.exit(1)`.
+
+`SweepTablesCallback(writer)`: at the end of a multirun, `writer(sweep_dir)` (a dotted path)
+writes a sweep's own tables into its directory, e.g. sweep=curve's detection curve and
+sweep=robustness's table (registered in those sweeps' YAML, after the leaderboard).
 """
 from __future__ import annotations
 
@@ -82,3 +86,20 @@ class LeaderboardCallback(Callback):
             print(f"error: {len(bad)} of {len(board.jobs)} jobs failed: "
                   + ", ".join(f"{j} ({s})" for j, s in bad), file=sys.stderr)
             sys.exit(1)
+
+
+class SweepTablesCallback(Callback):
+    def __init__(self, writer: str) -> None:
+        self.writer = writer
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from hydra.utils import get_method
+
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        try:
+            get_method(self.writer)(sweep_dir)
+        except Exception:  # noqa: BLE001 - as the leaderboard's: a broken table fails the run
+            traceback.print_exc()
+            print(f"error: {self.writer}({sweep_dir}) failed", file=sys.stderr)
+            sys.exit(1)
+        print(f"wrote the tables of {sweep_dir} ({self.writer})", file=sys.stderr)

@@ -229,8 +229,8 @@ def _f(v, d=3):
     return "-" if v is None or not np.isfinite(v) else f"{v:.{d}g}"
 
 
-def markdown(curve, mdl, fa, lags, trials) -> str:
-    lines = [stamp(COMMAND), "",
+def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
+    lines = [stamp(command), "",
              f"{trials} faulty trials per point (each its own seed) and {trials} shared healthy "
              "trials per method and rule; detection means a counted alarm within 5 s of onset; "
              "thresholds at 1 false alarm per hour from 500 healthy calibration trials.", "",
@@ -271,6 +271,34 @@ def markdown(curve, mdl, fa, lags, trials) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_tables(rows: pd.DataFrame, lags: pd.DataFrame, out: Path, command: str = COMMAND) -> None:
+    """`out`.md (the tables under a hand-written head kept above `<!-- generated -->`), `out`.csv
+    (one row per curve point) and `out`_paper.png, `out`_rig.png."""
+    within, rate = 5.0, 0.95
+    curve = curve_table(rows, within)
+    mdl = mdl_table(rows, within, rate)
+    fa = fa_table(rows)
+    faulty = rows[rows.fault_kind != "none"]
+    trials = int(faulty.groupby(["condition", "method", "rule", "fault_kind", "coefficient_m3pspa"]).size().max()) \
+        if len(faulty) else 0
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
+    for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
+        plot(curve, out.parent / f"{out.name}_{name}.png", cond)
+    text = out.with_suffix(".md")
+    head = text.read_text().split("<!-- generated -->")[0] if text.exists() and "<!-- generated -->" in text.read_text() \
+        else "# Detection curve against leak size\n\n"
+    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, trials, command))
+
+
+def write_sweep_tables(sweep_dir) -> None:
+    """The tables of a finished `sweep=curve` in its own directory (its Hydra callback)."""
+    sweep_dir = Path(sweep_dir)
+    write_tables(from_sweep(sweep_dir), pd.DataFrame(), sweep_dir / "detection_curve",
+                 f"python -m benchmark.curve --sweep-dir {sweep_dir}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--workers", type=int, default=2, help="processes for the in-process run")
@@ -283,22 +311,8 @@ def main(argv=None):
         rows, lags = from_sweep(Path(args.sweep_dir)), pd.DataFrame()
     else:
         rows, lags = run_grid(args.overrides, args.workers, log)
-    within, rate = 5.0, 0.95
-    curve = curve_table(rows, within)
-    mdl = mdl_table(rows, within, rate)
-    fa = fa_table(rows)
-    trials = int(rows.groupby(["condition", "method", "rule", "fault_kind", "coefficient_m3pspa"]).size().max()) \
-        if (rows.fault_kind != "none").any() else 0
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
-    for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
-        plot(curve, out.parent / f"{out.name}_{name}.png", cond)
-    text = out.with_suffix(".md")
-    head = text.read_text().split("<!-- generated -->")[0] if text.exists() and "<!-- generated -->" in text.read_text() \
-        else "# Detection curve against leak size\n\n"
-    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, trials))
-    log(f"wrote {text}, .csv and PNGs")
+    write_tables(rows, lags, Path(args.out), COMMAND + (f" --sweep-dir {args.sweep_dir}" if args.sweep_dir else ""))
+    log(f"wrote {args.out}.md, .csv and PNGs")
 
 
 if __name__ == "__main__":

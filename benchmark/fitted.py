@@ -2,6 +2,7 @@
 method's parameters and of the data it was fitted on, as `.npz` of `state()` (no pickle)."""
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import json
@@ -50,8 +51,10 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
 NOT_KEYED = ("verbose", "progress")  # presentation only: never changes a fit
 
 
+@functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
-    """sha256 of every module under methods/: a change to any detector's code refits it."""
+    """sha256 of every module under methods/: a change to any detector's code refits it. Read
+    once per process: the code a process runs is what it imported, whatever is edited later."""
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent.parent / "methods"
     for f in sorted(root.glob("*.py")):

@@ -168,6 +168,11 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     return t
 
 
+def write_sweep_tables(sweep_dir) -> None:
+    """ROBUSTNESS.md/.csv of a finished `sweep=robustness` in its own directory (its Hydra callback)."""
+    write(Path(sweep_dir), Path(sweep_dir), command=f"python -m benchmark.robustness --table-only --sweep-dir {sweep_dir}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table-only", action="store_true", help="only rebuild the table")

@@ -2,6 +2,7 @@
 evaluation trials, and write `trials.csv`, `summary.json`, `detector.npz` and `figures/`."""
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import shutil
@@ -24,8 +25,10 @@ from datasets.cache import TrialCache
 from datasets.simulator import simulate
 
 
+@functools.lru_cache(maxsize=1)
 def code_digest() -> str:
-    """sha256 of the project's Python sources (benchmark/, datasets/, methods/)."""
+    """sha256 of the project's Python sources (benchmark/, datasets/, methods/), read once per
+    process (the code a process runs is what it imported)."""
     h = hashlib.sha256()
     root = Path(__file__).resolve().parents[2]
     for pkg in ("benchmark", "datasets", "methods"):

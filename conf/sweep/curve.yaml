@@ -21,6 +21,10 @@ defaults:
 
 hydra:
   mode: MULTIRUN
+  callbacks:
+    tables:  # after the leaderboard: this sweep's own tables in its directory
+      _target_: benchmark.callbacks.SweepTablesCallback
+      writer: benchmark.curve.write_sweep_tables
   sweep:
     dir: multirun/curve
     subdir: ${hydra.job.override_dirname}

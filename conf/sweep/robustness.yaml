@@ -19,6 +19,10 @@ defaults:
 calibration_conditions: nominal
 hydra:
   mode: MULTIRUN
+  callbacks:
+    tables:  # after the leaderboard: this sweep's own tables in its directory
+      _target_: benchmark.callbacks.SweepTablesCallback
+      writer: benchmark.robustness.write_sweep_tables
   sweep:
     dir: multirun/robustness
     subdir: ${hydra.job.override_dirname}  # includes the condition: one directory per job
