@@ -46,6 +46,7 @@ N_PRM = 17
 # Units of the scaled covariance (value in SI of one scaled unit), per state.
 SCALE = (1e-3, 1e6, 1e6, 1e-3, 1e-3, 1e-3)
 _S0, _S1, _S2, _S3, _S4, _S5 = SCALE
+_SC = SCALE  # a global tuple: a compile-time constant for numba
 
 STATUS_OK, STATUS_DIVERGED = 0, 1
 STATUS_NAMES = ("ok", "diverged")  # status code -> name used by `methods.base.Detections`
@@ -253,6 +254,123 @@ def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
     return out
 
 
+# Codes of `ekf_sample`.
+SAMPLE_OK, SAMPLE_SINGULAR, SAMPLE_DIVERGED = 0, 1, 2
+
+
+@njit(cache=True)
+def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, PH, K,
+               u, zx, zp1, zp2, want_nis, out):
+    """One sample of the filter, in place: the update with z = [zx, zp1, zp2] (m, Pa, Pa) and
+    the prediction with u (V). The one per-sample step of the batch kernel (`_ekf_kernel`) and
+    of the stream (`methods.stream_generators`), so the two are the same arithmetic.
+
+    x (6,) SI prior state in, next prior out; P (6, 6) scaled prior covariance likewise; xn,
+    F, W, PH (6, 3), K (6, 3) scratch. prm the packed plant, qs, rs the scaled process and
+    measurement variances, dt (s) the Euler step, pmax (Pa) the divergence bound on |p1|, |p2|.
+    out[0:3] = the a-priori residual e = z - H x^- (m, Pa, Pa); out[3] = the normalised
+    innovation squared e^T S^-1 e if want_nis (NaN when S is singular).
+    Returns SAMPLE_OK; SAMPLE_SINGULAR (S exactly singular or non-finite: x, P untouched);
+    SAMPLE_DIVERGED (the new prior is non-finite or |p| > pmax).
+    """
+    e0 = zx - x[3]
+    e1 = zp1 - x[1]
+    e2 = zp2 - x[2]
+    out[0] = e0
+    out[1] = e1
+    out[2] = e2
+
+    # ---- update (scaled units; H picks states 3, 1, 2) ----
+    for a in range(6):
+        PH[a, 0] = P[a, 3]
+        PH[a, 1] = P[a, 1]
+        PH[a, 2] = P[a, 2]
+    s00 = PH[3, 0] + rs[0]
+    s01 = PH[1, 0]
+    s02 = PH[2, 0]
+    s11 = PH[1, 1] + rs[1]
+    s12 = PH[2, 1]
+    s22 = PH[2, 2] + rs[2]
+    c00 = s11 * s22 - s12 * s12
+    c01 = s02 * s12 - s01 * s22
+    c02 = s01 * s12 - s02 * s11
+    det = s00 * c00 + s01 * c01 + s02 * c02
+    # Only an exactly singular or non-finite S stops the filter: with the printed tuning
+    # (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the
+    # state is still finite; filterpy's LU inverse carries on there, and so do we.
+    if det == 0.0 or not math.isfinite(det):
+        if want_nis:
+            out[3] = np.nan
+        return SAMPLE_SINGULAR
+    idet = 1.0 / det
+    i00 = c00 * idet
+    i01 = c01 * idet
+    i02 = c02 * idet
+    i11 = (s00 * s22 - s02 * s02) * idet
+    i12 = (s01 * s02 - s00 * s12) * idet
+    i22 = (s00 * s11 - s01 * s01) * idet
+    es0 = e0 / _S3
+    es1 = e1 / _S1
+    es2 = e2 / _S2
+    if want_nis:
+        # e^T S^-1 e in scaled units equals it in SI (a change of units cancels)
+        out[3] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
+                  + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
+                  + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
+    for a in range(6):
+        k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+        k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+        k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+        K[a, 0] = k0
+        K[a, 1] = k1
+        K[a, 2] = k2
+        x[a] += _SC[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+    # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
+    for a in range(6):
+        for b in range(6):
+            W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                 + K[a, 2] * PH[b, 2])
+    for a in range(6):
+        for b in range(a, 6):
+            val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                   + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                   + K[a, 2] * rs[2] * K[b, 2])
+            P[a, b] = val
+            P[b, a] = val
+
+    # ---- predict with u_k ----
+    _model(x, u, prm, dt, v0, dp_floor, xn, F, True)
+    if end_stops:
+        end_stop_project(xn, prm)
+    for a in range(6):
+        x[a] = xn[a]
+    for a in range(6):
+        for b in range(6):
+            F[a, b] *= _SC[b] / _SC[a]
+    for a in range(6):
+        for b in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += F[a, c] * P[c, b]
+            W[a, b] = acc
+    tot = 0.0
+    for a in range(6):
+        for b in range(a, 6):
+            acc = 0.0
+            for c in range(6):
+                acc += W[a, c] * F[b, c]
+            if a == b:
+                acc += qs[a]
+            P[a, b] = acc
+            P[b, a] = acc
+            tot += acc
+    for a in range(6):
+        tot += x[a]
+    if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+        return SAMPLE_DIVERGED
+    return SAMPLE_OK
+
+
 @njit(parallel=True, cache=True)
 def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_stops,
                 res, est, status, nis):
@@ -261,11 +379,11 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
     est is (k, n, 6) for every prior state or (k, n, 2) for the prior pressures only.
     nis is (k, n) for the normalised innovation squared e^T S^-1 e of the full innovation
     [x, p1, p2], or (k, 0) when not wanted (then nothing more is computed).
+    Each sample is one `ekf_sample`; a trial stops at its first singular S or divergence.
     """
     k, n = u.shape
     nest = est.shape[2]
     want_nis = nis.shape[1] > 0
-    sc = np.array(SCALE)
     pmax = 1e3 * prm[I_PS]
     nan = np.nan
     for i in prange(k):
@@ -276,6 +394,7 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
         W = np.empty((6, 6))   # F P, then (I - K H) P
         PH = np.empty((6, 3))  # P H^T
         K = np.empty((6, 3))
+        out = np.empty(4)
         for a in range(6):
             x[a] = x0[i, a]
             for b in range(6):
@@ -284,108 +403,20 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
         st = STATUS_OK
         last = n  # first sample whose outputs are NaN
         for j in range(n):
-            e0 = zx[i, j] - x[3]
-            e1 = zp1[i, j] - x[1]
-            e2 = zp2[i, j] - x[2]
-            res[i, j, 0] = e0
-            res[i, j, 1] = e1
-            res[i, j, 2] = e2
             if nest == 6:
                 for a in range(6):
                     est[i, j, a] = x[a]
             else:
                 est[i, j, 0] = x[1]
                 est[i, j, 1] = x[2]
-
-            # ---- update (scaled units; H picks states 3, 1, 2) ----
-            for a in range(6):
-                PH[a, 0] = P[a, 3]
-                PH[a, 1] = P[a, 1]
-                PH[a, 2] = P[a, 2]
-            s00 = PH[3, 0] + rs[0]
-            s01 = PH[1, 0]
-            s02 = PH[2, 0]
-            s11 = PH[1, 1] + rs[1]
-            s12 = PH[2, 1]
-            s22 = PH[2, 2] + rs[2]
-            c00 = s11 * s22 - s12 * s12
-            c01 = s02 * s12 - s01 * s22
-            c02 = s01 * s12 - s02 * s11
-            det = s00 * c00 + s01 * c01 + s02 * c02
-            # Only an exactly singular or non-finite S stops the filter: with the printed tuning
-            # (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the
-            # state is still finite; filterpy's LU inverse carries on there, and so do we.
-            if det == 0.0 or not math.isfinite(det):
-                st = STATUS_DIVERGED
-                last = j + 1
-                if want_nis:
-                    nis[i, j] = nan
-                break
-            idet = 1.0 / det
-            i00 = c00 * idet
-            i01 = c01 * idet
-            i02 = c02 * idet
-            i11 = (s00 * s22 - s02 * s02) * idet
-            i12 = (s01 * s02 - s00 * s12) * idet
-            i22 = (s00 * s11 - s01 * s01) * idet
-            es0 = e0 / _S3
-            es1 = e1 / _S1
-            es2 = e2 / _S2
+            code = ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W,
+                              PH, K, u[i, j], zx[i, j], zp1[i, j], zp2[i, j], want_nis, out)
+            res[i, j, 0] = out[0]
+            res[i, j, 1] = out[1]
+            res[i, j, 2] = out[2]
             if want_nis:
-                # e^T S^-1 e in scaled units equals it in SI (a change of units cancels)
-                nis[i, j] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
-                             + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
-                             + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
-            for a in range(6):
-                k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-                k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-                k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-                K[a, 0] = k0
-                K[a, 1] = k1
-                K[a, 2] = k2
-                x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-            # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
-            for a in range(6):
-                for b in range(6):
-                    W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                         + K[a, 2] * PH[b, 2])
-            for a in range(6):
-                for b in range(a, 6):
-                    val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                           + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                           + K[a, 2] * rs[2] * K[b, 2])
-                    P[a, b] = val
-                    P[b, a] = val
-
-            # ---- predict with u_k ----
-            _model(x, u[i, j], prm, dt, v0, dp_floor, xn, F, True)
-            if end_stops:
-                end_stop_project(xn, prm)
-            for a in range(6):
-                x[a] = xn[a]
-            for a in range(6):
-                for b in range(6):
-                    F[a, b] *= sc[b] / sc[a]
-            for a in range(6):
-                for b in range(6):
-                    acc = 0.0
-                    for c in range(6):
-                        acc += F[a, c] * P[c, b]
-                    W[a, b] = acc
-            tot = 0.0
-            for a in range(6):
-                for b in range(a, 6):
-                    acc = 0.0
-                    for c in range(6):
-                        acc += W[a, c] * F[b, c]
-                    if a == b:
-                        acc += qs[a]
-                    P[a, b] = acc
-                    P[b, a] = acc
-                    tot += acc
-            for a in range(6):
-                tot += x[a]
-            if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+                nis[i, j] = out[3]
+            if code != SAMPLE_OK:
                 st = STATUS_DIVERGED
                 last = j + 1
                 break

@@ -94,10 +94,35 @@ def design_gain(plant: PlantParams, dt_s: float, q_diag, r_diag, x_op_m: float, 
             "poles": np.asarray(poles)}
 
 
+@njit(cache=True)
+def observer_sample(prm, K, dt, v0, end_stops, pmax, x, xn, F, u, zx, zp1, zp2, out):
+    """One sample of the observer, in place: out[0:2] = the a-priori pressure residuals
+    e1, e2 = z - H x^- (Pa); x (6,) SI prior in, next prior out (x^+ = x^- + K e, then the
+    model f with u (V), end stops if asked); xn (6,), F (1, 1) scratch. The one per-sample
+    step of the batch kernel and of the stream. Returns True if the new prior diverged
+    (non-finite or |p| > pmax)."""
+    e0 = zx - x[3]
+    e1 = zp1 - x[1]
+    e2 = zp2 - x[2]
+    out[0] = e1
+    out[1] = e2
+    for a in range(6):
+        x[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
+    _model(x, u, prm, dt, v0, 0.0, xn, F, False)
+    if end_stops:
+        end_stop_project(xn, prm)
+    tot = 0.0
+    for a in range(6):
+        x[a] = xn[a]
+        tot += xn[a]
+    return (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax
+
+
 @njit(parallel=True, cache=True)
 def observer_batch_kernel(prm, u, zx, zp1, zp2, dt, K, x0, v0, end_stops, res, est, status):
     """The observer on k trials: res (k, n, 2) a-priori pressure innovations (Pa), est (k, n, 2)
-    prior pressures (Pa), status (k,) 0 ok / 1 diverged (NaN from the sample after it)."""
+    prior pressures (Pa), status (k,) 0 ok / 1 diverged (NaN from the sample after it).
+    Each sample is one `observer_sample`."""
     k, n = u.shape
     pmax = 1e3 * prm[13]  # I_PS
     nan = np.nan
@@ -105,28 +130,19 @@ def observer_batch_kernel(prm, u, zx, zp1, zp2, dt, K, x0, v0, end_stops, res, e
         x = np.empty(6)
         xn = np.empty(6)
         F = np.empty((1, 1))
+        out = np.empty(2)
         for a in range(6):
             x[a] = x0[i, a]
         st = STATUS_OK
         last = n
         for j in range(n):
-            e0 = zx[i, j] - x[3]
-            e1 = zp1[i, j] - x[1]
-            e2 = zp2[i, j] - x[2]
-            res[i, j, 0] = e1
-            res[i, j, 1] = e2
             est[i, j, 0] = x[1]
             est[i, j, 1] = x[2]
-            for a in range(6):
-                x[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
-            _model(x, u[i, j], prm, dt, v0, 0.0, xn, F, False)
-            if end_stops:
-                end_stop_project(xn, prm)
-            tot = 0.0
-            for a in range(6):
-                x[a] = xn[a]
-                tot += xn[a]
-            if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+            bad = observer_sample(prm, K, dt, v0, end_stops, pmax, x, xn, F, u[i, j], zx[i, j],
+                                  zp1[i, j], zp2[i, j], out)
+            res[i, j, 0] = out[0]
+            res[i, j, 1] = out[1]
+            if bad:
                 st = STATUS_DIVERGED
                 last = j + 1
                 break
