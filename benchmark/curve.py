@@ -32,7 +32,7 @@ from scipy import stats
 
 from benchmark import metrics as M
 from benchmark.compose import compose_job
-from benchmark.provenance import stamp
+from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import sweep_jobs
 from benchmark.tasks.evaluate import evaluate
 
@@ -286,10 +286,8 @@ def write_tables(rows: pd.DataFrame, lags: pd.DataFrame, out: Path, command: str
     curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
     for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
         plot(curve, out.parent / f"{out.name}_{name}.png", cond)
-    text = out.with_suffix(".md")
-    head = text.read_text().split("<!-- generated -->")[0] if text.exists() and "<!-- generated -->" in text.read_text() \
-        else "# Detection curve against leak size\n\n"
-    text.write_text(head + "<!-- generated -->\n" + markdown(curve, mdl, fa, lags, trials, command))
+    write_below_head(out.with_suffix(".md"), markdown(curve, mdl, fa, lags, trials, command),
+                     "# Detection curve against leak size\n\n")
 
 
 def write_sweep_tables(sweep_dir) -> None:

@@ -38,3 +38,16 @@ def stamp(command: str) -> str:
     return (f"Regenerate with `{command}`.\n\n"
             f"Commit {commit()}, {_dt.date.today().isoformat()}, Python {sys.version.split()[0]}; "
             f"{versions()}.\n")
+
+
+MARKER = "<!-- generated -->"
+
+
+def write_below_head(path, generated: str, default_head: str) -> None:
+    """Write `generated` to the Markdown file `path` below its hand-written head: the text above
+    the `<!-- generated -->` line is kept (`default_head` when the file or the line is missing),
+    so a table's commentary survives its regeneration."""
+    path = Path(path)
+    old = path.read_text() if path.exists() else ""
+    head = old.split(MARKER)[0] if MARKER in old else default_head
+    path.write_text(head + MARKER + "\n" + generated)

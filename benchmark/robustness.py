@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
+from benchmark.provenance import stamp, write_below_head
 from datasets.faults import CONFOUNDER_KINDS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -138,8 +139,8 @@ def _cell(r) -> str:
 
 def markdown(t: pd.DataFrame, command: str) -> str:
     conds = [c for c in CONDITIONS if c in set(t["conditions"])] + sorted(set(t["conditions"]) - set(CONDITIONS))
-    lines = ["# Robustness: every method under each operating condition", "",
-             f"Regenerate: `{command}`. Each cell: rate [95 % bootstrap interval] (change from the "
+    lines = [stamp(command), "",
+             "Each cell: rate [95 % bootstrap interval] (change from the "
              "`default` condition [its interval]); n = trials the rate is over. Leaks at Table 2's "
              "low level; confounders (`sensor_bias`, `supply_drop`) with fault=none. Detectors are "
              "calibrated (and the MLP trained) under the default conditions only "
@@ -163,7 +164,8 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
-    (out_dir / "ROBUSTNESS.md").write_text(markdown(t, command) + "\n")
+    write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
+                     "# Robustness: every method under each operating condition\n\n")
     print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md", file=sys.stderr)
     return t
 
