@@ -2,6 +2,10 @@
 
 `measure()` returns
 - ``stream_step_us``: `methods.streaming` EKF + moving average, one `step` per sample (goal <= 5)
+- ``stream_us.<method>.<rule>``: the same for every residual method (every `conf/method/*.yaml`
+  whose class is a `ResidualDetector`) with every rule it supports (us per sample of
+  `stream.step` from Python, over one 20 s trial, best of 5), and ``stream_bytes.<method>.<rule>``
+  the stream's state size
 - ``monitor_us_per_sample``: task=monitor's loop (CSV line parse + step + event JSON), per sample
 - ``load_1h_csv_s``, ``load_1h_parquet_s``: `datasets.recordings.load_recording` of 3.6 M
   samples (goal < 5 s)
@@ -39,26 +43,82 @@ def _stream_figures(job, cache, det) -> dict:
     from methods.streaming import start
 
     b = simulate(job.scenario, 0, 2, range(1), cache=cache)
-    rows = list(zip(b.t_s.tolist(), *(getattr(b, c)[0].astype(np.float64).tolist()
-                                      for c in ("u_v", "x_m", "p1_pa", "p2_pa"))))
-    start(det).step(*rows[0])  # compile
-    best = np.inf
-    for _ in range(3):
-        s = start(det)
-        step = s.step
-        t0 = time.perf_counter()
-        for r in rows:
-            step(*r)
-        best = min(best, time.perf_counter() - t0)
+    rows = _rows(b)
+    step_us = _time_stream(det, rows)
+    s = start(det)
     lines = [",".join(repr(v) for v in r) + "\n" for r in rows]
     mon = Monitor(start(det), io.StringIO())
     t0 = time.perf_counter()
     for line in lines:
         mon.feed(line)
     mon_s = time.perf_counter() - t0
-    return {"stream_step_us": best / len(rows) * 1e6,
+    return {"stream_step_us": step_us,
             "monitor_us_per_sample": mon_s / len(rows) * 1e6,
             "stream_memory_bytes": s.memory_bytes, "monitor_events": mon.events}
+
+
+def _rows(b, i=0):
+    return list(zip(np.asarray(b.t_s, np.float64).tolist(),
+                    *(np.asarray(getattr(b, c)[i], np.float64).tolist()
+                      for c in ("u_v", "x_m", "p1_pa", "p2_pa"))))
+
+
+def _time_stream(det, rows, repeats=5) -> float:
+    """Best wall time per sample (us) of a fresh stream's `step` over `rows`."""
+    from methods.streaming import start
+
+    start(det).step(*rows[0])  # compile / load the cache
+    best = np.inf
+    for _ in range(repeats):
+        step = start(det).step
+        t0 = time.perf_counter()
+        for r in rows:
+            step(*r)
+        best = min(best, time.perf_counter() - t0)
+    return best / len(rows) * 1e6
+
+
+def residual_pairs():
+    """(method, rule) for every residual method of conf/method and every rule it can use."""
+    import yaml
+    from hydra.utils import get_class
+
+    from methods.base import ResidualDetector
+    from methods.decision import RULES
+
+    conf = Path(__file__).resolve().parents[1] / "conf" / "method"
+    out = []
+    for p in sorted(conf.glob("*.yaml")):
+        cls = get_class((yaml.safe_load(p.read_text()) or {})["_target_"])
+        if not issubclass(cls, ResidualDetector):
+            continue
+        out += [(p.stem, r) for r, rc in RULES.items()
+                if all(k in cls.context_provided for k in getattr(rc, "needs", ()))]
+    return out
+
+
+def _matrix_figures(cache_dir) -> dict:
+    """us per sample of stream.step for every residual method x rule (fitted on 4 short
+    calibration trials: the cost does not depend on the fit)."""
+    from benchmark.compose import compose_job
+    from benchmark.fitted import fitted_detector
+    from datasets.cache import TrialCache
+    from datasets.simulator import simulate
+    from methods.streaming import start
+
+    cache = TrialCache(cache_dir)
+    out = {}
+    rows = None
+    for method, rule in residual_pairs():
+        job, _ = compose_job([f"method={method}", f"decision={rule}", "fault=internal",
+                              "fault.level=high", "scenario.duration_s=20", "fault.onset_s=12",
+                              "calibration_trials=4", "progress=false"])
+        det, *_ = fitted_detector(job, cache)
+        if rows is None:
+            rows = _rows(simulate(job.scenario, 0, 2, range(1), cache=cache))
+        out[f"stream_us.{method}.{rule}"] = _time_stream(det, rows)
+        out[f"stream_bytes.{method}.{rule}"] = start(det).memory_bytes
+    return out
 
 
 def _load_figures(plant, d) -> dict:
@@ -107,6 +167,7 @@ def measure() -> dict:
     with tempfile.TemporaryDirectory() as d:
         job, cache, det = _fitted(Path(d) / "cache")
         out = _stream_figures(job, cache, det)
+        out.update(_matrix_figures(Path(d) / "cache"))
         out.update(_load_figures(job.plant, d))
     out.update(_identify_figures())
     return out

@@ -11,8 +11,15 @@ flushed as it happens:
     {"t_s": 12.079, "sample": 12079, "alarm": true, "isolated_kind": "internal",
      "statistic": [46330.4, 44247.5]}
 
+``statistic`` is the rule's statistic at that sample (`methods.streaming`): for decision=ma the
+two chambers' moving averages of |e| (Pa); for cusum, glr and chi2 the four channel statistics
+of [e1, e2, s1, s2] and then the combined alarm statistic (null where not yet defined).
+
 The detector is rebuilt from `detector.npz` (its fitted state) and `detector.json` beside it
-(method and decision config, written by task=evaluate). Reading stdin stops at its end;
+(method and decision config, written by task=evaluate); any residual method (ekf, ekf_paper,
+linear_kf, arx, observer) with any rule it supports streams, sample by sample, with the same
+alarms and isolated kinds as its batch `run` on the recorded trial. A method without a
+streaming form (ekf_aug, mlp) is a config error (exit 2). Reading stdin stops at its end;
 `follow=PATH` reads a growing file from its start and waits for more lines until interrupted.
 An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes to stderr. A malformed
 line or a sample off the sample grid prints `error: ...` on stderr and exits with status 2.
@@ -20,6 +27,7 @@ line or a sample off the sample grid prints `error: ...` on stderr and exits wit
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import time
@@ -99,8 +107,14 @@ class Monitor:
             self.events += 1
             self.out.write(json.dumps({"t_s": t, "sample": self.stream.n_samples - 1, "alarm": bool(alarm),
                                        "isolated_kind": KINDS[iso] if iso >= 0 else None,
-                                       "statistic": [float(stat[0]), float(stat[1])]}) + "\n")
+                                       "statistic": [_number(v) for v in stat]}) + "\n")
             self.out.flush()
+
+
+def _number(v):
+    """A float for JSON; None for NaN or infinity (not JSON numbers)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
 
 
 def _follow(path: Path, stop):

@@ -1,5 +1,6 @@
 """task=monitor (issue 11): on a piped CSV it prints the alarm/isolation changes of `run` on the
-same trial; follow=PATH reads a growing file and stops cleanly on an interrupt; bad input exits 2."""
+same trial (the EKF with the moving average, and other methods and rules); follow=PATH reads a
+growing file and stops cleanly on an interrupt; bad input exits 2."""
 import json
 import os
 import signal
@@ -21,16 +22,16 @@ ROOT = Path(__file__).resolve().parents[2]
 SHORT = ["scenario.duration_s=16", "metrics.settle_s=1", "calibration_trials=6", "trials=1"]
 
 
-@pytest.fixture(scope="module")
-def fitted(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("monitor")
+def _evaluate_and_record(tmp, extra=()):
+    """task=evaluate (writes detector.npz/json) and the evaluated faulty trial as a CSV."""
     env = {**os.environ, "LEAKBENCH_CACHE": str(tmp / "c")}
     run = tmp / "run"
-    r = subprocess.run([sys.executable, "-m", "benchmark", "task=evaluate", "fault=internal",
-                        "fault.level=high", "fault.onset_s=11", f"hydra.run.dir={run}"] + SHORT,
+    case = ["fault=internal", "fault.level=high", "fault.onset_s=11", *extra]
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=evaluate", *case,
+                        f"hydra.run.dir={run}"] + SHORT,
                        capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
     assert r.returncode == 0, r.stderr
-    job, _ = compose_job(["fault=internal", "fault.level=high", "fault.onset_s=11"] + SHORT)
+    job, _ = compose_job(case + SHORT)
     b = simulate(job.scenario, 0, 2, range(1))
     csv = tmp / "stream.csv"
     pd.DataFrame({"t_s": b.t_s, **{c: getattr(b, c)[0].astype(np.float64)
@@ -38,9 +39,19 @@ def fitted(tmp_path_factory):
     return tmp, run / "detector.npz", b, csv, env
 
 
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    return _evaluate_and_record(tmp_path_factory.mktemp("monitor"))
+
+
 def expected_events(npz, b):
+    """The alarm/isolation changes of `run` on trial 0 of b. `run` sees it beside a copy of
+    itself, as an evaluation sees several trials per block (numpy sums chi2's reference level
+    in another order on a one-trial block; see methods/stream_rules.py)."""
+    from datasets.batch import TrialBatch
+
     det, _ = load_fitted(npz)
-    D = det.run(b.measurements())
+    D = det.run(TrialBatch.concat([b, b]).measurements())
     alarm, iso = D.alarm[0], D.isolated[0]
     change = np.flatnonzero((np.diff(alarm.astype(int)) != 0) | (np.diff(iso) != 0)) + 1
     if alarm[0] or iso[0] != -1:
@@ -60,6 +71,26 @@ def test_piped_csv_prints_run_alarm_times(fitted):
     assert len(want) > 0 and any(a for _, a, _ in want)
     assert [(e["t_s"], e["alarm"], e["isolated_kind"]) for e in events] == want
     assert "stopped at end of input" in r.stderr
+
+
+def _monitor_piped(tmp, npz, csv, env, name):
+    with open(csv) as fh:
+        r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={npz}",
+                            f"hydra.run.dir={tmp / name}"], stdin=fh, capture_output=True,
+                           text=True, timeout=600, cwd=ROOT, env=env)
+    assert r.returncode == 0, r.stderr
+    return [json.loads(line) for line in r.stdout.splitlines()]
+
+
+@pytest.mark.parametrize("method,rule", [("arx", "cusum"), ("linear_kf", "chi2"),
+                                         ("observer", "glr")])
+def test_piped_csv_prints_run_alarm_times_for_other_methods_and_rules(tmp_path, method, rule):
+    tmp, npz, b, csv, env = _evaluate_and_record(tmp_path, [f"method={method}", f"decision={rule}"])
+    events = _monitor_piped(tmp, npz, csv, env, "mon")
+    want = expected_events(npz, b)
+    assert len(want) > 0 and any(a for _, a, _ in want)
+    assert [(e["t_s"], e["alarm"], e["isolated_kind"]) for e in events] == want
+    assert all(len(e["statistic"]) == 5 for e in events)  # the signed rules' five channels
 
 
 def test_follow_growing_file_and_interrupt(fitted):
