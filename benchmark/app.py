@@ -1,6 +1,7 @@
 """The Hydra task function: one job = one validated `Job`, dispatched on `task`."""
 from __future__ import annotations
 
+import importlib
 import sys
 from pathlib import Path
 
@@ -23,26 +24,15 @@ def hydra_entry(cfg: DictConfig):
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    if job.task == "export":
-        from benchmark.tasks.export import run_export
+    if job.task == "evaluate":
+        from benchmark.tasks.evaluate import run_evaluate
 
-        return run_export(job)
-    if job.task == "monitor":  # issue 11
-        from benchmark.tasks.monitor import run_monitor
-
-        try:
-            return run_monitor(job)
-        except ConfigError as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
-    if job.task == "identify":  # issue 11
-        from benchmark.tasks.identify import run_identify
-
-        try:
-            return run_identify(job)
-        except ConfigError as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
-    from benchmark.tasks.evaluate import run_evaluate
-
-    return run_evaluate(job, choices, HydraConfig.get())
+        return run_evaluate(job, choices, HydraConfig.get())
+    # export, and issue 11's identify and monitor: `benchmark.tasks.<task>.run_<task>(job)`; a
+    # configuration error found while running (a recording, a detector file) exits 2 as well
+    runner = getattr(importlib.import_module(f"benchmark.tasks.{job.task}"), f"run_{job.task}")
+    try:
+        return runner(job)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
