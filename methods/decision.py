@@ -694,38 +694,89 @@ def _lindley(s, v):
     return np.nan
 
 
+# Per-sample functions: each is the one step of a batch kernel below and of the rule's stream
+# (`methods.stream_rules`), so the two are the same arithmetic.
+@njit(cache=True)
+def reference_moments(res, sgn, i0, i1, mean, std):
+    """mean, std (4,) of the signed channels [e1, e2, e1 sgn, e2 sgn] over the samples
+    [i0, i1) of ``res (n, >=2)`` (Pa) and ``sgn (n,)``: two passes (the mean, then the mean
+    squared deviation); a std that is not > 0 becomes 1 (NaN stays NaN)."""
+    cnt = i1 - i0
+    for ch in range(4):
+        acc = 0.0
+        for j in range(i0, i1):
+            v = res[j, ch % 2] * (1.0 if ch < 2 else sgn[j])
+            acc += v
+        mu = acc / cnt
+        acc = 0.0
+        for j in range(i0, i1):
+            v = res[j, ch % 2] * (1.0 if ch < 2 else sgn[j]) - mu
+            acc += v * v
+        sd = math.sqrt(acc / cnt)
+        if not (sd > 0.0):
+            sd = 1.0 if sd == sd else np.nan
+        mean[ch] = mu
+        std[ch] = sd
+
+
+@njit(cache=True, inline="always")
+def signed_z(e1, e2, g, m0, m1, m2, m3, d0, d1, d2, d3):
+    """The reference-normalised channels z of one sample: residuals e1, e2 (Pa), g = sign(p1 -
+    p2), reference means m and inverse stds d of [e1, e2, e1 g, e2 g]."""
+    return (e1 - m0) * d0, (e2 - m1) * d1, (e1 * g - m2) * d2, (e2 * g - m3) * d3
+
+
+@njit(cache=True)
+def window_means_sample(acc, z0, z1, z2, z3, old, has_old, cnt):
+    """One sample of the causal window means of z: acc (4,) += z, then -= ``old`` (the sample
+    that left the window) if ``has_old``; returns acc / cnt per channel."""
+    acc[0] += z0
+    if has_old:
+        acc[0] -= old[0]
+    acc[1] += z1
+    if has_old:
+        acc[1] -= old[1]
+    acc[2] += z2
+    if has_old:
+        acc[2] -= old[2]
+    acc[3] += z3
+    if has_old:
+        acc[3] -= old[3]
+    return acc[0] / cnt, acc[1] / cnt, acc[2] / cnt, acc[3] / cnt
+
+
+@njit(cache=True)
+def cusum_sample(sp, sm, z0, z1, z2, z3, drift, per):
+    """One sample of the two-sided CUSUMs: S+ = max(0, S+ + z - drift), S- = max(0, S- - z -
+    drift) per channel in place (sp, sm (4,), NaN kept); per (4,) = max(S+, S-); returns the
+    combined max over channels (NaN if any is NaN)."""
+    best = 0.0
+    for ch in range(4):
+        v = z0 if ch == 0 else (z1 if ch == 1 else (z2 if ch == 2 else z3))
+        sp[ch] = _lindley(sp[ch], v - drift)
+        sm[ch] = _lindley(sm[ch], -v - drift)
+        m = sp[ch] if sp[ch] > sm[ch] else sm[ch]
+        if not (m == m):
+            best = np.nan
+        elif m > best:
+            best = m
+        per[ch] = m
+    return best
+
+
 @njit(parallel=True, cache=True)
 def _signed_z_kernel(res, sgn, i0, i1, z, mean, std):
     """`reference_normalise(signed_channels(res, sgn), reference)` in one pass per trial:
     reference = samples [i0, i1); z (k, n, 4) float64, mean and std (k, 4) float64."""
     k, n = sgn.shape
-    cnt = i1 - i0
     for i in prange(k):
-        for ch in range(4):
-            acc = 0.0
-            for j in range(i0, i1):
-                v = res[i, j, ch % 2] * (1.0 if ch < 2 else sgn[i, j])
-                acc += v
-            mu = acc / cnt
-            acc = 0.0
-            for j in range(i0, i1):
-                v = res[i, j, ch % 2] * (1.0 if ch < 2 else sgn[i, j]) - mu
-                acc += v * v
-            sd = math.sqrt(acc / cnt)
-            if not (sd > 0.0):
-                sd = 1.0 if sd == sd else np.nan
-            mean[i, ch] = mu
-            std[i, ch] = sd
+        reference_moments(res[i], sgn[i], i0, i1, mean[i], std[i])
         m0, m1, m2, m3 = mean[i, 0], mean[i, 1], mean[i, 2], mean[i, 3]
         d0, d1, d2, d3 = 1.0 / std[i, 0], 1.0 / std[i, 1], 1.0 / std[i, 2], 1.0 / std[i, 3]
         for j in range(n):
-            e1 = float(res[i, j, 0])
-            e2 = float(res[i, j, 1])
-            g = float(sgn[i, j])
-            z[i, j, 0] = (e1 - m0) * d0
-            z[i, j, 1] = (e2 - m1) * d1
-            z[i, j, 2] = (e1 * g - m2) * d2
-            z[i, j, 3] = (e2 * g - m3) * d3
+            z[i, j, 0], z[i, j, 1], z[i, j, 2], z[i, j, 3] = signed_z(
+                float(res[i, j, 0]), float(res[i, j, 1]), float(sgn[i, j]),
+                m0, m1, m2, m3, d0, d1, d2, d3)
 
 
 @njit(parallel=True, cache=True)
@@ -736,15 +787,10 @@ def _window_means_kernel(z, n_w, means, iso):
     for i in prange(k):
         acc = np.zeros(4)
         for j in range(n):
-            for ch in range(4):
-                acc[ch] += z[i, j, ch]
-                if j >= n_w:
-                    acc[ch] -= z[i, j - n_w, ch]
             cnt = j + 1 if j + 1 < n_w else n_w
-            m0 = acc[0] / cnt
-            m1 = acc[1] / cnt
-            m2 = acc[2] / cnt
-            m3 = acc[3] / cnt
+            old = z[i, j - n_w] if j >= n_w else z[i, j]
+            m0, m1, m2, m3 = window_means_sample(acc, z[i, j, 0], z[i, j, 1], z[i, j, 2],
+                                                 z[i, j, 3], old, j >= n_w, cnt)
             means[i, j, 0] = m0
             means[i, j, 1] = m1
             means[i, j, 2] = m2
@@ -754,7 +800,8 @@ def _window_means_kernel(z, n_w, means, iso):
 
 @njit(parallel=True, cache=True)
 def _cusum_kernel(z, i_mon, drift, comb, per, iso):
-    """Two-sided CUSUMs of z (k, n, 4) from sample i_mon on (zero before).
+    """Two-sided CUSUMs of z (k, n, 4) from sample i_mon on (zero before), one `cusum_sample`
+    per sample.
 
     S+_t = max(0, S+_{t-1} + z_t - drift), S-_t = max(0, S-_{t-1} - z_t - drift) per channel;
     comb (k, n) = max over channels of max(S+, S-). If per has n columns also per (k, n, 4) =
@@ -766,6 +813,7 @@ def _cusum_kernel(z, i_mon, drift, comb, per, iso):
     for i in prange(k):
         sp = np.zeros(4)
         sm = np.zeros(4)
+        pv = np.empty(4)
         for j in range(n):
             if j < i_mon:
                 comb[i, j] = 0.0
@@ -774,20 +822,11 @@ def _cusum_kernel(z, i_mon, drift, comb, per, iso):
                         per[i, j, ch] = 0.0
                     iso[i, j] = 1
                 continue
-            best = 0.0
-            for ch in range(4):
-                v = z[i, j, ch]
-                sp[ch] = _lindley(sp[ch], v - drift)
-                sm[ch] = _lindley(sm[ch], -v - drift)
-                m = sp[ch] if sp[ch] > sm[ch] else sm[ch]
-                if not (m == m):
-                    best = np.nan
-                elif m > best:
-                    best = m
-                if want:
-                    per[i, j, ch] = m
-            comb[i, j] = best
+            comb[i, j] = cusum_sample(sp, sm, z[i, j, 0], z[i, j, 1], z[i, j, 2], z[i, j, 3],
+                                      drift, pv)
             if want:
+                for ch in range(4):
+                    per[i, j, ch] = pv[ch]
                 iso[i, j] = _signed_code(sm[0], sm[1], sm[2], sp[3])
 
 
@@ -832,21 +871,65 @@ def _glr_moments(z, i_mon, lengths, stride, sums, counts):
                     sums[i, l, a, b] = sums[i, l, b, a]
 
 
-@njit(parallel=True, cache=True)
-def _glr_kernel(z, i_mon, lengths, quad, marg, comb, per, iso):
-    """GLR of a mean change over the last L samples, maximised over L in lengths (ascending).
+@njit(cache=True)
+def glr_sample(C, now, R, lengths, qc, marg, avail, bad, per):
+    """One window end of the GLR: (comb, code) and per (4,).
 
-    With d = sum of z over [t - L + 1, t] (from cumulative sums; only samples >= i_mon count,
-    and only L <= t - i_mon + 1 are tried): g_L = 0.5 d^T quad[l] d, quad[l] = Sigma_L^+ / L^2
-    (Sigma_L the healthy covariance of an L-sample mean); comb (k, n) = max_L g_L (0 where no L
-    fits; NaN from the first NaN of z on). If per has n columns also, at the maximising L:
-    per (k, n, 4) = 0.5 d_c^2 marg[l, c] (marginal GLR of channel c, marg = 1 / (L^2 Sigma_cc))
-    and iso (k, n) = the signed rule's code on the mean m = d / L.
-    """
-    k, n, c = z.shape
+    C (R, 4) holds cumulative sums of z, C[now] the one at this sample and C[now - L] (wrapped
+    by R for a ring) the one L samples before; lengths (nl,) ascending, only L <= avail tried;
+    qc (nl, 10) the distinct coefficients of each quad[l] (off-diagonals doubled), marg (nl, 4).
+    comb = 0.5 max_L d^T quad[l] d with d = C[now] - C[now - L] (0 if no L fits, NaN if
+    ``bad``); per = the marginal GLRs 0.5 d_c^2 marg[l, c] at the maximising L (0, or NaN if
+    bad, where none); code = the signed rule's code on m = d / L (1 where none)."""
     nl = lengths.shape[0]
-    want = per.shape[1] > 0
-    # the 10 distinct coefficients of each symmetric quad[l], off-diagonals doubled
+    c0 = C[now, 0]
+    c1 = C[now, 1]
+    c2 = C[now, 2]
+    c3 = C[now, 3]
+    best = 0.0
+    lb = -1
+    if not bad:
+        for l in range(nl):
+            L = int(lengths[l])
+            if L > avail:
+                break
+            past = now - L
+            if past < 0:
+                past += R
+            d0 = c0 - C[past, 0]
+            d1 = c1 - C[past, 1]
+            d2 = c2 - C[past, 2]
+            d3 = c3 - C[past, 3]
+            g = (d0 * (qc[l, 0] * d0 + qc[l, 4] * d1 + qc[l, 5] * d2 + qc[l, 6] * d3)
+                 + d1 * (qc[l, 1] * d1 + qc[l, 7] * d2 + qc[l, 8] * d3)
+                 + d2 * (qc[l, 2] * d2 + qc[l, 9] * d3) + qc[l, 3] * d3 * d3)
+            if g > best:
+                best = g
+                lb = l
+    comb = np.nan if bad else 0.5 * best
+    if lb < 0 or bad:
+        for ch in range(4):
+            per[ch] = 0.0 if not bad else np.nan
+        return comb, 1
+    L = int(lengths[lb])
+    past = now - L
+    if past < 0:
+        past += R
+    for ch in range(4):
+        d = C[now, ch] - C[past, ch]
+        per[ch] = 0.5 * d * d * marg[lb, ch]
+    m0 = (C[now, 0] - C[past, 0]) / L
+    m1 = (C[now, 1] - C[past, 1]) / L
+    m2 = (C[now, 2] - C[past, 2]) / L
+    m3 = (C[now, 3] - C[past, 3]) / L
+    return comb, _signed_code(-m0, -m1, -m2, m3)
+
+
+@njit(cache=True)
+def glr_coefficients(quad):
+    """qc (nl, 10) of `glr_sample` from quad (nl, 4, 4): the diagonal, then the doubled
+    off-diagonals 01, 02, 03, 12, 13, 23."""
+    nl = quad.shape[0]
     qc = np.empty((nl, 10))
     for l in range(nl):
         q = quad[l]
@@ -860,57 +943,43 @@ def _glr_kernel(z, i_mon, lengths, quad, marg, comb, per, iso):
         qc[l, 7] = 2.0 * q[1, 2]
         qc[l, 8] = 2.0 * q[1, 3]
         qc[l, 9] = 2.0 * q[2, 3]
+    return qc
+
+
+@njit(parallel=True, cache=True)
+def _glr_kernel(z, i_mon, lengths, quad, marg, comb, per, iso):
+    """GLR of a mean change over the last L samples, maximised over L in lengths (ascending).
+
+    With d = sum of z over [t - L + 1, t] (from cumulative sums; only samples >= i_mon count,
+    and only L <= t - i_mon + 1 are tried): g_L = 0.5 d^T quad[l] d, quad[l] = Sigma_L^+ / L^2
+    (Sigma_L the healthy covariance of an L-sample mean); comb (k, n) = max_L g_L (0 where no L
+    fits; NaN from the first NaN of z on). If per has n columns also, at the maximising L:
+    per (k, n, 4) = 0.5 d_c^2 marg[l, c] (marginal GLR of channel c, marg = 1 / (L^2 Sigma_cc))
+    and iso (k, n) = the signed rule's code on the mean m = d / L. One `glr_sample` per
+    sample.
+    """
+    k, n, c = z.shape
+    want = per.shape[1] > 0
+    qc = glr_coefficients(quad)
     for i in prange(k):
         C = np.zeros((n + 1, 4))
         for j in range(n):
             for ch in range(4):
                 C[j + 1, ch] = C[j, ch] + (z[i, j, ch] if j >= i_mon else 0.0)
         bad = False
+        pv = np.empty(4)
         for j in range(n):
-            best = 0.0
-            lb = -1
+            avail = 0
             if j >= i_mon and not bad:
                 tot = C[j + 1, 0] + C[j + 1, 1] + C[j + 1, 2] + C[j + 1, 3]
                 if not (tot == tot) or abs(tot) == np.inf:
                     bad = True
                 avail = j - i_mon + 1
-                c0 = C[j + 1, 0]
-                c1 = C[j + 1, 1]
-                c2 = C[j + 1, 2]
-                c3 = C[j + 1, 3]
-                for l in range(nl):
-                    L = lengths[l]
-                    if L > avail:
-                        break
-                    d0 = c0 - C[j + 1 - L, 0]
-                    d1 = c1 - C[j + 1 - L, 1]
-                    d2 = c2 - C[j + 1 - L, 2]
-                    d3 = c3 - C[j + 1 - L, 3]
-                    g = (d0 * (qc[l, 0] * d0 + qc[l, 4] * d1 + qc[l, 5] * d2 + qc[l, 6] * d3)
-                         + d1 * (qc[l, 1] * d1 + qc[l, 7] * d2 + qc[l, 8] * d3)
-                         + d2 * (qc[l, 2] * d2 + qc[l, 9] * d3) + qc[l, 3] * d3 * d3)
-                    if g > best:
-                        best = g
-                        lb = l
-            if bad:
-                comb[i, j] = np.nan
-            else:
-                comb[i, j] = 0.5 * best
+            comb[i, j], code = glr_sample(C, j + 1, n + 1, lengths, qc, marg, avail, bad, pv)
             if want:
-                if lb < 0 or bad:
-                    for ch in range(4):
-                        per[i, j, ch] = 0.0 if not bad else np.nan
-                    iso[i, j] = 1
-                else:
-                    L = lengths[lb]
-                    for ch in range(4):
-                        d = C[j + 1, ch] - C[j + 1 - L, ch]
-                        per[i, j, ch] = 0.5 * d * d * marg[lb, ch]
-                    m0 = (C[j + 1, 0] - C[j + 1 - L, 0]) / L
-                    m1 = (C[j + 1, 1] - C[j + 1 - L, 1]) / L
-                    m2 = (C[j + 1, 2] - C[j + 1 - L, 2]) / L
-                    m3 = (C[j + 1, 3] - C[j + 1 - L, 3]) / L
-                    iso[i, j] = _signed_code(-m0, -m1, -m2, m3)
+                for ch in range(4):
+                    per[i, j, ch] = pv[ch]
+                iso[i, j] = code
 
 
 def cusum_statistic(z, drift: float, i_mon: int = 0):

@@ -52,7 +52,9 @@ import numpy as np
 from numba import njit
 
 from methods import stream_cache  # noqa: F401  (first: the cache locator)
-from methods.decision import GLR, Chi2, Cusum, MovingAverage, _lindley, _signed_code, samples_in
+from methods.decision import (GLR, Chi2, Cusum, MovingAverage, _signed_code, cusum_sample,
+                              glr_coefficients, glr_sample, reference_moments, samples_in,
+                              signed_z, window_means_sample)
 
 R_MA, R_CUSUM, R_GLR, R_CHI2 = 0, 1, 2, 3
 ERR_BUFFER = -3  # returned as the isolated code: the pre-reference buffer overflowed
@@ -168,8 +170,9 @@ SG_HEAD = 25
 
 # Cusum part (offsets from SG_SPEC): drift, S+ (4), S- (4)
 CU_DRIFT, CU_SP, CU_SM, CU_SIZE = 0, 1, 5, 9
-# GLR part: n lengths, ring size, C (4), then lengths (nl), qc (nl x 10), marg (nl x 4), ring
-GL_NL, GL_R, GL_BAD, GL_C, GL_LEN = 0, 1, 2, 3, 7
+# GLR part: n lengths, ring size, bad, then lengths (nl), qc (nl x 10), marg (nl x 4) and the
+# ring of the last W + 1 cumulative sums (R x 4)
+GL_NL, GL_R, GL_BAD, GL_LEN = 0, 1, 2, 3
 # Chi2 part: window, running total, j, relative, ref, n_ref, reference sum, n_mean, j of the
 # window means, means acc (4), c, then the NIS ring (nw) and the z ring (n_mean x 4)
 (CH_NW, CH_TOT, CH_J, CH_REL, CH_REF, CH_NREF, CH_REFSUM, CH_NMEAN, CH_ZJ, CH_ACC,
@@ -188,12 +191,7 @@ def _signed_state(rule, dt: float) -> np.ndarray:
         if not np.array_equal(lengths, rule.lengths(dt)):
             raise ValueError("GLR: change lengths differ from the calibration's")
         nl = lengths.size
-        quad = np.asarray(rule.glr_quad_, np.float64)
-        qc = np.empty((nl, 10))
-        for l in range(nl):  # as `_glr_kernel`: the diagonal, then the doubled off-diagonals
-            q = quad[l]
-            qc[l] = [q[0, 0], q[1, 1], q[2, 2], q[3, 3], 2.0 * q[0, 1], 2.0 * q[0, 2],
-                     2.0 * q[0, 3], 2.0 * q[1, 2], 2.0 * q[1, 3], 2.0 * q[2, 3]]
+        qc = glr_coefficients(np.ascontiguousarray(rule.glr_quad_, dtype=np.float64))
         ring = int(lengths.max()) + 1
         head = np.zeros(GL_LEN)
         head[GL_NL], head[GL_R] = nl, ring
@@ -226,75 +224,54 @@ def _signed_state(rule, dt: float) -> np.ndarray:
 
 @njit(cache=True)
 def _z(buf, o, e1, e2, g):
-    """The reference-normalised channels of `_signed_z_kernel` for one sample."""
+    """`decision.signed_z` of one sample with the stream's reference means and 1/std."""
     m = o + SG_MEAN
     d = o + SG_INV
-    return ((e1 - buf[m]) * buf[d], (e2 - buf[m + 1]) * buf[d + 1],
-            (e1 * g - buf[m + 2]) * buf[d + 2], (e2 * g - buf[m + 3]) * buf[d + 3])
+    return signed_z(e1, e2, g, buf[m], buf[m + 1], buf[m + 2], buf[m + 3], buf[d], buf[d + 1],
+                    buf[d + 2], buf[d + 3])
 
 
 @njit(cache=True)
 def _window_means(buf, p, z0, z1, z2, z3):
-    """One sample of `_window_means_kernel` (Chi2 part at p): running sums of z over the last
-    n_mean samples (add, then subtract the sample that left) -> the four means."""
+    """`decision.window_means_sample` (Chi2 part at p) over a ring of the last n_mean z rows:
+    the row that leaves the window is read before the new one takes its slot."""
     nm = int(buf[p + CH_NMEAN])
     j = int(buf[p + CH_ZJ])
     ring = p + CH_RING + int(buf[p + CH_NW])
     slot = ring + 4 * (j % nm)
-    a = p + CH_ACC
-    buf[a] += z0
-    if j >= nm:
-        buf[a] -= buf[slot]
-    buf[a + 1] += z1
-    if j >= nm:
-        buf[a + 1] -= buf[slot + 1]
-    buf[a + 2] += z2
-    if j >= nm:
-        buf[a + 2] -= buf[slot + 2]
-    buf[a + 3] += z3
-    if j >= nm:
-        buf[a + 3] -= buf[slot + 3]
+    cnt = j + 1 if j + 1 < nm else nm
+    m0, m1, m2, m3 = window_means_sample(buf[p + CH_ACC:p + CH_ACC + 4], z0, z1, z2, z3,
+                                         buf[slot:slot + 4], j >= nm, cnt)
     buf[slot] = z0
     buf[slot + 1] = z1
     buf[slot + 2] = z2
     buf[slot + 3] = z3
-    cnt = j + 1 if j + 1 < nm else nm
     buf[p + CH_ZJ] = j + 1
-    return buf[a] / cnt, buf[a + 1] / cnt, buf[a + 2] / cnt, buf[a + 3] / cnt
+    return m0, m1, m2, m3
 
 
 @njit(cache=True)
 def _finish_reference(buf, o):
-    """At the reference end: the channel means and 1/std of `_signed_z_kernel` over the
-    buffered reference samples [i0, i1), then z of every buffered sample (non-finite flag;
-    Chi2's window means)."""
+    """At the reference end: `decision.reference_moments` over the buffered reference samples
+    [i0, i1), then z of every buffered sample (non-finite flag; Chi2's window means)."""
     b = o + int(buf[o + SG_BUF])
+    cap = int(buf[o + SG_CAP])
     i0 = int(buf[o + SG_I0])
     i1 = int(buf[o + SG_I1])
-    cnt = i1 - i0
-    for ch in range(4):
-        if cnt <= 0 or i0 < 0:
+    rows = buf[b:b + 3 * cap].reshape((cap, 3))  # e1, e2, sgn per buffered sample
+    if i0 < 0 or i1 <= i0:  # no reference sample (the batch refuses such a config)
+        for ch in range(4):
             buf[o + SG_MEAN + ch] = np.nan
             buf[o + SG_INV + ch] = np.nan
-            continue
-        acc = 0.0
-        for j in range(i0, i1):
-            v = buf[b + 3 * j + ch % 2] * (1.0 if ch < 2 else buf[b + 3 * j + 2])
-            acc += v
-        mu = acc / cnt
-        acc = 0.0
-        for j in range(i0, i1):
-            v = buf[b + 3 * j + ch % 2] * (1.0 if ch < 2 else buf[b + 3 * j + 2]) - mu
-            acc += v * v
-        sd = math.sqrt(acc / cnt)
-        if not (sd > 0.0):
-            sd = 1.0 if sd == sd else np.nan
-        buf[o + SG_MEAN + ch] = mu
-        buf[o + SG_INV + ch] = 1.0 / sd
+    else:
+        std = np.empty(4)
+        reference_moments(rows, rows[:, 2], i0, i1, buf[o + SG_MEAN:o + SG_MEAN + 4], std)
+        for ch in range(4):
+            buf[o + SG_INV + ch] = 1.0 / std[ch]
     chi2 = int(buf[o + SG_KIND]) == R_CHI2
     p = o + int(buf[o + SG_SPEC])
     for j in range(int(buf[o + SG_J])):
-        z0, z1, z2, z3 = _z(buf, o, buf[b + 3 * j], buf[b + 3 * j + 1], buf[b + 3 * j + 2])
+        z0, z1, z2, z3 = _z(buf, o, rows[j, 0], rows[j, 1], rows[j, 2])
         if not (math.isfinite(z0) and math.isfinite(z1) and math.isfinite(z2)
                 and math.isfinite(z3)):
             buf[o + SG_BAD] = 1.0
@@ -313,98 +290,46 @@ def _finish_reference(buf, o):
 
 @njit(cache=True)
 def _cusum(buf, o, p, j, z0, z1, z2, z3, so):
-    """One sample of `_cusum_kernel` (from the first monitored sample): (comb, signed code)."""
-    if j < int(buf[o + SG_IMON]) or buf[o + SG_IMON] < 0:
+    """`decision.cusum_sample` from the first monitored sample on: (comb, signed code)."""
+    if buf[o + SG_IMON] < 0 or j < int(buf[o + SG_IMON]):
         for ch in range(4):
             buf[so + ch] = 0.0
         return 0.0, 1
-    drift = buf[p + CU_DRIFT]
-    best = 0.0
-    for ch in range(4):
-        v = z0 if ch == 0 else (z1 if ch == 1 else (z2 if ch == 2 else z3))
-        sp = _lindley(buf[p + CU_SP + ch], v - drift)
-        sm = _lindley(buf[p + CU_SM + ch], -v - drift)
-        buf[p + CU_SP + ch] = sp
-        buf[p + CU_SM + ch] = sm
-        m = sp if sp > sm else sm
-        if not (m == m):
-            best = np.nan
-        elif m > best:
-            best = m
-        buf[so + ch] = m
-    return best, _signed_code(buf[p + CU_SM], buf[p + CU_SM + 1], buf[p + CU_SM + 2],
-                              buf[p + CU_SP + 3])
+    sp = buf[p + CU_SP:p + CU_SP + 4]
+    sm = buf[p + CU_SM:p + CU_SM + 4]
+    comb = cusum_sample(sp, sm, z0, z1, z2, z3, buf[p + CU_DRIFT], buf[so:so + 4])
+    return comb, _signed_code(sm[0], sm[1], sm[2], sp[3])
 
 
 @njit(cache=True)
 def _glr(buf, o, p, j, z0, z1, z2, z3, so):
-    """One sample of `_glr_kernel`: (comb, signed code at the maximising length)."""
+    """`decision.glr_sample` at sample j: C(j+1) = C(j) + z (from the first monitored sample on)
+    into a ring of the last W + 1 cumulative sums; (comb, signed code)."""
     i_mon = int(buf[o + SG_IMON])
-    if i_mon < 0 or j < i_mon:
-        for ch in range(4):
-            buf[so + ch] = 0.0
-        return 0.0, 1
     nl = int(buf[p + GL_NL])
     R = int(buf[p + GL_R])
     lens = p + GL_LEN
     qc = lens + nl
     marg = qc + 10 * nl
     ring = marg + 4 * nl
-    c = p + GL_C
-    c0 = buf[c] + z0
-    c1 = buf[c + 1] + z1
-    c2 = buf[c + 2] + z2
-    c3 = buf[c + 3] + z3
-    buf[c] = c0
-    buf[c + 1] = c1
-    buf[c + 2] = c2
-    buf[c + 3] = c3
-    slot = ring + 4 * ((j + 1) % R)
-    buf[slot] = c0
-    buf[slot + 1] = c1
-    buf[slot + 2] = c2
-    buf[slot + 3] = c3
+    C = buf[ring:ring + 4 * R].reshape((R, 4))
+    now = (j + 1) % R
+    avail = 0
     bad = buf[p + GL_BAD] != 0.0
-    best = 0.0
-    lb = -1
-    if not bad:
-        tot = c0 + c1 + c2 + c3
-        if not (tot == tot) or abs(tot) == np.inf:
-            bad = True
-            buf[p + GL_BAD] = 1.0
-        avail = j - i_mon + 1
-        for l in range(nl):
-            L = int(buf[lens + l])
-            if L > avail:
-                break
-            past = ring + 4 * ((j + 1 - L) % R)
-            d0 = c0 - buf[past]
-            d1 = c1 - buf[past + 1]
-            d2 = c2 - buf[past + 2]
-            d3 = c3 - buf[past + 3]
-            q = qc + 10 * l
-            g = (d0 * (buf[q] * d0 + buf[q + 4] * d1 + buf[q + 5] * d2 + buf[q + 6] * d3)
-                 + d1 * (buf[q + 1] * d1 + buf[q + 7] * d2 + buf[q + 8] * d3)
-                 + d2 * (buf[q + 2] * d2 + buf[q + 9] * d3) + buf[q + 3] * d3 * d3)
-            if g > best:
-                best = g
-                lb = l
-    comb = np.nan if bad else 0.5 * best
-    if lb < 0 or bad:
-        for ch in range(4):
-            buf[so + ch] = 0.0 if not bad else np.nan
-        return comb, 1
-    L = int(buf[lens + lb])
-    past = ring + 4 * ((j + 1 - L) % R)
-    cs = (c0, c1, c2, c3)
-    for ch in range(4):
-        d = cs[ch] - buf[past + ch]
-        buf[so + ch] = 0.5 * d * d * buf[marg + 4 * lb + ch]
-    m0 = (c0 - buf[past]) / L
-    m1 = (c1 - buf[past + 1]) / L
-    m2 = (c2 - buf[past + 2]) / L
-    m3 = (c3 - buf[past + 3]) / L
-    return comb, _signed_code(-m0, -m1, -m2, m3)
+    if i_mon >= 0 and j >= i_mon:
+        prev = j % R
+        C[now, 0] = C[prev, 0] + z0
+        C[now, 1] = C[prev, 1] + z1
+        C[now, 2] = C[prev, 2] + z2
+        C[now, 3] = C[prev, 3] + z3
+        if not bad:
+            tot = C[now, 0] + C[now, 1] + C[now, 2] + C[now, 3]
+            if not (tot == tot) or abs(tot) == np.inf:
+                bad = True
+                buf[p + GL_BAD] = 1.0
+            avail = j - i_mon + 1
+    return glr_sample(C, now, R, buf[lens:lens + nl], buf[qc:qc + 10 * nl].reshape((nl, 10)),
+                      buf[marg:marg + 4 * nl].reshape((nl, 4)), avail, bad, buf[so:so + 4])
 
 
 @njit(cache=True)
