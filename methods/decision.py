@@ -726,7 +726,7 @@ def signed_z(e1, e2, g, m0, m1, m2, m3, d0, d1, d2, d3):
     return (e1 - m0) * d0, (e2 - m1) * d1, (e1 * g - m2) * d2, (e2 * g - m3) * d3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def window_means_sample(acc, z0, z1, z2, z3, old, has_old, cnt):
     """One sample of the causal window means of z: acc (4,) += z, then -= ``old`` (the sample
     that left the window) if ``has_old``; returns acc / cnt per channel."""
@@ -745,7 +745,7 @@ def window_means_sample(acc, z0, z1, z2, z3, old, has_old, cnt):
     return acc[0] / cnt, acc[1] / cnt, acc[2] / cnt, acc[3] / cnt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cusum_sample(sp, sm, z0, z1, z2, z3, drift, per):
     """One sample of the two-sided CUSUMs: S+ = max(0, S+ + z - drift), S- = max(0, S- - z -
     drift) per channel in place (sp, sm (4,), NaN kept); per (4,) = max(S+, S-); returns the
@@ -871,12 +871,13 @@ def _glr_moments(z, i_mon, lengths, stride, sums, counts):
                     sums[i, l, a, b] = sums[i, l, b, a]
 
 
-@njit(cache=True)
-def glr_sample(C, now, R, lengths, qc, marg, avail, bad, per):
+@njit(cache=True, inline="always")
+def glr_sample(C, now, lengths, qc, marg, avail, bad, per):
     """One window end of the GLR: (comb, code) and per (4,).
 
-    C (R, 4) holds cumulative sums of z, C[now] the one at this sample and C[now - L] (wrapped
-    by R for a ring) the one L samples before; lengths (nl,) ascending, only L <= avail tried;
+    C (m, 4) holds cumulative sums of z, C[now] the one at this sample and C[now - L] the one L
+    samples before (a stream keeps a doubled ring, so that now - L >= 0); lengths (nl,)
+    ascending, only L <= avail tried;
     qc (nl, 10) the distinct coefficients of each quad[l] (off-diagonals doubled), marg (nl, 4).
     comb = 0.5 max_L d^T quad[l] d with d = C[now] - C[now - L] (0 if no L fits, NaN if
     ``bad``); per = the marginal GLRs 0.5 d_c^2 marg[l, c] at the maximising L (0, or NaN if
@@ -894,8 +895,6 @@ def glr_sample(C, now, R, lengths, qc, marg, avail, bad, per):
             if L > avail:
                 break
             past = now - L
-            if past < 0:
-                past += R
             d0 = c0 - C[past, 0]
             d1 = c1 - C[past, 1]
             d2 = c2 - C[past, 2]
@@ -913,8 +912,6 @@ def glr_sample(C, now, R, lengths, qc, marg, avail, bad, per):
         return comb, 1
     L = int(lengths[lb])
     past = now - L
-    if past < 0:
-        past += R
     for ch in range(4):
         d = C[now, ch] - C[past, ch]
         per[ch] = 0.5 * d * d * marg[lb, ch]
@@ -975,7 +972,7 @@ def _glr_kernel(z, i_mon, lengths, quad, marg, comb, per, iso):
                 if not (tot == tot) or abs(tot) == np.inf:
                     bad = True
                 avail = j - i_mon + 1
-            comb[i, j], code = glr_sample(C, j + 1, n + 1, lengths, qc, marg, avail, bad, pv)
+            comb[i, j], code = glr_sample(C, j + 1, lengths, qc, marg, avail, bad, pv)
             if want:
                 for ch in range(4):
                     per[i, j, ch] = pv[ch]

@@ -258,7 +258,7 @@ def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
 SAMPLE_OK, SAMPLE_SINGULAR, SAMPLE_DIVERGED = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, PH, K,
                u, zx, zp1, zp2, want_nis, out):
     """One sample of the filter, in place: the update with z = [zx, zp1, zp2] (m, Pa, Pa) and

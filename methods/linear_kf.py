@@ -278,7 +278,7 @@ def gain_table(Ad, H, Q, R, P0, max_n: int = 1 << 20):
     raise RuntimeError(f"the Riccati recursion did not repeat within {max_n} steps")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lkf_sample(Ad, Bd, K, s, sn, zx, zp1, zp2, u, out):
     """One sample of the filter on scaled deviations, in place: out[0:3] = the a-priori
     innovation [x, p1, p2] (scaled), then s^+ = s^- + K e and s^- <- Ad s^+ + Bd u (sn scratch).

@@ -94,7 +94,7 @@ def design_gain(plant: PlantParams, dt_s: float, q_diag, r_diag, x_op_m: float, 
             "poles": np.asarray(poles)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_sample(prm, K, dt, v0, end_stops, pmax, x, xn, F, u, zx, zp1, zp2, out):
     """One sample of the observer, in place: out[0:2] = the a-priori pressure residuals
     e1, e2 = z - H x^- (Pa); x (6,) SI prior in, next prior out (x^+ = x^- + K e, then the

@@ -170,8 +170,9 @@ SG_HEAD = 25
 
 # Cusum part (offsets from SG_SPEC): drift, S+ (4), S- (4)
 CU_DRIFT, CU_SP, CU_SM, CU_SIZE = 0, 1, 5, 9
-# GLR part: n lengths, ring size, bad, then lengths (nl), qc (nl x 10), marg (nl x 4) and the
-# ring of the last W + 1 cumulative sums (R x 4)
+# GLR part: n lengths, ring size R = W + 1, bad, then lengths (nl), qc (nl x 10), marg (nl x 4)
+# and the ring of the last R cumulative sums, doubled (2R x 4: each sum at rows r and r + R, so
+# that the row L samples back, r + R - L, needs no wrap)
 GL_NL, GL_R, GL_BAD, GL_LEN = 0, 1, 2, 3
 # Chi2 part: window, running total, j, relative, ref, n_ref, reference sum, n_mean, j of the
 # window means, means acc (4), c, then the NIS ring (nw) and the z ring (n_mean x 4)
@@ -197,7 +198,7 @@ def _signed_state(rule, dt: float) -> np.ndarray:
         head[GL_NL], head[GL_R] = nl, ring
         spec = np.concatenate([head, lengths.astype(np.float64), qc.ravel(),
                                np.asarray(rule.glr_marginal_, np.float64).ravel(),
-                               np.zeros(4 * ring)])
+                               np.zeros(8 * ring)])
     else:
         nw = samples_in(rule.window_s, dt)
         n_mean = samples_in(rule.mean_window_s, dt)
@@ -312,23 +313,23 @@ def _glr(buf, o, p, j, z0, z1, z2, z3, so):
     qc = lens + nl
     marg = qc + 10 * nl
     ring = marg + 4 * nl
-    C = buf[ring:ring + 4 * R].reshape((R, 4))
-    now = (j + 1) % R
+    C = buf[ring:ring + 8 * R].reshape((2 * R, 4))
+    now = (j + 1) % R + R
     avail = 0
     bad = buf[p + GL_BAD] != 0.0
     if i_mon >= 0 and j >= i_mon:
         prev = j % R
-        C[now, 0] = C[prev, 0] + z0
-        C[now, 1] = C[prev, 1] + z1
-        C[now, 2] = C[prev, 2] + z2
-        C[now, 3] = C[prev, 3] + z3
+        for ch in range(4):
+            v = C[prev, ch] + (z0 if ch == 0 else (z1 if ch == 1 else (z2 if ch == 2 else z3)))
+            C[now, ch] = v
+            C[now - R, ch] = v
         if not bad:
             tot = C[now, 0] + C[now, 1] + C[now, 2] + C[now, 3]
             if not (tot == tot) or abs(tot) == np.inf:
                 bad = True
                 buf[p + GL_BAD] = 1.0
             avail = j - i_mon + 1
-    return glr_sample(C, now, R, buf[lens:lens + nl], buf[qc:qc + 10 * nl].reshape((nl, 10)),
+    return glr_sample(C, now, buf[lens:lens + nl], buf[qc:qc + 10 * nl].reshape((nl, 10)),
                       buf[marg:marg + 4 * nl].reshape((nl, 4)), avail, bad, buf[so:so + 4])
 
 
