@@ -1,29 +1,27 @@
 """The detection curve: probability of detection, delay and isolation against leak size in L/min.
 
-    python -m benchmark.curve                          # runs the jobs, writes results/detection_curve.*
-    python -m benchmark.curve --sweep-dir multirun/curve   # the same tables from `sweep=curve`
+    python -m benchmark.curve                 # runs sweep=curve, writes results/detection_curve.*
+    python -m benchmark.curve --table-only    # the tables again from multirun/curve
 
-The jobs are those of `sweep=curve` (conf/sweep/curve.yaml, read through
-`benchmark.sweep_grid.sweep_jobs`): for each leak kind nine coefficients on one log grid (eight
-of each kind's nominal mean flows in 0.01-2 L/min; the x-axis is each trial's measured
-`mean_leak_lpm`), every method with each decision rule that applies to it, under
-`variability=paper` and `variability=rig`, and `ekf_aug` also under `fault.law=orifice` and
-`fault.profile=ramp`. Thresholds are calibrated on the healthy calibration trials only, at
-`decision.target_fa_per_h` (1 per hour), so every rule and method is compared at an equal
-false-alarm rate. By default the jobs run in this process (composed exactly as Hydra composes
-them, without Hydra's per-job directories), in `--workers` processes that each take whole
-(method, trial set) groups, so that a residual method runs its generator once per trial for all
-its rules (`methods.base` memoises residuals in the process). `--sweep-dir` reads the
-trials.csv of a finished `python -m benchmark sweep=curve` instead; the ramp lag of ekf_aug
-needs its per-sample estimates, which only the in-process run has.
+`python -m benchmark sweep=curve` (conf/sweep/curve.yaml) is the run: for each leak kind nine
+coefficients on one log grid (eight of each kind's nominal mean flows in 0.01-2 L/min; the
+x-axis is each trial's measured `mean_leak_lpm`), every method with each decision rule that
+applies to it, under `variability=paper` and `variability=rig`, and `ekf_aug` also under
+`fault.law=orifice` and `fault.profile=ramp`. Thresholds are calibrated on the healthy
+calibration trials only, at `decision.target_fa_per_h` (1 per hour), so every rule and method
+is compared at an equal false-alarm rate. At its end the sweep's callback
+(`write_sweep_tables`) writes the tables into the sweep directory; this module runs the sweep
+and writes the same tables into results/. The lag of ekf_aug's estimate behind a ramp leak
+needs its per-sample estimates, which a job does not write: the ramp jobs are evaluated once
+more in-process (trials and fits come from the caches) and the lags kept in the sweep
+directory's `ramp_lags.csv`.
 """
 from __future__ import annotations
 
 import argparse
-import multiprocessing
+import os
+import subprocess
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +36,7 @@ from benchmark.tasks.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMAND = "python -m benchmark.curve"
+SWEEP_DIR = ROOT / "multirun" / "curve"
 LITERATURE = ("internal about 0.12 L/min offline and 0.2-0.25 L/min online, external 0.3 L/min "
               "(wavelet and Hilbert-Huang methods; no false-alarm rate or delay stated)")
 
@@ -57,17 +56,6 @@ def jobs(extra=()) -> list[list[str]]:
     return [["sweep=curve", *j, *extra] for j in sweep_jobs("curve")]
 
 
-def groups(job_list) -> list[list[list[str]]]:
-    """The jobs split into groups that share trials and a residual run: one group per
-    (method, variability, law, profile); a group is never split across workers."""
-    out: dict = {}
-    for j in job_list:
-        d = dict(o.split("=", 1) for o in j)
-        key = (d["method"], d.get("variability"), d.get("fault.law"), d.get("fault.profile"))
-        out.setdefault(key, []).append(j)
-    return list(out.values())
-
-
 def run_jobs(job_list) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(rows of every evaluated trial, ramp lags of ekf_aug) of `job_list`, in this process."""
     frames, lags = [], []
@@ -85,34 +73,18 @@ def run_jobs(job_list) -> tuple[pd.DataFrame, pd.DataFrame]:
             pd.concat(lags, ignore_index=True) if lags else pd.DataFrame())
 
 
-def run_grid(extra=(), workers: int = 1, log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Every job of sweep=curve: (rows, ramp lags), groups spread over `workers` processes."""
-    gs = groups(jobs(extra))
-    t0 = time.perf_counter()
-    frames, lags = [], []
-    if workers <= 1:
-        results = map(run_jobs, gs)
-    else:
-        # spawn, not fork: the parent may hold numba's and torch's thread pools
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-        results = pool.map(run_jobs, gs)
-    for k, (rows, lag) in enumerate(results, 1):
-        frames.append(rows)
-        lags.append(lag)
-        log(f"curve: group {k}/{len(gs)} ({rows['method'].iloc[0]}, {rows['condition'].iloc[0]}) "
-            f"done ({time.perf_counter() - t0:.0f} s)")
-    if workers > 1:
-        pool.shutdown()
-    return pd.concat(frames, ignore_index=True), pd.concat(lags, ignore_index=True)
+def job_overrides(job_dir: Path) -> list[str]:
+    """A finished Hydra job's command-line overrides (its .hydra/overrides.yaml)."""
+    from omegaconf import OmegaConf
+
+    return [str(o) for o in OmegaConf.load(Path(job_dir) / ".hydra" / "overrides.yaml")]
 
 
 def from_sweep(sweep_dir: Path) -> pd.DataFrame:
     """The rows of a finished `sweep=curve` (each job's trials.csv, labelled from its overrides)."""
     frames = []
     for p in sorted(Path(sweep_dir).glob("*/trials.csv")):
-        ovs = [o for o in (Path(p).parent / ".hydra" / "overrides.yaml").read_text().split("\n")
-               if o.startswith("- ")]
-        ovs = [o[2:].strip() for o in ovs]
+        ovs = job_overrides(p.parent)
         r = pd.read_csv(p, keep_default_na=False, na_values=[""])
         r["rule"] = r["decision"].where(r["decision"] != "none", "own")
         r["condition"] = condition_label(ovs)
@@ -120,6 +92,23 @@ def from_sweep(sweep_dir: Path) -> pd.DataFrame:
     if not frames:
         raise FileNotFoundError(f"no */trials.csv under {sweep_dir}")
     return pd.concat(frames, ignore_index=True)
+
+
+def ramp_lags(sweep_dir: Path) -> pd.DataFrame:
+    """ekf_aug's lags behind the ramp leaks of a finished sweep=curve: its ramp jobs evaluated
+    again in this process (`run_jobs`), kept in `sweep_dir/ramp_lags.csv`; read from there when
+    it is newer than every job."""
+    sweep_dir = Path(sweep_dir)
+    path = sweep_dir / "ramp_lags.csv"
+    dirs = [p.parent for p in sorted(sweep_dir.glob("*/trials.csv"))]
+    newest = max((p.stat().st_mtime for d in dirs for p in [d / "trials.csv"]), default=0.0)
+    if path.exists() and path.stat().st_mtime >= newest:
+        return pd.read_csv(path)
+    ramp = [o for o in (job_overrides(d) for d in dirs)
+            if "fault.profile=ramp" in o and "method=ekf_aug" in o]
+    lags = run_jobs(ramp)[1] if ramp else pd.DataFrame(columns=["kind", "coefficient_m3pspa", "lag_s"])
+    lags.to_csv(path, index=False)
+    return lags
 
 
 def ramp_lag(job, ev, kind) -> pd.DataFrame:
@@ -290,27 +279,38 @@ def write_tables(rows: pd.DataFrame, lags: pd.DataFrame, out: Path, command: str
                      "# Detection curve against leak size\n\n")
 
 
-def write_sweep_tables(sweep_dir) -> None:
-    """The tables of a finished `sweep=curve` in its own directory (its Hydra callback)."""
+def write_sweep_tables(sweep_dir, out: Path | None = None, command: str | None = None) -> None:
+    """The tables of a finished `sweep=curve`: into `out` (default: the sweep directory's
+    `detection_curve.*`; this is the sweep's Hydra callback)."""
     sweep_dir = Path(sweep_dir)
-    write_tables(from_sweep(sweep_dir), pd.DataFrame(), sweep_dir / "detection_curve",
-                 f"python -m benchmark.curve --sweep-dir {sweep_dir}")
+    write_tables(from_sweep(sweep_dir), ramp_lags(sweep_dir), Path(out or sweep_dir / "detection_curve"),
+                 command or f"python -m benchmark.curve --table-only --sweep-dir {sweep_dir}")
+
+
+def run_sweep(overrides=(), cwd=ROOT) -> None:
+    """`python -m benchmark sweep=curve [overrides]`; a failing sweep stops here."""
+    args = ["sweep=curve", *overrides]
+    print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
+    r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
+                       env=dict(os.environ, MPLBACKEND="Agg"))
+    if r.returncode != 0:
+        raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workers", type=int, default=2, help="processes for the in-process run")
-    ap.add_argument("--sweep-dir", default=None, help="read a finished sweep=curve instead of running")
+    ap.add_argument("--table-only", action="store_true", help="only rebuild the tables from the sweep dir")
+    ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
     ap.add_argument("--out", default=str(ROOT / "results" / "detection_curve"))
-    ap.add_argument("overrides", nargs="*", help="extra overrides for every job (e.g. trials=4)")
+    ap.add_argument("overrides", nargs="*", help="extra arguments for the sweep (e.g. hydra/launcher=joblib)")
     args = ap.parse_args(argv)
-    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    if args.sweep_dir:
-        rows, lags = from_sweep(Path(args.sweep_dir)), pd.DataFrame()
-    else:
-        rows, lags = run_grid(args.overrides, args.workers, log)
-    write_tables(rows, lags, Path(args.out), COMMAND + (f" --sweep-dir {args.sweep_dir}" if args.sweep_dir else ""))
-    log(f"wrote {args.out}.md, .csv and PNGs")
+    if not args.table_only:
+        extra = list(args.overrides)
+        if Path(args.sweep_dir).resolve() != SWEEP_DIR.resolve():
+            extra.append(f"hydra.sweep.dir={args.sweep_dir}")
+        run_sweep(extra)
+    write_sweep_tables(Path(args.sweep_dir), Path(args.out), COMMAND)
+    print(f"wrote {args.out}.md, .csv and PNGs", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -60,24 +60,22 @@ def test_orifice_and_ramp_curves_are_ekf_aug_only_and_every_curve_is_labelled():
     assert labels["law=orifice"] == labels["profile=ramp"] == {"ekf_aug"}
 
 
-def test_groups_keep_each_method_and_trial_set_together():
-    gs = C.groups(C.jobs())
-    assert sum(len(g) for g in gs) == len(sweep_jobs("curve"))
-    for g in gs:
-        keys = {tuple(o for o in j if o.split("=")[0] in ("method", "variability", "fault.law", "fault.profile"))
-                for j in g}
-        assert len(keys) == 1
-
-
 SMOKE = ["trials=1", "calibration_trials=8", "scenario.duration_s=32.0"]
 
 
 def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("LEAKBENCH_CACHE", str(tmp_path / "cache"))
-    picked = [j for j in C.jobs(SMOKE) if "fault=internal" in j and "fault.coefficient=1.02e-11" in j
-              and "variability=paper" in j and ("method=ekf" in j or "method=mlp" in j)][:5]
+    big = [j for j in C.jobs(SMOKE) if "fault=internal" in j and "fault.coefficient=1.02e-11" in j]
+    picked = [j for j in big if "variability=paper" in j and "fault.profile=step" in j
+              and ("method=ekf" in j or "method=mlp" in j)][:5]
+    picked += [j for j in big if "fault.profile=ramp" in j]
     assert {o for j in picked for o in j if o.startswith("decision=")} >= {"decision=ma", "decision=cusum"}
-    rows, _ = C.run_jobs(picked)
+    rows, lags = C.run_jobs(picked)
+    # ekf_aug's estimate behind the ramp: one lag per faulty trial of the ramp job, finite
+    assert len(lags) == 1 and np.isfinite(lags["lag_s"]).all()
+    assert set(rows["condition"]) == {"variability=paper", "profile=ramp"}
+    rows = rows[rows.condition == "variability=paper"]
+    picked = picked[:-1]
     assert set(rows["condition"]) == {"variability=paper"}
     assert set(rows.loc[rows.method == "mlp", "rule"]) == {"own"}
     assert {"ma", "cusum"} <= set(rows.loc[rows.method == "ekf", "rule"])
