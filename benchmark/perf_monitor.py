@@ -5,7 +5,7 @@
 - ``stream_us.<method>.<rule>``: the same for every residual method (every `conf/method/*.yaml`
   whose class is a `ResidualDetector`) with every rule it supports (us per sample of
   `stream.step` from Python, over one 20 s trial, best of 5), and ``stream_bytes.<method>.<rule>``
-  the stream's state size
+  the stream's state size; ``stream_us.ekf_aug.own`` the leak-augmented EKF (its own rule)
 - ``monitor_us_per_sample``: task=monitor's loop (CSV line parse + step + event JSON), per sample
 - ``load_1h_csv_s``, ``load_1h_parquet_s``: `datasets.recordings.load_recording` of 3.6 M
   samples (goal < 5 s)
@@ -118,6 +118,13 @@ def _matrix_figures(cache_dir) -> dict:
             rows = _rows(simulate(job.scenario, 0, 2, range(1), cache=cache))
         out[f"stream_us.{method}.{rule}"] = _time_stream(det, rows)
         out[f"stream_bytes.{method}.{rule}"] = start(det).memory_bytes
+    # the leak-augmented EKF, its own rule (not a residual method)
+    job, _ = compose_job(["method=ekf_aug", "fault=internal", "fault.level=high",
+                          "scenario.duration_s=20", "fault.onset_s=12", "calibration_trials=4",
+                          "progress=false"])
+    det, *_ = fitted_detector(job, cache)
+    out["stream_us.ekf_aug.own"] = _time_stream(det, rows)
+    out["stream_bytes.ekf_aug.own"] = start(det).memory_bytes
     return out
 
 

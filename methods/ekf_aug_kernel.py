@@ -119,6 +119,119 @@ def jacobian_aug(x, u, prm, dt_s, v0_mps, dp_floor_pa):
     return F
 
 
+_SCA = SCALE_AUG  # a global tuple: a compile-time constant for numba
+AUG_OK, AUG_SINGULAR, AUG_DIVERGED = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P, xn, F6, F,
+                   W, PH, K, u, zx, zp1, zp2, out):
+    """One sample of the augmented filter, in place (the one per-sample step of the batch
+    kernel and of the stream, `methods.stream_generators`).
+
+    x (9,) SI prior in, next prior out; P (9, 9) scaled prior covariance likewise; xn, F6, F,
+    W, PH, K scratch. out[0:2] = the a-priori pressure residuals e1, e2 (Pa); out[2:5] = the
+    posterior leak coefficients (after the clamp at 0) in K_UNIT; out[5:8] = sqrt of their
+    posterior variances (K_UNIT). Returns AUG_OK; AUG_SINGULAR (S exactly singular or
+    non-finite: nothing of this sample is valid); AUG_DIVERGED (the new prior is non-finite or
+    |p| > pmax; this sample's outputs are valid).
+    """
+    e0 = zx - x[3]
+    e1 = zp1 - x[1]
+    e2 = zp2 - x[2]
+    out[0] = e1
+    out[1] = e2
+
+    # ---- update (scaled units; H picks states 3, 1, 2) ----
+    for a in range(N_AUG):
+        PH[a, 0] = P[a, 3]
+        PH[a, 1] = P[a, 1]
+        PH[a, 2] = P[a, 2]
+    s00 = PH[3, 0] + rs[0]
+    s01 = PH[1, 0]
+    s02 = PH[2, 0]
+    s11 = PH[1, 1] + rs[1]
+    s12 = PH[2, 1]
+    s22 = PH[2, 2] + rs[2]
+    c00 = s11 * s22 - s12 * s12
+    c01 = s02 * s12 - s01 * s22
+    c02 = s01 * s12 - s02 * s11
+    det = s00 * c00 + s01 * c01 + s02 * c02
+    if det == 0.0 or not math.isfinite(det):
+        return AUG_SINGULAR
+    idet = 1.0 / det
+    i00 = c00 * idet
+    i01 = c01 * idet
+    i02 = c02 * idet
+    i11 = (s00 * s22 - s02 * s02) * idet
+    i12 = (s01 * s02 - s00 * s12) * idet
+    i22 = (s00 * s11 - s01 * s01) * idet
+    es0 = e0 / _SCA[3]
+    es1 = e1 / _SCA[1]
+    es2 = e2 / _SCA[2]
+    for a in range(N_AUG):
+        k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+        k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+        k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+        K[a, 0] = k0
+        K[a, 1] = k1
+        K[a, 2] = k2
+        x[a] += _SCA[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+    for a in range(N_AUG):
+        for b in range(N_AUG):
+            W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                 + K[a, 2] * PH[b, 2])
+    for a in range(N_AUG):
+        for b in range(a, N_AUG):
+            val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                   + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                   + K[a, 2] * rs[2] * K[b, 2])
+            P[a, b] = val
+            P[b, a] = val
+    # the leak coefficients are >= 0: project the estimate (P is kept)
+    for a in range(6, N_AUG):
+        if x[a] < 0.0:
+            x[a] = 0.0
+        out[a - 4] = x[a] / K_UNIT
+        out[a - 1] = math.sqrt(max(P[a, a], 0.0))
+
+    # ---- predict with u_k ----
+    _model_aug(x, u, prm, dt, v0, dp_floor, xn, F6, F, True)
+    if end_stops:
+        end_stop_project(xn, prm)
+    for a in range(N_AUG):
+        x[a] = xn[a]
+    for a in range(N_AUG):
+        for t in range(nnz[a]):
+            b = nz[a, t]
+            F[a, b] *= _SCA[b] / _SCA[a]
+    # W = F P over the structural non-zeros of F's rows
+    for a in range(N_AUG):
+        for b in range(N_AUG):
+            acc = 0.0
+            for t in range(nnz[a]):
+                c = nz[a, t]
+                acc += F[a, c] * P[c, b]
+            W[a, b] = acc
+    tot = 0.0
+    for a in range(N_AUG):
+        for b in range(a, N_AUG):
+            acc = 0.0
+            for t in range(nnz[b]):
+                c = nz[b, t]
+                acc += W[a, c] * F[b, c]
+            if a == b:
+                acc += qs[a]
+            P[a, b] = acc
+            P[b, a] = acc
+            tot += acc
+    for a in range(N_AUG):
+        tot += x[a]
+    if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+        return AUG_DIVERGED
+    return AUG_OK
+
+
 @njit(parallel=True, cache=True)
 def _ekf_aug_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_stops,
                     nz, nnz, res, est, kh, ksd, status):
@@ -126,15 +239,11 @@ def _ekf_aug_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end
 
     res (k, n, 2): a-priori pressure residuals (Pa); est (k, n, 2): prior p1, p2 (Pa);
     kh, ksd (k, n, 3): posterior leak coefficients (after the clamp) and sqrt of their
-    posterior variances, in units of K_UNIT.
+    posterior variances, in units of K_UNIT. One `ekf_aug_sample` per sample.
     """
     k, n = u.shape
-    sc = np.array(SCALE_AUG)
     pmax = 1e3 * prm[I_PS]
     nan = np.nan
-    s3 = sc[3]
-    s1 = sc[1]
-    s2 = sc[2]
     for i in prange(k):
         x = np.empty(N_AUG)
         xn = np.empty(N_AUG)
@@ -144,6 +253,7 @@ def _ekf_aug_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end
         W = np.empty((N_AUG, N_AUG))
         PH = np.empty((N_AUG, 3))
         K = np.empty((N_AUG, 3))
+        out = np.empty(8)
         for a in range(N_AUG):
             x[a] = x0[i, a]
             for b in range(N_AUG):
@@ -152,102 +262,21 @@ def _ekf_aug_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end
         st = STATUS_OK
         last = n
         for j in range(n):
-            e0 = zx[i, j] - x[3]
-            e1 = zp1[i, j] - x[1]
-            e2 = zp2[i, j] - x[2]
-            res[i, j, 0] = e1
-            res[i, j, 1] = e2
             est[i, j, 0] = x[1]
             est[i, j, 1] = x[2]
-
-            # ---- update (scaled units; H picks states 3, 1, 2) ----
-            for a in range(N_AUG):
-                PH[a, 0] = P[a, 3]
-                PH[a, 1] = P[a, 1]
-                PH[a, 2] = P[a, 2]
-            s00 = PH[3, 0] + rs[0]
-            s01 = PH[1, 0]
-            s02 = PH[2, 0]
-            s11 = PH[1, 1] + rs[1]
-            s12 = PH[2, 1]
-            s22 = PH[2, 2] + rs[2]
-            c00 = s11 * s22 - s12 * s12
-            c01 = s02 * s12 - s01 * s22
-            c02 = s01 * s12 - s02 * s11
-            det = s00 * c00 + s01 * c01 + s02 * c02
-            if det == 0.0 or not math.isfinite(det):
+            code = ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P,
+                                  xn, F6, F, W, PH, K, u[i, j], zx[i, j], zp1[i, j], zp2[i, j],
+                                  out)
+            if code == AUG_SINGULAR:
                 st = STATUS_DIVERGED
                 last = j
                 break
-            idet = 1.0 / det
-            i00 = c00 * idet
-            i01 = c01 * idet
-            i02 = c02 * idet
-            i11 = (s00 * s22 - s02 * s02) * idet
-            i12 = (s01 * s02 - s00 * s12) * idet
-            i22 = (s00 * s11 - s01 * s01) * idet
-            es0 = e0 / s3
-            es1 = e1 / s1
-            es2 = e2 / s2
-            for a in range(N_AUG):
-                k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-                k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-                k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-                K[a, 0] = k0
-                K[a, 1] = k1
-                K[a, 2] = k2
-                x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-            for a in range(N_AUG):
-                for b in range(N_AUG):
-                    W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                         + K[a, 2] * PH[b, 2])
-            for a in range(N_AUG):
-                for b in range(a, N_AUG):
-                    val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                           + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                           + K[a, 2] * rs[2] * K[b, 2])
-                    P[a, b] = val
-                    P[b, a] = val
-            # the leak coefficients are >= 0: project the estimate (P is kept)
-            for a in range(6, N_AUG):
-                if x[a] < 0.0:
-                    x[a] = 0.0
-                kh[i, j, a - 6] = x[a] / K_UNIT
-                ksd[i, j, a - 6] = math.sqrt(max(P[a, a], 0.0))
-
-            # ---- predict with u_k ----
-            _model_aug(x, u[i, j], prm, dt, v0, dp_floor, xn, F6, F, True)
-            if end_stops:
-                end_stop_project(xn, prm)
-            for a in range(N_AUG):
-                x[a] = xn[a]
-            for a in range(N_AUG):
-                for t in range(nnz[a]):
-                    b = nz[a, t]
-                    F[a, b] *= sc[b] / sc[a]
-            # W = F P over the structural non-zeros of F's rows
-            for a in range(N_AUG):
-                for b in range(N_AUG):
-                    acc = 0.0
-                    for t in range(nnz[a]):
-                        c = nz[a, t]
-                        acc += F[a, c] * P[c, b]
-                    W[a, b] = acc
-            tot = 0.0
-            for a in range(N_AUG):
-                for b in range(a, N_AUG):
-                    acc = 0.0
-                    for t in range(nnz[b]):
-                        c = nz[b, t]
-                        acc += W[a, c] * F[b, c]
-                    if a == b:
-                        acc += qs[a]
-                    P[a, b] = acc
-                    P[b, a] = acc
-                    tot += acc
-            for a in range(N_AUG):
-                tot += x[a]
-            if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+            res[i, j, 0] = out[0]
+            res[i, j, 1] = out[1]
+            for c in range(3):
+                kh[i, j, c] = out[2 + c]
+                ksd[i, j, c] = out[5 + c]
+            if code == AUG_DIVERGED:
                 st = STATUS_DIVERGED
                 last = j + 1
                 break

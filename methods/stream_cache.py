@@ -3,7 +3,7 @@
 numba re-validates a cached function only against ITS OWN source file, but the stream's step
 (`methods.streaming._step`) compiles in the per-sample functions of the generators and rules
 (`methods.stream_generators`, `methods.stream_rules`) and of the batch modules they share
-(`ekf_kernel`, `linear_kf`, `observer`, `arx`, `decision`): after an edit of, say,
+(`ekf_kernel`, `ekf_aug_kernel`, `linear_kf`, `observer`, `arx`, `decision`): after an edit of, say,
 `ekf_kernel.ekf_sample` the cached step would still run the old filter. Importing this module
 registers a cache locator, for functions defined in the three stream modules only, whose
 source stamp covers all of these files, so an edit of any of them recompiles the stream. If
@@ -16,7 +16,8 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 STREAM_FILES = ("streaming.py", "stream_rules.py", "stream_generators.py")
-DEPENDENCIES = STREAM_FILES + ("stream_cache.py", "ekf_kernel.py", "linear_kf.py", "observer.py",
+DEPENDENCIES = STREAM_FILES + ("stream_cache.py", "ekf_kernel.py", "ekf_aug_kernel.py", "linear_kf.py",
+                               "observer.py",
                                "arx.py", "decision.py")
 
 

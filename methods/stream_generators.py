@@ -17,7 +17,11 @@ How each equals its batch form:
   the data-independent gains come from `linear_kf.gain_table` (the batch's gain sequence up
   to its first repeated covariance, after which the recursion cycles exactly), the NIS from
   numpy's own inverse of each S and `linear_kf.nis_scaled` (the batch einsum's order).
-- ARX (`methods.arx.ARXDetector`): `arx_sample` below, the numpy `arx.predict` per sample:
+- leak-augmented EKF (`methods.ekf_aug.EKFAugDetector`, not a residual method: its own
+  decision is `methods.stream_rules.zscore_step`): `methods.ekf_aug_kernel.ekf_aug_sample`, the
+  one per-sample function of its batch kernel; it also leaves the leak coefficients and their
+  standard deviations of the sample in its state for the rule.
+- ARX (`methods.arx.ARXDetector`): `arx_gen` below, the numpy `arx.predict` per sample:
   the constant, then theta times the own-pressure, input and position lags added in the same
   order (each product rounded, then added: numpy's separate multiply and add), over rings of
   the last max(na, nb) + 1 samples.
@@ -33,12 +37,13 @@ import numpy as np
 from numba import njit
 
 from methods import stream_cache  # noqa: F401  (first: the cache locator)
+from methods import ekf_aug_kernel as EA
 from methods import ekf_kernel as EK
 from methods import linear_kf as LK
 from methods.arx import MM, MPA
 from methods.observer import observer_sample
 
-G_EKF, G_LKF, G_ARX, G_OBSERVER = 0, 1, 2, 3
+G_EKF, G_LKF, G_ARX, G_OBSERVER, G_EKF_AUG = 0, 1, 2, 3, 4
 ST_OK, ST_DIVERGED, ST_ERROR = 0, 1, 2
 STATUS = ("ok", "diverged", "error")
 
@@ -235,6 +240,60 @@ def observer_gen(buf, o, j, u, zx, zp1, zp2):
     return (ST_DIVERGED if bad else ST_OK), out[0], out[1], np.float64(np.nan)
 
 
+# ---- leak-augmented EKF ----------------------------------------------------------------------
+(X_PRM, X_QS, X_RS, X_DT, X_V0, X_DPF, X_ES, X_PMAX, X_X, X_P, X_XN, X_F6, X_F, X_W, X_PH,
+ X_K, X_OUT) = (0, 17, 26, 29, 30, 31, 32, 33, 34, 43, 124, 133, 169, 250, 331, 358, 385)
+X_SIZE = X_OUT + 8  # out: e1, e2, k_hat (3, K_UNIT), k_sd (3, K_UNIT)
+
+
+def _ekf_aug_state(det, dt: float) -> np.ndarray:
+    sc = np.array(EA.SCALE_AUG)
+    s = np.zeros(X_SIZE)
+    s[X_PRM:X_PRM + EK.N_PRM] = EK.pack_plant(det.plant_)
+    qs = np.concatenate([EA._diag("q_diag", det.q_diag, 6),
+                         EA._diag("leak_q", det.leak_q, 3) * EA.K_UNIT ** 2])
+    p0s = np.concatenate([EA._diag("p0_diag", det.p0_diag, 6),
+                          EA._diag("leak_p0", det.leak_p0, 3) * EA.K_UNIT ** 2])
+    s[X_QS:X_QS + 9] = qs / sc ** 2
+    s[X_RS:X_RS + 3] = EA._diag("r_diag", det.r_diag, 3) / sc[[3, 1, 2]] ** 2
+    s[X_DT], s[X_V0], s[X_DPF] = dt, float(det.v0_mps), float(det.dp_floor_pa)
+    s[X_ES] = 1.0 if det.end_stops else 0.0
+    s[X_PMAX] = 1e3 * det.plant_.ps_pa
+    x0 = np.empty(9)
+    x0[:6] = det._x0_array()
+    x0[6:] = np.asarray(det.leak_x0, np.float64).reshape(-1) * EA.K_UNIT
+    s[X_X:X_X + 9] = x0
+    s[X_P:X_P + 81] = np.diag(p0s / sc ** 2).ravel()
+    return s
+
+
+@njit(cache=True)
+def ekf_aug_gen(buf, o, j, u, zx, zp1, zp2):
+    x = buf[o + X_X:o + X_X + 9]
+    if j == 0:  # NaN x0 entries take the first measurement (ekf_aug_batch)
+        if math.isnan(x[3]):
+            x[3] = zx
+        if math.isnan(x[1]):
+            x[1] = zp1
+        if math.isnan(x[2]):
+            x[2] = zp2
+    out = buf[o + X_OUT:o + X_OUT + 8]
+    code = EA.ekf_aug_sample(buf[o + X_PRM:o + X_PRM + EK.N_PRM], buf[o + X_QS:o + X_QS + 9],
+                             buf[o + X_RS:o + X_RS + 3], buf[o + X_DT], buf[o + X_V0],
+                             buf[o + X_DPF], buf[o + X_ES] != 0.0, buf[o + X_PMAX], EA._NZ,
+                             EA._NNZ, x, buf[o + X_P:o + X_P + 81].reshape((9, 9)),
+                             buf[o + X_XN:o + X_XN + 9], buf[o + X_F6:o + X_F6 + 36].reshape((6, 6)),
+                             buf[o + X_F:o + X_F + 81].reshape((9, 9)),
+                             buf[o + X_W:o + X_W + 81].reshape((9, 9)),
+                             buf[o + X_PH:o + X_PH + 27].reshape((9, 3)),
+                             buf[o + X_K:o + X_K + 27].reshape((9, 3)), u, zx, zp1, zp2, out)
+    if code == EA.AUG_SINGULAR:  # nothing of this sample is valid (the batch gives NaN)
+        for c in range(8):
+            out[c] = np.nan
+        return ST_DIVERGED, np.nan, np.nan, np.float64(np.nan)
+    return (ST_OK if code == EA.AUG_OK else ST_DIVERGED), out[0], out[1], np.float64(np.nan)
+
+
 # ---- registry ---------------------------------------------------------------------------------
 def generator_stream_state(detector, dt_s: float, needs=()):
     """(code, state (float64 array)) of a fitted residual detector's generator at period
@@ -242,6 +301,7 @@ def generator_stream_state(detector, dt_s: float, needs=()):
     NotImplementedError for a detector class without a streaming generator."""
     from methods.arx import ARXDetector
     from methods.ekf import EKFDetector
+    from methods.ekf_aug import EKFAugDetector
     from methods.linear_kf import LinearKFDetector
     from methods.observer import ObserverDetector
 
@@ -254,4 +314,6 @@ def generator_stream_state(detector, dt_s: float, needs=()):
         return G_ARX, _arx_state(detector)
     if isinstance(detector, ObserverDetector):
         return G_OBSERVER, _observer_state(detector, dt_s)
+    if isinstance(detector, EKFAugDetector):
+        return G_EKF_AUG, _ekf_aug_state(detector, dt_s)
     raise NotImplementedError(f"no streaming residual generator for {type(detector).__name__}")

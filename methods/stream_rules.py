@@ -56,7 +56,7 @@ from methods.decision import (GLR, Chi2, Cusum, MovingAverage, _signed_code, cus
                               glr_coefficients, glr_sample, reference_moments, samples_in,
                               signed_z, window_means_sample)
 
-R_MA, R_CUSUM, R_GLR, R_CHI2 = 0, 1, 2, 3
+R_MA, R_CUSUM, R_GLR, R_CHI2, R_ZSCORE = 0, 1, 2, 3, 4
 ERR_BUFFER = -3  # returned as the isolated code: the pre-reference buffer overflowed
 
 # ---- the moving-average core (offsets from its start) --------------------------------------
@@ -421,6 +421,62 @@ def signed_step(buf, o, t, e1, e2, sgn, nis, so):
         else:
             iso = code
     return alarm, iso
+
+
+# ---- the leak-augmented EKF's own rule (methods.ekf_aug.EKFAugDetector) ----------------------
+ZS_LAM, ZS_TMON, ZS_GOUT, ZS_SIZE = 0, 1, 2, 3
+
+
+def zscore_state(det, gen_out: int) -> np.ndarray:
+    """State of `zscore_step` for a fitted EKFAugDetector whose generator leaves k_hat and
+    k_sd at buf[gen_out + 2:gen_out + 8]."""
+    s = np.zeros(ZS_SIZE)
+    s[ZS_LAM] = float(det.threshold_)
+    s[ZS_TMON] = max(float(det.warmup_s), float(det.reference_s[1]))
+    s[ZS_GOUT] = gen_out
+    return s
+
+
+@njit(cache=True)
+def _zscore(kh, sd):
+    """`EKFAugDetector.z_scores` of one coefficient: kh / sd, 0 where both are 0 (numpy's
+    division: +-inf for sd = 0, NaN from NaN)."""
+    if kh == 0.0 and sd == 0.0:
+        return 0.0
+    if sd == 0.0:
+        if kh > 0.0:
+            return np.inf
+        return -np.inf if kh < 0.0 else np.nan
+    return kh / sd
+
+
+@njit(cache=True)
+def zscore_step(buf, o, t, so):
+    """`EKFAugDetector.run`'s decision at one sample: z_j = k_hat_j / k_sd_j (both float32,
+    as the batch's filter outputs), zmax = max_j z_j (NaN if any is NaN); alarm = zmax > lambda
+    at t >= t_mon; isolated = 1 + argmax_j z_j (NaN as -inf, ties to the first). Statistic
+    (z_el1, z_el2, z_i, zmax) into buf[so:so+4]."""
+    g = int(buf[o + ZS_GOUT])
+    zmax = -np.inf
+    nan_seen = False
+    kind = 1
+    top = -np.inf
+    for c in range(3):
+        z = _zscore(np.float64(np.float32(buf[g + 2 + c])), np.float64(np.float32(buf[g + 5 + c])))
+        buf[so + c] = z
+        if z != z:
+            nan_seen = True
+        else:
+            if z > zmax:
+                zmax = z
+            if z > top:
+                top = z
+                kind = c + 1
+    if nan_seen:
+        zmax = np.nan
+    buf[so + 3] = zmax
+    alarm = t >= buf[o + ZS_TMON] and zmax > buf[o + ZS_LAM]
+    return alarm, (kind if alarm else -1)
 
 
 # ---- the rules' stream states ----------------------------------------------------------------

@@ -29,7 +29,9 @@ cost per sample is constant (plus a one-off pass over the buffer at the referenc
 ``isolated`` (int, -1 or a label code of `datasets.faults.KINDS`) and ``statistic``, a tuple of
 the rule's statistic at the sample (`methods.stream_rules`: the moving averages of |e1|, |e2|
 in Pa for ``decision=ma``; the four channel statistics and the combined alarm statistic for
-cusum, glr, chi2). Samples must come at the calibration's period: a gap or another rate raises
+cusum, glr, chi2; z_el1, z_el2, z_i and their max for the leak-augmented EKF, ekf_aug, which is
+its own rule and streams the same way: `methods.ekf_aug_kernel.ekf_aug_sample` is the one step
+of its batch kernel too). Samples must come at the calibration's period: a gap or another rate raises
 ValueError.
 """
 from __future__ import annotations
@@ -74,15 +76,20 @@ def _step(buf, t, u, x, p1, p2):
             st, e1, e2, nis = SG.lkf_gen(buf, g, j, u, x, p1, p2)
         elif code == SG.G_ARX:
             st, e1, e2, nis = SG.arx_gen(buf, g, j, u, x, p1, p2)
-        else:
+        elif code == SG.G_OBSERVER:
             st, e1, e2, nis = SG.observer_gen(buf, g, j, u, x, p1, p2)
+        else:
+            st, e1, e2, nis = SG.ekf_aug_gen(buf, g, j, u, x, p1, p2)
         buf[H_STATUS] = st
     dp = p1 - p2
     sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
     # ---- the decision rule ----
     r = int(buf[H_ROFF])
-    if int(buf[H_RCODE]) == SR.R_MA:
+    rcode = int(buf[H_RCODE])
+    if rcode == SR.R_MA:
         alarm, iso = SR.ma_step(buf, r, t, e1, e2, H_STAT)
+    elif rcode == SR.R_ZSCORE:
+        alarm, iso = SR.zscore_step(buf, r, t, H_STAT)
     else:
         alarm, iso = SR.signed_step(buf, r, t, e1, e2, sgn, nis, H_STAT)
         if iso == SR.ERR_BUFFER:
@@ -97,11 +104,20 @@ class Stream:
     """The streaming form of a fitted residual detector (see the module doc)."""
 
     def __init__(self, detector):
-        rule = detector.decision_
-        dt = float(rule.dt_s_)
-        needs = tuple(getattr(rule, "needs", ()))
-        gcode, gstate = SG.generator_stream_state(detector, dt, needs)
-        rcode, rstate, n_stat = SR.rule_stream_state(rule, dt)
+        from methods.ekf_aug import EKFAugDetector
+
+        if isinstance(detector, EKFAugDetector):  # its own decision rule, on its own outputs
+            rule = detector
+            dt = float(detector.dt_s_)
+            gcode, gstate = SG.generator_stream_state(detector, dt)
+            rcode, n_stat = SR.R_ZSCORE, 4
+            rstate = SR.zscore_state(detector, H_SIZE + SG.X_OUT)
+        else:
+            rule = detector.decision_
+            dt = float(rule.dt_s_)
+            needs = tuple(getattr(rule, "needs", ()))
+            gcode, gstate = SG.generator_stream_state(detector, dt, needs)
+            rcode, rstate, n_stat = SR.rule_stream_state(rule, dt)
         head = np.zeros(H_SIZE)
         head[H_DT] = dt
         head[H_HALF] = 0.5 * dt
@@ -136,6 +152,8 @@ class Stream:
         b = self.buf
         if self.n_statistic == 2:
             return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1])
+        if self.n_statistic == 4:
+            return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1], b[H_STAT + 2], b[H_STAT + 3])
         return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1], b[H_STAT + 2], b[H_STAT + 3],
                                  b[H_STAT + 4])
 
@@ -150,10 +168,16 @@ class Stream:
 
 def start(detector) -> Stream:
     """The streaming form of a fitted residual detector (`methods.base.ResidualDetector`:
-    ekf, ekf_paper, linear_kf, arx, observer) with its decision rule (ma, cusum, glr, chi2).
-    NotImplementedError for a detector without one (e.g. ekf_aug, mlp)."""
+    ekf, ekf_paper, linear_kf, arx, observer) with its decision rule (ma, cusum, glr, chi2),
+    or of the leak-augmented EKF (`methods.ekf_aug.EKFAugDetector`, its own rule).
+    NotImplementedError for a detector without one (mlp)."""
     from methods.base import ResidualDetector
+    from methods.ekf_aug import EKFAugDetector
 
+    if isinstance(detector, EKFAugDetector):
+        if not hasattr(detector, "threshold_"):
+            raise RuntimeError("start() needs a fitted detector")
+        return Stream(detector)
     if not isinstance(detector, ResidualDetector):
         raise NotImplementedError(f"no streaming form for {type(detector).__name__} "
                                   f"(not a residual method)")

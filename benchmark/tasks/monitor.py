@@ -17,9 +17,10 @@ of [e1, e2, s1, s2] and then the combined alarm statistic (null where not yet de
 
 The detector is rebuilt from `detector.npz` (its fitted state) and `detector.json` beside it
 (method and decision config, written by task=evaluate); any residual method (ekf, ekf_paper,
-linear_kf, arx, observer) with any rule it supports streams, sample by sample, with the same
-alarms and isolated kinds as its batch `run` on the recorded trial. A method without a
-streaming form (ekf_aug, mlp) is a config error (exit 2). Reading stdin stops at its end;
+linear_kf, arx, observer) with any rule it supports, and the leak-augmented EKF (ekf_aug, its
+own rule: statistic z_el1, z_el2, z_i, max), streams sample by sample with the same alarms and
+isolated kinds as its batch `run` on the recorded trial. A method without a streaming form
+(mlp) is a config error (exit 2). Reading stdin stops at its end;
 `follow=PATH` reads a growing file from its start and waits for more lines until interrupted.
 An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes to stderr. A malformed
 line or a sample off the sample grid prints `error: ...` on stderr and exits with status 2.

@@ -82,15 +82,17 @@ def _monitor_piped(tmp, npz, csv, env, name):
     return [json.loads(line) for line in r.stdout.splitlines()]
 
 
-@pytest.mark.parametrize("method,rule", [("arx", "cusum"), ("linear_kf", "chi2"),
-                                         ("observer", "glr")])
-def test_piped_csv_prints_run_alarm_times_for_other_methods_and_rules(tmp_path, method, rule):
+@pytest.mark.parametrize("method,rule,n_stat", [("arx", "cusum", 5), ("linear_kf", "chi2", 5),
+                                                ("observer", "glr", 5), ("ekf_aug", "ma", 4)])
+def test_piped_csv_prints_run_alarm_times_for_other_methods_and_rules(tmp_path, method, rule,
+                                                                       n_stat):
     tmp, npz, b, csv, env = _evaluate_and_record(tmp_path, [f"method={method}", f"decision={rule}"])
     events = _monitor_piped(tmp, npz, csv, env, "mon")
     want = expected_events(npz, b)
     assert len(want) > 0 and any(a for _, a, _ in want)
     assert [(e["t_s"], e["alarm"], e["isolated_kind"]) for e in events] == want
-    assert all(len(e["statistic"]) == 5 for e in events)  # the signed rules' five channels
+    # the signed rules' five channels; ekf_aug's three z-scores and their max
+    assert all(len(e["statistic"]) == n_stat for e in events)
 
 
 def test_follow_growing_file_and_interrupt(fitted):

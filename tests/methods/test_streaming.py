@@ -1,7 +1,8 @@
 """Streaming equals batch (issue 11): for every residual method (every `conf/method/*.yaml`
 whose class is a `ResidualDetector`, so a new one is covered the moment it exists) and every
-decision rule it supports, `start(detector).step` over each sample of a trial gives alarms and
-isolated kinds bit-identical to `detector.run` on the same trial, with constant memory."""
+decision rule it supports, and for the leak-augmented EKF (its own rule),
+`start(detector).step` over each sample of a trial gives alarms and isolated kinds
+bit-identical to `detector.run` on the same trial, with constant memory."""
 from pathlib import Path
 
 import numpy as np
@@ -82,7 +83,7 @@ def _fitted(cache, method, rule, extra=()):
     return det, b.measurements()
 
 
-def _check_equal(det, m, alarming):
+def _check_equal(det, m, alarming, n_stat_float32=False):
     D = det.run(m)
     if alarming:
         assert D.alarm[:2].any(axis=1).all()  # the leaking trials alarm: not vacuous
@@ -101,7 +102,9 @@ def _check_equal(det, m, alarming):
         np.testing.assert_array_equal(alarm, D.alarm[i])
         np.testing.assert_array_equal(iso, D.isolated[i])
         want = D.statistic[i]
-        if stat.shape[1] == 2:  # the moving averages (Pa): the same float64 numbers
+        if n_stat_float32:  # ekf_aug: its statistic is float32 in the batch
+            np.testing.assert_array_equal(stat.astype(np.float32), want)
+        elif stat.shape[1] == 2:  # the moving averages (Pa): the same float64 numbers
             np.testing.assert_array_equal(stat, want)
         else:  # from the reference end on: combined float64, per-channel float32 as the batch
             mon = np.asarray(m.t_s) >= float(det.decision_.reference_s[1])
@@ -125,6 +128,15 @@ def test_stream_equals_run_with_other_isolation_and_rule_options(cache, method, 
     _check_equal(det, m, alarming=True)
 
 
+@pytest.mark.parametrize("fault", ["internal", "external_1"])
+def test_ekf_aug_stream_gives_run_alarms_isolated_kinds_and_z_scores(cache, fault):
+    job, _ = compose_job(["method=ekf_aug", f"fault={fault}", "fault.level=high"] + SHORT)
+    det, *_ = fitted_detector(job, cache)
+    b = TrialBatch.concat([simulate(job.scenario, 0, 2, range(2), cache=cache),
+                           simulate(job.healthy, 0, 5, range(2), cache=cache)])
+    _check_equal(det, b.measurements(), alarming=True, n_stat_float32=True)
+
+
 def test_every_residual_method_has_a_stream():
     names = {m for m, _ in PAIRS}
     assert {"ekf", "ekf_paper", "linear_kf", "arx", "observer"} <= names
@@ -132,7 +144,7 @@ def test_every_residual_method_has_a_stream():
 
 
 @pytest.mark.parametrize("method,rule", [("ekf", "ma"), ("ekf", "cusum"), ("arx", "glr"),
-                                         ("linear_kf", "chi2")])
+                                         ("linear_kf", "chi2"), ("ekf_aug", "ma")])
 def test_stream_memory_does_not_grow_with_the_number_of_samples(cache, method, rule):
     det, _ = _fitted(cache, method, rule)
     s = start(det)
@@ -155,7 +167,7 @@ def test_off_grid_sample_raises(cache):
         s.step(0.005, 0.0, 0.21, 6.9e6, 6.9e6)
 
 
-def test_start_refuses_a_method_that_is_not_a_residual_method():
-    job, _ = compose_job(["method=ekf_aug", "fault=internal"] + SHORT)
+def test_start_refuses_a_method_without_a_streaming_form():
+    job, _ = compose_job(["method=mlp", "fault=internal"] + SHORT)
     with pytest.raises(NotImplementedError, match="not a residual method"):
         start(build_detector(job.method, job.decision))
