@@ -38,8 +38,8 @@ Identification (`fit`, healthy calibration trials only)
   data, where the largest orders win (see conf/method/arx.yaml).
 
 Residual: the one-step-ahead prediction error e_i(t) = p_i(t) - p_hat_i(t) (Pa); 0 for the
-first max(na, nb) samples of a trial, which have no complete regressor. Prediction is
-vectorised over (trials x samples) with numpy.
+first max(na, nb) samples of a trial, which have no complete regressor. Prediction is a numba
+kernel parallel over trials, one `arx_one_step` per sample (the stream's step too).
 
 What it does not do (default scenario, 10 trials per case): it detects as the EKF does and the
 internal leak far better (its one-step error shifts by the whole leak flow, beta/V dt q_leak,
@@ -58,6 +58,7 @@ import math
 import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
+from numba import njit, prange
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
@@ -151,25 +152,41 @@ def sse_subset(R: np.ndarray, cols: np.ndarray, theta: np.ndarray) -> float:
     return float(r @ r)
 
 
-def predict(p, u, x, theta, na: int, nb: int) -> np.ndarray:
-    """One-step predictions (k, n) in the units of p; NaN for t < max(na, nb)."""
+@njit(cache=True, inline="always")
+def arx_one_step(theta, na, nb, p, u, x, j):
+    """The one-step prediction p_hat(j) of one chamber (units of p): theta[-1] (the constant),
+    then + theta * p(j - a) for a = 1..na, + theta * u(j - b) for b = 1..nb and + theta *
+    x(j - c) for c = 0..nb, added in this order (each product rounded, then added). The one
+    per-sample step of `predict` and of the stream (`methods.stream_generators`)."""
+    acc = theta[na + 2 * nb + 1]
+    k = 0
+    for a in range(1, na + 1):
+        acc += theta[k] * p[j - a]
+        k += 1
+    for b in range(1, nb + 1):
+        acc += theta[k] * u[j - b]
+        k += 1
+    for c in range(0, nb + 1):
+        acc += theta[k] * x[j - c]
+        k += 1
+    return acc
+
+
+@njit(parallel=True, cache=True)
+def _predict_kernel(p, u, x, theta, na, nb, out):
     k, n = p.shape
     L = max(na, nb)
-    out = np.full((k, n), np.nan)
-    if n <= L:
-        return out
-    acc = np.full((k, n - L), theta[-1])
-    j = 0
-    for a in range(1, na + 1):
-        acc += theta[j] * p[:, L - a:n - a]
-        j += 1
-    for b in range(1, nb + 1):
-        acc += theta[j] * u[:, L - b:n - b]
-        j += 1
-    for c in range(0, nb + 1):
-        acc += theta[j] * x[:, L - c:n - c]
-        j += 1
-    out[:, L:] = acc
+    for i in prange(k):
+        for j in range(n):
+            out[i, j] = arx_one_step(theta, na, nb, p[i], u[i], x[i], j) if j >= L else np.nan
+
+
+def predict(p, u, x, theta, na: int, nb: int) -> np.ndarray:
+    """One-step predictions (k, n) in the units of p; NaN for t < max(na, nb) (numba, parallel
+    over trials; `arx_one_step` per sample)."""
+    p, u, x = (np.ascontiguousarray(a, dtype=np.float64) for a in (p, u, x))
+    out = np.empty(p.shape)
+    _predict_kernel(p, u, x, np.ascontiguousarray(theta, dtype=np.float64), int(na), int(nb), out)
     return out
 
 

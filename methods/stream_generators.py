@@ -21,10 +21,8 @@ How each equals its batch form:
   decision is `methods.stream_rules.zscore_step`): `methods.ekf_aug_kernel.ekf_aug_sample`, the
   one per-sample function of its batch kernel; it also leaves the leak coefficients and their
   standard deviations of the sample in its state for the rule.
-- ARX (`methods.arx.ARXDetector`): `arx_gen` below, the numpy `arx.predict` per sample:
-  the constant, then theta times the own-pressure, input and position lags added in the same
-  order (each product rounded, then added: numpy's separate multiply and add), over rings of
-  the last max(na, nb) + 1 samples.
+- ARX (`methods.arx.ARXDetector`): `methods.arx.arx_one_step`, the one per-sample step of
+  its batch `arx.predict` too, over rings of the last max(na, nb) + 1 samples.
 
 Status: a generator reports 1 (diverged) or 2 (error) from the sample where the batch would
 mark its trial so; `methods.streaming` then stops the generator and raises no more alarms.
@@ -40,7 +38,7 @@ from methods import stream_cache  # noqa: F401  (first: the cache locator)
 from methods import ekf_aug_kernel as EA
 from methods import ekf_kernel as EK
 from methods import linear_kf as LK
-from methods.arx import MM, MPA
+from methods.arx import MM, MPA, arx_one_step
 from methods.observer import observer_sample
 
 G_EKF, G_LKF, G_ARX, G_OBSERVER, G_EKF_AUG = 0, 1, 2, 3, 4
@@ -156,30 +154,14 @@ def _arx_state(det) -> np.ndarray:
     head = np.zeros(A_TH)
     head[A_ORD:A_ORD + 4] = orders.ravel()
     head[A_R], head[A_M1] = ring, th1.size
-    return np.concatenate([head, th1, th2, np.zeros(4 * ring)])
-
-
-@njit(cache=True)
-def _arx_chamber(buf, th, na, nb, rp, ru, rx, R, j):
-    """One-step prediction error of one chamber at sample j (Pa), 0 for j < max(na, nb)."""
-    if j < max(na, nb):
-        return 0.0
-    acc = buf[th + na + 2 * nb + 1]  # the constant theta[-1]
-    k = 0
-    for a in range(1, na + 1):
-        acc += buf[th + k] * buf[rp + (j - a) % R]
-        k += 1
-    for b in range(1, nb + 1):
-        acc += buf[th + k] * buf[ru + (j - b) % R]
-        k += 1
-    for c in range(0, nb + 1):
-        acc += buf[th + k] * buf[rx + (j - c) % R]
-        k += 1
-    return (buf[rp + j % R] - acc) * MPA
+    return np.concatenate([head, th1, th2, np.zeros(8 * ring)])
 
 
 @njit(cache=True)
 def arx_gen(buf, o, j, u, x, p1, p2):
+    """`arx.arx_one_step` per chamber on doubled rings of the last R = max(na, nb) + 1 samples
+    of p1, p2 (MPa), u (V), x (mm): each sample at rows r and r + R, so that r + R - a never
+    wraps. e = (p - p_hat) * 1e6 (Pa), 0 for j < max(na, nb) (as `ARXDetector.residuals`)."""
     R = int(buf[o + A_R])
     m1 = int(buf[o + A_M1])
     na1, nb1, na2, nb2 = (int(buf[o + A_ORD]), int(buf[o + A_ORD + 1]), int(buf[o + A_ORD + 2]),
@@ -187,14 +169,23 @@ def arx_gen(buf, o, j, u, x, p1, p2):
     th1 = o + A_TH
     th2 = th1 + m1
     rings = th2 + na2 + 2 * nb2 + 2
-    rp1, rp2, ru, rx = rings, rings + R, rings + 2 * R, rings + 3 * R
+    rp1 = buf[rings:rings + 2 * R]
+    rp2 = buf[rings + 2 * R:rings + 4 * R]
+    ru = buf[rings + 4 * R:rings + 6 * R]
+    rx = buf[rings + 6 * R:rings + 8 * R]
     slot = j % R
-    buf[rp1 + slot] = p1 / MPA
-    buf[rp2 + slot] = p2 / MPA
-    buf[ru + slot] = u
-    buf[rx + slot] = x / MM
-    e1 = _arx_chamber(buf, th1, na1, nb1, rp1, ru, rx, R, j)
-    e2 = _arx_chamber(buf, th2, na2, nb2, rp2, ru, rx, R, j)
+    v1, v2, vx = p1 / MPA, p2 / MPA, x / MM
+    rp1[slot] = rp1[slot + R] = v1
+    rp2[slot] = rp2[slot + R] = v2
+    ru[slot] = ru[slot + R] = u
+    rx[slot] = rx[slot + R] = vx
+    now = slot + R
+    e1 = 0.0
+    if j >= max(na1, nb1):
+        e1 = (v1 - arx_one_step(buf[th1:th2], na1, nb1, rp1, ru, rx, now)) * MPA
+    e2 = 0.0
+    if j >= max(na2, nb2):
+        e2 = (v2 - arx_one_step(buf[th2:rings], na2, nb2, rp2, ru, rx, now)) * MPA
     st = ST_OK if (math.isfinite(e1) and math.isfinite(e2)) else ST_ERROR
     return st, e1, e2, np.float64(np.nan)
 
