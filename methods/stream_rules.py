@@ -488,7 +488,8 @@ def rule_stream_state(rule, dt_s: float):
     if not hasattr(rule, "threshold_"):
         raise RuntimeError(f"{type(rule).__name__}: a stream needs a fitted rule")
     if not math.isclose(float(dt_s), float(rule.dt_s_), rel_tol=1e-6):
-        raise ValueError(f"sample period {dt_s:g} s differs from the calibration's {rule.dt_s_:g} s")
+        raise ValueError(f"sample period {dt_s:g} s differs from the calibration's "
+                         f"{rule.dt_s_:g} s")
     code = RULE_CODES.get(type(rule))
     if code is None:
         raise NotImplementedError(f"no streaming form of decision rule {type(rule).__name__}")

@@ -1,6 +1,7 @@
 """On-line monitoring: a fitted residual detector's streaming form (issue 11).
 
-    stream = start(detector)      # any fitted ResidualDetector, with any rule it supports
+    stream = start(detector)      # any fitted ResidualDetector, with any rule it supports,
+                                  # or the leak-augmented EKF (ekf_aug)
     alarm, isolated, statistic = stream.step(t_s, u_v, x_m, p1_pa, p2_pa)
 
 A stream composes two per-sample steps on one constant state:
@@ -31,8 +32,8 @@ the rule's statistic at the sample (`methods.stream_rules`: the moving averages 
 in Pa for ``decision=ma``; the four channel statistics and the combined alarm statistic for
 cusum, glr, chi2; z_el1, z_el2, z_i and their max for the leak-augmented EKF, ekf_aug, which is
 its own rule and streams the same way: `methods.ekf_aug_kernel.ekf_aug_sample` is the one step
-of its batch kernel too). Samples must come at the calibration's period: a gap or another rate raises
-ValueError.
+of its batch kernel too). Samples must come at the calibration's period: a gap or another rate
+raises ValueError.
 """
 from __future__ import annotations
 
