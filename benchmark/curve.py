@@ -250,9 +250,11 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
     if len(lags):
         lines += ["", "## ekf_aug: lag behind a ramp leak (10 s ramp)", "",
                   "Time the estimate first reaches half the final coefficient minus the time the true "
-                  "coefficient does (onset + 5 s), median over trials.", "",
+                  "coefficient does (onset + 5 s), median over trials. A negative lag means the estimate's "
+                  "own noise crossed half of a small coefficient before the leak had grown (below "
+                  "about 0.05 L/min): there the lag is not defined by the leak.", "",
                   "| kind | injected | median lag (s) |", "|---|---|---|"]
-        for (kind, c), g in lags.groupby(["kind", "coefficient_m3pspa"], sort=False):
+        for (kind, c), g in lags.groupby(["kind", "coefficient_m3pspa"], sort=True):
             lines.append(f"| {kind} | {c:.3g} | {_f(float(np.nanmedian(g['lag_s'])))} |")
     lines += ["", "## The curves", "", "![variability=paper](detection_curve_paper.png)", "",
               "![variability=rig](detection_curve_rig.png)", "",
@@ -260,10 +262,24 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
     return "\n".join(lines) + "\n"
 
 
+CONDITION_ORDER = ("variability=paper", "variability=rig", "law=orifice", "profile=ramp")
+RULE_ORDER = ("ma", "cusum", "glr", "chi2", "own")
+
+
+def ordered(rows: pd.DataFrame) -> pd.DataFrame:
+    """Rows sorted for the tables: condition, method, rule (the paper's ma first), kind, size."""
+    key = {"condition": lambda c: c.map({v: i for i, v in enumerate(CONDITION_ORDER)}).fillna(99),
+           "rule": lambda c: c.map({v: i for i, v in enumerate(RULE_ORDER)}).fillna(99)}
+    cols = ["condition", "method", "rule", "fault_kind", "coefficient_m3pspa", "index"]
+    return rows.sort_values(cols, key=lambda c: key[c.name](c) if c.name in key else c,
+                            kind="stable").reset_index(drop=True)
+
+
 def write_tables(rows: pd.DataFrame, lags: pd.DataFrame, out: Path, command: str = COMMAND) -> None:
     """`out`.md (the tables under a hand-written head kept above `<!-- generated -->`), `out`.csv
     (one row per curve point) and `out`_paper.png, `out`_rig.png."""
     within, rate = 5.0, 0.95
+    rows = ordered(rows)
     curve = curve_table(rows, within)
     mdl = mdl_table(rows, within, rate)
     fa = fa_table(rows)
