@@ -109,7 +109,9 @@ def validate(argv) -> None:
         for i, vals in enumerate(choices):
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])
-        given = {o.get_key_element(): o.get_value_element_as_str() for o in hydra_free}
+        # the command line's keys, each with its value(s) as the user wrote them
+        given = {o.get_key_element(): c[0].split("=", 1)[1] if len(c) == 1 else ",".join(v.split("=", 1)[1] for v in c)
+                 for o, c in zip(hydra_free, choices)}
         axes = sweep_axes(sweeper, given, sweep_name)
         if axes:
             # A named sweep's grid: each alternative of each axis, the others at their first.

@@ -19,8 +19,6 @@ directory's `ramp_lags.csv`.
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -31,7 +29,7 @@ from scipy import stats
 from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.provenance import stamp, write_below_head
-from benchmark.sweep_grid import sweep_jobs
+from benchmark.sweep_grid import run_named_sweep, sweep_jobs
 from benchmark.tasks.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -303,16 +301,6 @@ def write_sweep_tables(sweep_dir, out: Path | None = None, command: str | None =
                  command or f"python -m benchmark.curve --table-only --sweep-dir {sweep_dir}")
 
 
-def run_sweep(overrides=(), cwd=ROOT) -> None:
-    """`python -m benchmark sweep=curve [overrides]`; a failing sweep stops here."""
-    args = ["sweep=curve", *overrides]
-    print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
-    r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
-                       env=dict(os.environ, MPLBACKEND="Agg"))
-    if r.returncode != 0:
-        raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--table-only", action="store_true", help="only rebuild the tables from the sweep dir")
@@ -324,7 +312,7 @@ def main(argv=None):
         extra = list(args.overrides)
         if Path(args.sweep_dir).resolve() != SWEEP_DIR.resolve():
             extra.append(f"hydra.sweep.dir={args.sweep_dir}")
-        run_sweep(extra)
+        run_named_sweep("curve", extra)
     write_sweep_tables(Path(args.sweep_dir), Path(args.out), COMMAND)
     print(f"wrote {args.out}.md, .csv and PNGs", file=sys.stderr)
 

@@ -26,8 +26,6 @@ calibration), so they are counted once.
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -36,6 +34,7 @@ import pandas as pd
 
 from benchmark import metrics as M
 from benchmark.provenance import stamp, write_below_head
+from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import CONFOUNDER_KINDS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,16 +47,6 @@ LEAK_KINDS = ("external_1", "external_2", "internal")
 METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confounder_alarm_rate",
            "false_isolation_rate")
 N_BOOT = 2000
-
-
-def run_sweep(overrides=(), cwd=ROOT) -> None:
-    """`python -m benchmark sweep=robustness [overrides]`; a failing sweep stops here."""
-    args = ["sweep=robustness", *overrides]
-    print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
-    r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
-                       env=dict(os.environ, MPLBACKEND="Agg"))
-    if r.returncode != 0:
-        raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")
 
 
 def collect(sweep_dir: Path) -> pd.DataFrame:
@@ -186,7 +175,7 @@ def main(argv=None) -> None:
         extra = list(a.overrides)
         if Path(a.sweep_dir).resolve() != SWEEP_DIR.resolve():
             extra.append(f"hydra.sweep.dir={a.sweep_dir}")
-        run_sweep(extra)
+        run_named_sweep("robustness", extra)
     write(Path(a.sweep_dir), Path(a.out_dir))
 
 

@@ -10,9 +10,13 @@ innermost, the ablative copies outermost), so code that runs a sweep's jobs in-p
 from __future__ import annotations
 
 import itertools
+import os
+import subprocess
+import sys
 from pathlib import Path
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+ROOT = Path(__file__).resolve().parent.parent
+CONF_DIR = ROOT / "conf"
 
 def sweep_values(parsed):
     """Each override as a list of concrete `key=value` strings (one per sweep value)."""
@@ -88,3 +92,14 @@ def sweep_jobs(name: str) -> list[list[str]]:
         keys = {c.split("=", 1)[0] for c in change}
         out += [[o for o in j if o.split("=", 1)[0] not in keys] + change for j in jobs]
     return out
+
+
+def run_named_sweep(name: str, overrides=(), cwd=ROOT) -> None:
+    """`python -m benchmark sweep=NAME [overrides]` in a child process (figures on the Agg
+    backend); a failing sweep stops the caller with its exit status in the message."""
+    args = [f"sweep={name}", *overrides]
+    print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
+    r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
+                       env=dict(os.environ, MPLBACKEND="Agg"))
+    if r.returncode != 0:
+        raise SystemExit(f"sweep failed ({r.returncode}): python -m benchmark {' '.join(args)}")

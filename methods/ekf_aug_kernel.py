@@ -30,7 +30,8 @@ from numba import njit, prange
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.ekf_kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
-                                STATUS_DIVERGED, STATUS_OK, _model, end_stop_project, pack_plant)
+                                STATUS_DIVERGED, STATUS_OK, _model, end_stop_project, innovation_inverse,
+                                pack_plant)
 
 K_UNIT = 1e-12  # m^3/(s Pa): the unit of the leak states' covariance (and of `k_hat` outputs)
 SCALE_AUG = tuple(SCALE) + (K_UNIT,) * 3
@@ -143,29 +144,9 @@ def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P
     out[1] = e2
 
     # ---- update (scaled units; H picks states 3, 1, 2) ----
-    for a in range(N_AUG):
-        PH[a, 0] = P[a, 3]
-        PH[a, 1] = P[a, 1]
-        PH[a, 2] = P[a, 2]
-    s00 = PH[3, 0] + rs[0]
-    s01 = PH[1, 0]
-    s02 = PH[2, 0]
-    s11 = PH[1, 1] + rs[1]
-    s12 = PH[2, 1]
-    s22 = PH[2, 2] + rs[2]
-    c00 = s11 * s22 - s12 * s12
-    c01 = s02 * s12 - s01 * s22
-    c02 = s01 * s12 - s02 * s11
-    det = s00 * c00 + s01 * c01 + s02 * c02
-    if det == 0.0 or not math.isfinite(det):
+    ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
+    if not ok:
         return AUG_SINGULAR
-    idet = 1.0 / det
-    i00 = c00 * idet
-    i01 = c01 * idet
-    i02 = c02 * idet
-    i11 = (s00 * s22 - s02 * s02) * idet
-    i12 = (s01 * s02 - s00 * s12) * idet
-    i22 = (s00 * s11 - s01 * s01) * idet
     es0 = e0 / _SCA[3]
     es1 = e1 / _SCA[1]
     es2 = e2 / _SCA[2]

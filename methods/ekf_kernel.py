@@ -254,6 +254,36 @@ def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
     return out
 
 
+@njit(cache=True, inline="always")
+def innovation_inverse(P, rs, PH):
+    """PH = P H^T and the inverse of the innovation covariance S = H P H^T + R by cofactors,
+    for a filter of any state size whose H picks states 3, 1, 2 (x, p1, p2) and whose R is
+    diagonal (rs, scaled units). Returns (ok, i00, i01, i02, i11, i12, i22), the upper triangle
+    of S^-1. Only an exactly singular or non-finite S is not ok: with the printed tuning
+    (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the state is
+    still finite; filterpy's LU inverse carries on there, and so do we. Shared by `ekf_sample`
+    and `methods.ekf_aug_kernel.ekf_aug_sample`."""
+    for a in range(P.shape[0]):
+        PH[a, 0] = P[a, 3]
+        PH[a, 1] = P[a, 1]
+        PH[a, 2] = P[a, 2]
+    s00 = PH[3, 0] + rs[0]
+    s01 = PH[1, 0]
+    s02 = PH[2, 0]
+    s11 = PH[1, 1] + rs[1]
+    s12 = PH[2, 1]
+    s22 = PH[2, 2] + rs[2]
+    c00 = s11 * s22 - s12 * s12
+    c01 = s02 * s12 - s01 * s22
+    c02 = s01 * s12 - s02 * s11
+    det = s00 * c00 + s01 * c01 + s02 * c02
+    if det == 0.0 or not math.isfinite(det):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    idet = 1.0 / det
+    return (True, c00 * idet, c01 * idet, c02 * idet, (s00 * s22 - s02 * s02) * idet,
+            (s01 * s02 - s00 * s12) * idet, (s00 * s11 - s01 * s01) * idet)
+
+
 # Codes of `ekf_sample`.
 SAMPLE_OK, SAMPLE_SINGULAR, SAMPLE_DIVERGED = 0, 1, 2
 
@@ -281,34 +311,11 @@ def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, P
     out[2] = e2
 
     # ---- update (scaled units; H picks states 3, 1, 2) ----
-    for a in range(6):
-        PH[a, 0] = P[a, 3]
-        PH[a, 1] = P[a, 1]
-        PH[a, 2] = P[a, 2]
-    s00 = PH[3, 0] + rs[0]
-    s01 = PH[1, 0]
-    s02 = PH[2, 0]
-    s11 = PH[1, 1] + rs[1]
-    s12 = PH[2, 1]
-    s22 = PH[2, 2] + rs[2]
-    c00 = s11 * s22 - s12 * s12
-    c01 = s02 * s12 - s01 * s22
-    c02 = s01 * s12 - s02 * s11
-    det = s00 * c00 + s01 * c01 + s02 * c02
-    # Only an exactly singular or non-finite S stops the filter: with the printed tuning
-    # (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the
-    # state is still finite; filterpy's LU inverse carries on there, and so do we.
-    if det == 0.0 or not math.isfinite(det):
+    ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
+    if not ok:
         if want_nis:
             out[3] = np.nan
         return SAMPLE_SINGULAR
-    idet = 1.0 / det
-    i00 = c00 * idet
-    i01 = c01 * idet
-    i02 = c02 * idet
-    i11 = (s00 * s22 - s02 * s02) * idet
-    i12 = (s01 * s02 - s00 * s12) * idet
-    i22 = (s00 * s11 - s01 * s01) * idet
     es0 = e0 / _S3
     es1 = e1 / _S1
     es2 = e2 / _S2

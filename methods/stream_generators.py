@@ -66,16 +66,23 @@ def _ekf_state(det, dt: float, want_nis: bool) -> np.ndarray:
     return s
 
 
+@njit(cache=True, inline="always")
+def first_measurement(x, zx, zp1, zp2):
+    """At a stream's first sample, the NaN entries of the initial state for x, p1, p2 (states
+    3, 1, 2) take the measured values (m, Pa, Pa), as the batch kernels do."""
+    if math.isnan(x[3]):
+        x[3] = zx
+    if math.isnan(x[1]):
+        x[1] = zp1
+    if math.isnan(x[2]):
+        x[2] = zp2
+
+
 @njit(cache=True)
 def ekf_gen(buf, o, j, u, zx, zp1, zp2):
     x = buf[o + E_X:o + E_X + 6]
     if j == 0:  # NaN x0 entries take the first measurement (ekf_batch)
-        if math.isnan(x[3]):
-            x[3] = zx
-        if math.isnan(x[1]):
-            x[1] = zp1
-        if math.isnan(x[2]):
-            x[2] = zp2
+        first_measurement(x, zx, zp1, zp2)
     out = buf[o + E_OUT:o + E_OUT + 4]
     want_nis = buf[o + E_NIS] != 0.0
     code = EK.ekf_sample(buf[o + E_PRM:o + E_PRM + EK.N_PRM], buf[o + E_QS:o + E_QS + 6],
@@ -213,12 +220,7 @@ def _observer_state(det, dt: float) -> np.ndarray:
 def observer_gen(buf, o, j, u, zx, zp1, zp2):
     x = buf[o + O_X:o + O_X + 6]
     if j == 0:  # as ObserverDetector._x0_array: x, p1, p2 from the first sample, other NaN -> 0
-        if math.isnan(x[3]):
-            x[3] = zx
-        if math.isnan(x[1]):
-            x[1] = zp1
-        if math.isnan(x[2]):
-            x[2] = zp2
+        first_measurement(x, zx, zp1, zp2)
         for a in range(6):
             if math.isnan(x[a]):
                 x[a] = 0.0
@@ -262,12 +264,7 @@ def _ekf_aug_state(det, dt: float) -> np.ndarray:
 def ekf_aug_gen(buf, o, j, u, zx, zp1, zp2):
     x = buf[o + X_X:o + X_X + 9]
     if j == 0:  # NaN x0 entries take the first measurement (ekf_aug_batch)
-        if math.isnan(x[3]):
-            x[3] = zx
-        if math.isnan(x[1]):
-            x[1] = zp1
-        if math.isnan(x[2]):
-            x[2] = zp2
+        first_measurement(x, zx, zp1, zp2)
     out = buf[o + X_OUT:o + X_OUT + 8]
     code = EA.ekf_aug_sample(buf[o + X_PRM:o + X_PRM + EK.N_PRM], buf[o + X_QS:o + X_QS + 9],
                              buf[o + X_RS:o + X_RS + 3], buf[o + X_DT], buf[o + X_V0],

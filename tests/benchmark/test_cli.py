@@ -61,3 +61,18 @@ def test_sweep_restrictions_validate(args):
 def test_command_line_axis_is_validated_not_the_replaced_grid():
     with pytest.raises(ConfigError, match="fault.coefficient=-1"):
         validate(["sweep=levels", "fault.coefficient=-1"])
+
+
+@pytest.mark.parametrize("args", [
+    ["sweep=curve", "fault=internal"],            # a grid_params key
+    ["sweep=curve", "decision=glr"],              # a list_params key
+    ["sweep=robustness", "load=spring"],          # an ablative_params key
+])
+def test_a_key_a_list_sweep_varies_is_refused_on_the_command_line(args):
+    name, key = args[0].split("=")[1], args[1].split("=")[0]
+    with pytest.raises(ConfigError, match=f"sweep={name} varies {key} itself"):
+        validate(args)
+
+
+def test_a_key_a_list_sweep_does_not_vary_is_accepted():
+    validate(["sweep=rules", "load=spring", "trials=2"])
