@@ -168,17 +168,36 @@ def mdl_table(rows: pd.DataFrame, within_s: float, rate: float) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def target_per_trial(rule: str, duration_s: float) -> float:
+    """The calibration target as a probability per healthy trial: 1 - exp(-target_fa_per_h *
+    monitored hours), monitored from max(warm-up, reference end) to the end, for `rule` as
+    sweep=curve configures it (`own`: the default decision group, which ekf_aug and mlp
+    calibrate their own statistics to)."""
+    from benchmark.protocol import decision_windows
+    from methods.decision import trial_alarm_probability
+
+    job, _ = compose_job(["sweep=curve"] + ([f"decision={rule}"] if rule != "own" else []))
+    t_mon = decision_windows(job.decision)[3]
+    return trial_alarm_probability(float(job.decision["target_fa_per_h"]), (duration_s - t_mon) / 3600.0)
+
+
 def fa_table(rows: pd.DataFrame) -> pd.DataFrame:
     """False alarms on the healthy evaluation trials (fresh seeds, role 5) per method and rule,
-    with a Clopper-Pearson 95% interval; each job re-evaluates the same shared healthy trials,
-    so each (condition, method, rule) counts its healthy trials once."""
+    with a Clopper-Pearson 95% interval beside the calibration target per trial; each job
+    re-evaluates the same shared healthy trials, so each (condition, method, rule) counts its
+    healthy trials once."""
     h = rows[rows.fault_kind == "none"].drop_duplicates(["condition", "method", "rule", "index"])
+    targets: dict = {}
     out = []
     for key, g in h.groupby(["condition", "method", "rule"], sort=False):
         n, k = len(g), int(g["false_alarm"].astype(bool).sum())
         ci = stats.binomtest(k, n).proportion_ci(0.95) if n else None
+        tk = (key[2], float(g["duration_s"].iloc[0]))
+        if tk not in targets:
+            targets[tk] = target_per_trial(*tk)
         out.append({"condition": key[0], "method": key[1], "rule": key[2], "n_healthy": n,
-                    "false_alarms": k, "fa_lo": ci.low if ci else np.nan, "fa_hi": ci.high if ci else np.nan})
+                    "false_alarms": k, "target_per_trial": targets[tk],
+                    "fa_lo": ci.low if ci else np.nan, "fa_hi": ci.high if ci else np.nan})
     return pd.DataFrame(out)
 
 
@@ -231,10 +250,11 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
             lines.append(f"| {lab} | " + " | ".join(_f(vals.get(k)) for k in ("external_1", "external_2", "internal")) + " |")
         lines.append("")
     lines += ["## False alarms on the fresh healthy trials", "",
-              "| condition | method/rule | healthy trials | false alarms | 95% interval of the rate per trial |",
-              "|---|---|---|---|---|"]
+              "| condition | method/rule | healthy trials | false alarms | target per trial (1/h) | 95% interval of the rate per trial |",
+              "|---|---|---|---|---|---|"]
     for r in fa.itertuples():
-        lines.append(f"| {r.condition} | {r.method}/{r.rule} | {r.n_healthy} | {r.false_alarms} | [{r.fa_lo:.3f}, {r.fa_hi:.3f}] |")
+        lines.append(f"| {r.condition} | {r.method}/{r.rule} | {r.n_healthy} | {r.false_alarms} | "
+                     f"{r.target_per_trial:.4f} | [{r.fa_lo:.3f}, {r.fa_hi:.3f}] |")
     aug = curve[curve.method == "ekf_aug"]
     lines += ["", "## ekf_aug: estimation accuracy of the leak coefficient", "",
               "Bias = mean estimated / injected - 1, rms = rms of (estimated / injected - 1), over the "
