@@ -88,5 +88,9 @@ def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir
         sub.to_csv(d / "trials.csv", index=False)
     back = C.from_sweep(tmp_path / "sweep")
     assert list(back["rule"]) == list(rows["rule"]) and list(back["condition"]) == list(rows["condition"])
+    fa = C.fa_table(rows)
+    # 1 false alarm per hour over the monitored 10-32 s of a smoke trial, as a per-trial chance
+    assert np.allclose(fa["target_per_trial"], -np.expm1(-22.0 / 3600.0))
+    assert (fa["n_healthy"] == 1).all()
     table = C.curve_table(rows, 5.0)
     assert set(table["rule"]) == set(rows.loc[rows.fault_kind != "none", "rule"])
