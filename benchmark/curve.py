@@ -329,10 +329,7 @@ def main(argv=None):
     ap.add_argument("overrides", nargs="*", help="extra arguments for the sweep (e.g. hydra/launcher=joblib)")
     args = ap.parse_args(argv)
     if not args.table_only:
-        extra = list(args.overrides)
-        if Path(args.sweep_dir).resolve() != SWEEP_DIR.resolve():
-            extra.append(f"hydra.sweep.dir={args.sweep_dir}")
-        run_named_sweep("curve", extra)
+        run_named_sweep("curve", args.overrides, args.sweep_dir)
     write_sweep_tables(Path(args.sweep_dir), Path(args.out), COMMAND)
     print(f"wrote {args.out}.md, .csv and PNGs", file=sys.stderr)
 

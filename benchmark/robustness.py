@@ -172,10 +172,7 @@ def main(argv=None) -> None:
     ap.add_argument("overrides", nargs="*", help="extra overrides for the sweep (e.g. trials=5)")
     a = ap.parse_args(argv)
     if not a.table_only:
-        extra = list(a.overrides)
-        if Path(a.sweep_dir).resolve() != SWEEP_DIR.resolve():
-            extra.append(f"hydra.sweep.dir={a.sweep_dir}")
-        run_named_sweep("robustness", extra)
+        run_named_sweep("robustness", a.overrides, a.sweep_dir)
     write(Path(a.sweep_dir), Path(a.out_dir))
 
 

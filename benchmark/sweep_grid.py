@@ -94,10 +94,13 @@ def sweep_jobs(name: str) -> list[list[str]]:
     return out
 
 
-def run_named_sweep(name: str, overrides=(), cwd=ROOT) -> None:
+def run_named_sweep(name: str, overrides=(), sweep_dir=None, cwd=ROOT) -> None:
     """`python -m benchmark sweep=NAME [overrides]` in a child process (figures on the Agg
-    backend); a failing sweep stops the caller with its exit status in the message."""
+    backend), into `sweep_dir` when it is not the sweep's own multirun/NAME; a failing sweep
+    stops the caller with its exit status in the message."""
     args = [f"sweep={name}", *overrides]
+    if sweep_dir is not None and Path(sweep_dir).resolve() != (ROOT / "multirun" / name).resolve():
+        args.append(f"hydra.sweep.dir={sweep_dir}")
     print("python -m benchmark " + " ".join(args), file=sys.stderr, flush=True)
     r = subprocess.run([sys.executable, "-m", "benchmark", *args], cwd=cwd,
                        env=dict(os.environ, MPLBACKEND="Agg"))

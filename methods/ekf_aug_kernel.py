@@ -30,7 +30,7 @@ from numba import njit, prange
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.ekf_kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
-                                STATUS_DIVERGED, STATUS_OK, _model, end_stop_project, innovation_inverse,
+                                STATUS_DIVERGED, STATUS_OK, _model, check_inputs, end_stop_project, innovation_inverse,
                                 pack_plant)
 
 K_UNIT = 1e-12  # m^3/(s Pa): the unit of the leak states' covariance (and of `k_hat` outputs)
@@ -310,19 +310,8 @@ def ekf_aug_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_di
     k_sd : (k, n, 3) float32       sqrt of their posterior variances (1e-12 m^3/(s Pa))
     status : (k,) int8             0 ok, 1 diverged (outputs NaN from then on), as `ekf_batch`
     """
-    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64))
-              for a in (u_v, x_m, p1_pa, p2_pa)]
-    u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
-    if not (u.ndim == 2 and u.shape == zx.shape == zp1.shape == zp2.shape):
-        raise ConfigError("ekf_aug.inputs", [a.shape for a in (u, zx, zp1, zp2)],
-                          "u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape")
+    u, zx, zp1, zp2 = check_inputs("ekf_aug", u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
     k, n = u.shape
-    if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ConfigError("ekf_aug.dt_s", dt_s, "must be > 0")
-    if not (np.isfinite(v0_mps) and v0_mps >= 0):
-        raise ConfigError("ekf_aug.v0_mps", v0_mps, "must be >= 0")
-    if not (np.isfinite(dp_floor_pa) and dp_floor_pa > 0):
-        raise ConfigError("ekf_aug.dp_floor_pa", dp_floor_pa, "must be > 0")
     sc = np.array(SCALE_AUG)
     qs = np.concatenate([_diag("q_diag", q_diag, 6), _diag("leak_q", leak_q, 3) * K_UNIT ** 2])
     p0s = np.concatenate([_diag("p0_diag", p0_diag, 6),

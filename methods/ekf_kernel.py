@@ -446,6 +446,24 @@ def _diag(name, values, size):
     return arr
 
 
+def check_inputs(name, u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa):
+    """The four measured signals as C-contiguous float64 (k, n) arrays, after checking their
+    shapes and the filter's dt_s (s) > 0, v0_mps (m/s) >= 0 and dp_floor_pa (Pa) > 0; errors
+    name `name`.key (shared by `ekf_batch` and `methods.ekf_aug_kernel.ekf_aug_batch`)."""
+    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
+    u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
+    if not (u.ndim == 2 and u.shape == zx.shape == zp1.shape == zp2.shape):
+        raise ConfigError(f"{name}.inputs", [a.shape for a in (u, zx, zp1, zp2)],
+                          "u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape")
+    if not (np.isfinite(dt_s) and dt_s > 0):
+        raise ConfigError(f"{name}.dt_s", dt_s, "must be > 0")
+    if not (np.isfinite(v0_mps) and v0_mps >= 0):
+        raise ConfigError(f"{name}.v0_mps", v0_mps, "must be >= 0")
+    if not (np.isfinite(dp_floor_pa) and dp_floor_pa > 0):
+        raise ConfigError(f"{name}.dp_floor_pa", dp_floor_pa, "must be > 0")
+    return u, zx, zp1, zp2
+
+
 def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, p0_diag, x0,
               v0_mps=1e-3, dp_floor_pa=1e4, end_stops=False, return_states=False,
               return_nis=False):
@@ -493,18 +511,8 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
         the filter's own innovation covariance S_k = H P_k^- H^T + R (chi-square with 3 degrees
         of freedom for a consistent filter). NaN where the residual is NaN.
     """
-    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
-    u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
-    if not (u.ndim == 2 and u.shape == zx.shape == zp1.shape == zp2.shape):
-        raise ConfigError("ekf.inputs", [a.shape for a in (u, zx, zp1, zp2)],
-                          "u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape")
+    u, zx, zp1, zp2 = check_inputs("ekf", u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
     k, n = u.shape
-    if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ConfigError("ekf.dt_s", dt_s, "must be > 0")
-    if not (np.isfinite(v0_mps) and v0_mps >= 0):
-        raise ConfigError("ekf.v0_mps", v0_mps, "must be >= 0")
-    if not (np.isfinite(dp_floor_pa) and dp_floor_pa > 0):
-        raise ConfigError("ekf.dp_floor_pa", dp_floor_pa, "must be > 0")
     sc = np.array(SCALE)
     qs = _diag("q_diag", q_diag, 6) / sc ** 2
     p0s = _diag("p0_diag", p0_diag, 6) / sc ** 2
