@@ -110,7 +110,7 @@ def validate(argv) -> None:
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])
         # the command line's keys, each with its value(s) as the user wrote them
-        given = {o.get_key_element(): c[0].split("=", 1)[1] if len(c) == 1 else ",".join(v.split("=", 1)[1] for v in c)
+        given = {o.get_key_element(): ",".join(v.split("=", 1)[1] for v in c)
                  for o, c in zip(hydra_free, choices)}
         axes = sweep_axes(sweeper, given, sweep_name)
         if axes:

@@ -332,21 +332,27 @@ def _record(y, t0, k, P, leaks, ql, rec, flows):
     flows[2, k] = ql[2]
 
 
+@njit(cache=True, inline="always")
+def _start(y0, dt, h_max):
+    """The integrator's state at t = 0, shared by both trial loops: a copy of y0, scratch for
+    the RK4 stages and the leak flows, the stick/slip mode (0 stuck, +-1 sliding, from the
+    initial velocity y0[5]), no end-stop contact, no contact time yet, and the sub-steps per
+    sample period (ceil(dt / h_max))."""
+    y = y0.copy()
+    mode = 0
+    if y[5] != 0.0:
+        mode = 1 if y[5] > 0.0 else -1
+    return (y, np.empty((10, 6)), np.empty(3), mode, 0, np.nan,
+            max(1, int(math.ceil(dt / h_max - 1e-9))))
+
+
 @njit(cache=True)
 def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
     """Integrate one trial. rec (5, n): xsp, p1, p2, x, v at each sample time t_k = k*dt;
     flows (3, n): q_el1, q_el2, q_i at t_k; state (2,): first end-stop contact time (s, or NaN)
     and the number of located events, for diagnostics."""
     n = u.shape[0]
-    y = y0.copy()
-    w = np.empty((10, 6))
-    ql = np.empty(3)
-    mode = 0
-    stop = 0
-    if y[5] != 0.0:
-        mode = 1 if y[5] > 0.0 else -1
-    first_contact = np.nan
-    nsub = max(1, int(math.ceil(dt / h_max - 1e-9)))
+    y, w, ql, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
     for k in range(n):
         t0 = k * dt
         _record(y, t0, k, P, leaks, ql, rec, flows)
@@ -370,15 +376,7 @@ def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, 
     The input actually applied is written to u[k] (what the detectors see as u_v); with the loop
     off u is the open-loop input and ref is ignored."""
     n = u.shape[0]
-    y = y0.copy()
-    w = np.empty((10, 6))
-    ql = np.empty(3)
-    mode = 0
-    stop = 0
-    if y[5] != 0.0:
-        mode = 1 if y[5] > 0.0 else -1
-    first_contact = np.nan
-    nsub = max(1, int(math.ceil(dt / h_max - 1e-9)))
+    y, w, ql, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
     integ = 0.0
     closed = ctrl[C_ON] != 0.0
     enc = ctrl[C_ENC]
