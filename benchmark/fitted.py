@@ -32,7 +32,7 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
     except Exception as e:  # noqa: BLE001
         raise ConfigError("method._target_", target, f"cannot import: {e}") from None
     params = inspect.signature(cls.__init__).parameters
-    cfg = {k: v for k, v in method_cfg.items() if k != "training"}
+    cfg = {k: v for k, v in method_cfg.items() if k not in ("training", "tags")}
     if "decision" in params and decision_cfg is not None:
         accepted = getattr(cls, "decision_rules", None)
         rule_name = decision_cfg.get("_target_", "").rsplit(".", 1)[-1]
@@ -57,7 +57,7 @@ def _code_digest() -> str:
     once per process: the code a process runs is what it imported, whatever is edited later."""
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent.parent / "methods"
-    for f in sorted(root.glob("*.py")):
+    for f in sorted(root.rglob("*.py")):
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()

@@ -30,9 +30,9 @@ from benchmark.perf_ekf import _best_of  # noqa: E402  (one timing helper)
 def _filterpy_seconds(det, data, n_steps):
     from filterpy.kalman import KalmanFilter
 
-    from methods import linear_kf as lk
+    from methods.linear_kf import model as lk
 
-    model = det._model(data.dt_s)
+    model = det.model(data.dt_s)
     c = model["centre"]
     kf = KalmanFilter(dim_x=lk.N_X, dim_z=3, dim_u=1)
     kf.F, kf.B, kf.H = model["Ad"], model["Bd"], model["H"]

@@ -1,7 +1,7 @@
 """Speed of the batch EKF kernel against filterpy's ExtendedKalmanFilter (PAPER_NOTES finding 14).
 
 `measure()` returns microseconds per step per trial; `python -m benchmark.perf_ekf` prints them.
-The data are the filter's own model run open loop (`methods.ekf_kernel.simulate_euler`) plus
+The data are the filter's own model run open loop (`methods.ekf.kernel.simulate_euler`) plus
 sensor noise, so the figures do not depend on the benchmark's simulator.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ DT_S = 1e-3
 
 
 def _data(plant, prm, n_trials, n_steps, seed=0):
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     t = np.arange(n_steps) * DT_S
     u = np.tile(3.0 * np.sin(np.pi * t), (n_trials, 1))
@@ -41,7 +41,7 @@ def _best_of(fn, repeats):
 def _filterpy_seconds(plant, prm, u, zx, zp1, zp2):
     from filterpy.kalman import ExtendedKalmanFilter
 
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     class EKF(ExtendedKalmanFilter):
         def predict_x(self, uu=0):
@@ -79,7 +79,7 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
     import numba
 
     from datasets.plant import load_plant
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     plant = load_plant("paper_stable")
     prm = ek.pack_plant(plant)

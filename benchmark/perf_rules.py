@@ -120,8 +120,8 @@ def _filter_costs(n_trials, n_steps, repeats) -> dict:
     """us per step per trial of the EKF (with and without NIS) and of the augmented EKF."""
     from benchmark.perf_ekf import DT_S, _data
     from datasets.plant import load_plant
-    from methods import ekf_aug_kernel as ak
-    from methods import ekf_kernel as ek
+    from methods.ekf_aug import kernel as ak
+    from methods.ekf import kernel as ek
 
     plant = load_plant("paper_stable")
     u, zx, zp1, zp2 = _data(plant, ek.pack_plant(plant), n_trials, n_steps)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import inspect
 from collections import OrderedDict
 
 from dataclasses import dataclass, field
@@ -19,6 +20,9 @@ import numpy as np
 from datasets.batch import Measurements, TrialBatch
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+
+__all__ = ["STATUS", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections", "Detector", "BaseDetector",
+           "ResidualDetector"]
 
 STATUS = ("ok", "diverged", "error")
 CHUNK_TRIALS = 64  # trials per residual-generator call: bounds memory on long calibrations
@@ -77,8 +81,6 @@ class BaseDetector:
     supervised = False
 
     def get_params(self) -> dict:
-        import inspect
-
         sig = inspect.signature(type(self).__init__)
         return {p: getattr(self, p) for p in sig.parameters if p != "self"}
 
@@ -166,7 +168,7 @@ class ResidualDetector(BaseDetector):
 
         Memoised per process on the generator (its class, parameters other than the decision
         rule, plant), the needs and the data's bytes: a sweep that applies several decision
-        rules to one method runs the residual generator once per trial (DESIGN.md, Speed)."""
+        rules to one method runs the residual generator once per trial."""
         key = self._memo_key(data, tuple(needs))
         hit = _RESIDUAL_MEMO.get(key)
         if hit is not None:
@@ -213,13 +215,6 @@ class ResidualDetector(BaseDetector):
                          - np.asarray(data.p2_pa[i:i + CHUNK_TRIALS])).astype(np.int8)
                  for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
         return residual, estimates, status, context
-
-    def start(self):
-        """A streaming form of this fitted detector: `stream.step(t_s, u_v, x_m, p1_pa, p2_pa)`
-        gives (alarm, isolated kind, statistic) per sample (`methods.streaming`)."""
-        from methods.streaming import start
-
-        return start(self)
 
     def _generator_state(self) -> dict:
         """What `_fit_generator` learned, as arrays and scalars (nothing by default)."""

@@ -1,23 +1,25 @@
 """numba's on-disk cache for the stream modules, invalidated by every module they compile in.
 
 numba re-validates a cached function only against ITS OWN source file, but the stream's step
-(`methods.streaming._step`) compiles in the per-sample functions of the generators and rules
-(`methods.stream_generators`, `methods.stream_rules`) and of the batch modules they share
-(`ekf_kernel`, `ekf_aug_kernel`, `linear_kf`, `observer`, `arx`, `decision`): after an edit of, say,
-`ekf_kernel.ekf_sample` the cached step would still run the old filter. Importing this module
-registers a cache locator, for functions defined in the three stream modules only, whose
-source stamp covers all of these files, so an edit of any of them recompiles the stream. If
-numba's (internal) locator API is missing, numba's default caching applies.
+(`methods.streaming._step`) compiles in the per-sample functions of the generators (each
+method's `stream.py`) and rules (`methods.stream_rules`) and of the batch modules they share
+(each method's kernel, `decision`): after an edit of, say, `methods.ekf.kernel.ekf_sample` the
+cached step would still run the old filter. Importing this module registers a cache locator,
+for functions defined in the stream modules only, whose source stamp covers every module under
+`methods/`, so an edit of any of them recompiles the stream. If numba's (internal) locator API
+is missing, numba's default caching applies.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
+__all__ = ["STREAM_FILES", "DEPENDENCIES"]
+
 _HERE = Path(__file__).resolve().parent
-STREAM_FILES = ("streaming.py", "stream_rules.py", "stream_generators.py")
-DEPENDENCIES = STREAM_FILES + ("stream_cache.py", "ekf_kernel.py", "ekf_aug_kernel.py",
-                               "linear_kf.py", "observer.py", "arx.py", "decision.py")
+STREAM_FILES = tuple(["streaming.py", "stream_rules.py", "stream_common.py"]
+                     + sorted(str(f.relative_to(_HERE)) for f in _HERE.glob("*/stream.py")))
+DEPENDENCIES = tuple(sorted(str(f.relative_to(_HERE)) for f in _HERE.rglob("*.py")))
 
 
 def _install() -> None:

@@ -1,4 +1,4 @@
-"""On-line monitoring: a fitted residual detector's streaming form (issue 11).
+"""On-line monitoring: a fitted residual detector's streaming form.
 
     stream = start(detector)      # any fitted ResidualDetector, with any rule it supports,
                                   # or the leak-augmented EKF (ekf_aug)
@@ -6,9 +6,10 @@
 
 A stream composes two per-sample steps on one constant state:
 
-1. the residual generator's (`methods.stream_generators`): the measured sample (SI: s, V, m,
-   Pa, Pa) -> its status and the chamber residuals e1, e2 (Pa), plus the NIS if the rule needs
-   it;
+1. the residual generator's (its class's ``stream_step`` on the state its ``stream_state``
+   packs, e.g. `methods.ekf.stream`): the measured sample (SI: s, V, m, Pa, Pa) -> its status
+   (`methods.stream_common`) and the chamber residuals e1, e2 (Pa), plus the NIS if the rule
+   needs it;
 2. the decision rule's (`methods.stream_rules`): (t, e1, e2, sgn, nis) -> (alarm, isolated
    code) and its statistic, with sgn = sign(p1 - p2) of the measured pressures (the
    ``dp_sign`` context of `methods.base.ResidualDetector`).
@@ -31,7 +32,7 @@ cost per sample is constant (plus a one-off pass over the buffer at the referenc
 the rule's statistic at the sample (`methods.stream_rules`: the moving averages of |e1|, |e2|
 in Pa for ``decision=ma``; the four channel statistics and the combined alarm statistic for
 cusum, glr, chi2; z_el1, z_el2, z_i and their max for the leak-augmented EKF, ekf_aug, which is
-its own rule and streams the same way: `methods.ekf_aug_kernel.ekf_aug_sample` is the one step
+its own rule and streams the same way: `methods.ekf_aug.kernel.ekf_aug_sample` is the one step
 of its batch kernel too). Samples must come at the calibration's period: a gap or another rate
 raises ValueError.
 """
@@ -41,8 +42,21 @@ import numpy as np
 from numba import njit, types
 
 from methods import stream_cache  # noqa: F401  (first: the cache locator)
-from methods import stream_generators as SG
 from methods import stream_rules as SR
+from methods.arx.stream import arx_step
+from methods.base import ResidualDetector
+from methods.ekf.stream import ekf_step
+from methods.ekf_aug.stream import ekf_aug_step
+from methods.linear_kf.stream import lkf_step
+from methods.observer.stream import observer_step
+from methods.stream_common import ST_OK, STATUS
+
+__all__ = ["Stream", "start"]
+
+# The generator steps `_step` can call, by their index here (an integer code held in the
+# state): the numba step is compiled once, ahead of any detector, so it names them statically.
+GENERATOR_STEPS = (ekf_step, lkf_step, arx_step, observer_step, ekf_aug_step)
+G_EKF, G_LKF, G_ARX, G_OBSERVER, G_EKF_AUG = range(len(GENERATOR_STEPS))
 
 # Header of the state array.
 (H_J, H_T0, H_DT, H_HALF, H_GCODE, H_RCODE, H_GOFF, H_ROFF, H_STATUS, H_NSTAT,
@@ -68,19 +82,19 @@ def _step(buf, t, u, x, p1, p2):
     e1 = nan
     e2 = nan
     nis = nan
-    if st == SG.ST_OK:
+    if st == ST_OK:
         g = int(buf[H_GOFF])
         code = int(buf[H_GCODE])
-        if code == SG.G_EKF:
-            st, e1, e2, nis = SG.ekf_gen(buf, g, j, u, x, p1, p2)
-        elif code == SG.G_LKF:
-            st, e1, e2, nis = SG.lkf_gen(buf, g, j, u, x, p1, p2)
-        elif code == SG.G_ARX:
-            st, e1, e2, nis = SG.arx_gen(buf, g, j, u, x, p1, p2)
-        elif code == SG.G_OBSERVER:
-            st, e1, e2, nis = SG.observer_gen(buf, g, j, u, x, p1, p2)
+        if code == G_EKF:
+            st, e1, e2, nis = ekf_step(buf, g, j, u, x, p1, p2)
+        elif code == G_LKF:
+            st, e1, e2, nis = lkf_step(buf, g, j, u, x, p1, p2)
+        elif code == G_ARX:
+            st, e1, e2, nis = arx_step(buf, g, j, u, x, p1, p2)
+        elif code == G_OBSERVER:
+            st, e1, e2, nis = observer_step(buf, g, j, u, x, p1, p2)
         else:
-            st, e1, e2, nis = SG.ekf_aug_gen(buf, g, j, u, x, p1, p2)
+            st, e1, e2, nis = ekf_aug_step(buf, g, j, u, x, p1, p2)
         buf[H_STATUS] = st
     dp = p1 - p2
     sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
@@ -96,7 +110,7 @@ def _step(buf, t, u, x, p1, p2):
         if iso == SR.ERR_BUFFER:
             return 0, iso
     buf[H_J] = j + 1
-    if st != SG.ST_OK:
+    if st != ST_OK:
         return 0, -1
     return (1 if alarm else 0), iso
 
@@ -105,19 +119,18 @@ class Stream:
     """The streaming form of a fitted residual detector (see the module doc)."""
 
     def __init__(self, detector):
-        from methods.ekf_aug import EKFAugDetector
-
-        if isinstance(detector, EKFAugDetector):  # its own decision rule, on its own outputs
+        gcode = _generator_code(detector)
+        if not isinstance(detector, ResidualDetector):  # a scorer: its own rule, on its outputs
             rule = detector
             dt = float(detector.dt_s_)
-            gcode, gstate = SG.generator_stream_state(detector, dt)
+            gstate = detector.stream_state(dt)
             rcode, n_stat = SR.R_ZSCORE, 4
-            rstate = SR.zscore_state(detector, H_SIZE + SG.X_OUT)
+            rstate = SR.zscore_state(detector, H_SIZE + type(detector).stream_output_offset)
         else:
             rule = detector.decision_
             dt = float(rule.dt_s_)
             needs = tuple(getattr(rule, "needs", ()))
-            gcode, gstate = SG.generator_stream_state(detector, dt, needs)
+            gstate = detector.stream_state(dt, needs)
             rcode, rstate, n_stat = SR.rule_stream_state(rule, dt)
         head = np.zeros(H_SIZE)
         head[H_DT] = dt
@@ -138,7 +151,7 @@ class Stream:
 
     @property
     def status(self) -> str:
-        return SG.STATUS[int(self.buf[H_STATUS])]
+        return STATUS[int(self.buf[H_STATUS])]
 
     @property
     def memory_bytes(self) -> int:
@@ -167,21 +180,27 @@ class Stream:
                          f"than its buffer up to the reference end holds")
 
 
-def start(detector) -> Stream:
-    """The streaming form of a fitted residual detector (`methods.base.ResidualDetector`:
-    ekf, ekf_paper, linear_kf, arx, observer) with its decision rule (ma, cusum, glr, chi2),
-    or of the leak-augmented EKF (`methods.ekf_aug.EKFAugDetector`, its own rule).
-    NotImplementedError for a detector without one (mlp)."""
-    from methods.base import ResidualDetector
-    from methods.ekf_aug import EKFAugDetector
+def _generator_code(detector) -> int:
+    """The index in GENERATOR_STEPS of the detector class's ``stream_step``."""
+    step = getattr(type(detector), "stream_step", None)
+    for code, known in enumerate(GENERATOR_STEPS):
+        if step is known:
+            return code
+    raise NotImplementedError(f"no streaming generator for {type(detector).__name__}")
 
-    if isinstance(detector, EKFAugDetector):
-        if not hasattr(detector, "threshold_"):
-            raise RuntimeError("start() needs a fitted detector")
-        return Stream(detector)
-    if not isinstance(detector, ResidualDetector):
-        raise NotImplementedError(f"no streaming form for {type(detector).__name__} "
-                                  f"(not a residual method)")
-    if not hasattr(detector, "decision_"):
+
+def start(detector) -> Stream:
+    """The streaming form of a fitted detector whose class streams (``stream_step`` and
+    ``stream_state``): a residual method (`methods.base.ResidualDetector`: ekf, ekf_paper,
+    linear_kf, arx, observer) with its decision rule (ma, cusum, glr, chi2), or the
+    leak-augmented EKF (`methods.ekf_aug.EKFAugDetector`, its own rule). NotImplementedError
+    for a detector without one (mlp)."""
+    if getattr(type(detector), "stream_step", None) is None:
+        kind = "a residual method" if isinstance(detector, ResidualDetector) else \
+            "not a residual method"
+        raise NotImplementedError(f"no streaming form for {type(detector).__name__} ({kind} "
+                                  f"without a stream_step)")
+    fitted = "decision_" if isinstance(detector, ResidualDetector) else "threshold_"
+    if not hasattr(detector, fitted):
         raise RuntimeError("start() needs a fitted detector")
     return Stream(detector)

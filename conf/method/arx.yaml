@@ -1,8 +1,15 @@
-# ARX models of p1 and p2 (methods/arx.py): own-pressure lags 1..na, input lags 1..nb, position
+# ARX models of p1 and p2 (methods/arx/): own-pressure lags 1..na, input lags 1..nb, position
 # lags 0..nb (velocity proxies) and a constant, in MPa, V and mm, identified by least squares
 # (blocked QR) on healthy calibration trials. Residual: one-step prediction error (Pa).
 _target_: methods.arx.ARXDetector
 name: arx
+tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
+  kind: residual  # residual generator fed to a rule of the `decision` group
+  channels: [e1, e2]  # the channels of Detections.residual
+  context: [dp_sign]  # context keys it provides to decision rules
+  streams: true  # has stream_step / stream_state (methods.streaming.start)
+  supervised: false  # trains on labelled trials
+  estimates_leak: false  # reports estimated_leak_lpm
 # na_grid, nb_grid: the candidate orders (the brief's small grid). On the default scenario the
 # largest (4, 4) wins for both chambers: validation RMSE 2.85e4 / 2.80e4 Pa (p1 / p2) against
 # 2.86e4-3.31e4 for the smaller models (calibration_trials=100), i.e. most of the one-step

@@ -1,12 +1,19 @@
 # The working EKF (conf/method/ekf.yaml: tuning B, end stops modelled) with the three laminar
 # leak coefficients k_el1, k_el2, k_i as random-walk states, estimated online from the same
-# three measurements (methods/ekf_aug.py; PAPER_NOTES finding 18). It is its own decision rule:
+# three measurements (methods/ekf_aug/). It is its own decision rule:
 # it alarms when a coefficient's z-score k_hat / sqrt(P) passes a threshold calibrated on the
 # healthy calibration trials to decision.target_fa_per_h, and isolates by which coefficient it is.
 # It takes no `decision` rule; the decision group's warm-up, reference window and target rate
 # keep its monitored time and false-alarm rate the same as the residual methods'.
 _target_: methods.ekf_aug.EKFAugDetector
 name: ekf_aug
+tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
+  kind: scorer  # decides on its own score
+  channels: [e1, e2]  # the channels of Detections.residual
+  context: []  # context keys it provides to decision rules
+  streams: true  # has stream_step / stream_state (methods.streaming.start)
+  supervised: false  # trains on labelled trials
+  estimates_leak: true  # reports estimated_leak_lpm
 q_diag: [1.0e-14, 1.0e+9, 1.0e+9, 1.0e-10, 1.0e-4, 1.0e-8]  # as ekf.yaml (SI)
 r_diag: [1.0e-10, 4.0e+8, 4.0e+8]                            # as ekf.yaml (SI)
 p0_diag: [1.0e-8, 1.0e+12, 1.0e+12, 1.0e-4, 1.0e-2, 1.0e-4]  # as ekf.yaml (SI)

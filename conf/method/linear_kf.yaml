@@ -1,13 +1,20 @@
-# A linear Kalman filter on the actuator linearised with python-control (methods/linear_kf.py):
+# A linear Kalman filter on the actuator linearised with python-control (methods/linear_kf/):
 # control.linearize of the nonlinear plant of Eq. 1-6 at steady motion with the spool at its mean
 # opening, then control.c2d(zoh) at the sample time, plus a random-walk force state fd that takes
 # up the friction a linear model cannot hold. Residuals: a-priori innovations of p1, p2 (Pa).
 # State order [xsp, xsp', p1, p2, x, v, fd]; SI variances, per step of 1 ms.
 _target_: methods.linear_kf.LinearKFDetector
 name: linear_kf
+tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
+  kind: residual  # residual generator fed to a rule of the `decision` group
+  channels: [e1, e2]  # the channels of Detections.residual
+  context: [dp_sign, nis]  # context keys it provides to decision rules
+  streams: true  # has stream_step / stream_state (methods.streaming.start)
+  supervised: false  # trains on labelled trials
+  estimates_leak: false  # reports estimated_leak_lpm
 # q_diag: process noise.
 #   xsp 1e-14 m^2, xsp' 1e-8 (m/s)^2, x 1e-10 m^2: the EKF's values (conf/method/ekf.yaml).
-#   p1, p2 1e9 Pa^2: the EKF's tuning B (PAPER_NOTES finding 7); here too it is what isolates:
+#   p1, p2 1e9 Pa^2: the EKF's tuning B; here too it is what isolates:
 #     with 1e8 an external_1 leak raises both chambers (2.9e4 / 1.6e4 Pa on 10 trials), with
 #     1e9 only chamber 1 (1.6e4 / 0.2e4 Pa); 1e10 isolates too but raises the healthy level.
 #   v 1e-5 (m/s)^2: 1e-3..1e-5 differ little; 1e-5 gave the largest alarm margins.

@@ -1,4 +1,4 @@
-# A supervised sliding-window MLP (methods/mlp.py; issue 6). Not a residual method: it takes no
+# A supervised sliding-window MLP (methods/mlp/). Not a residual method: it takes no
 # `decision` rule, but its alarm follows the same calibration idea (smoothed P(not healthy) over
 # a threshold set on the healthy calibration trials at decision.target_fa_per_h, alarms counted
 # once they hold metrics.hold_s), and its relative features use the decision group's reference
@@ -6,6 +6,13 @@
 # window, as changes from the trial's own reference window.
 _target_: methods.mlp.MLPDetector
 name: mlp
+tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
+  kind: scorer  # decides on its own score
+  channels: [p_healthy, p_external_1, p_external_2, p_internal]  # the channels of Detections.residual
+  context: []  # context keys it provides to decision rules
+  streams: false  # has stream_step / stream_state (methods.streaming.start)
+  supervised: true  # trains on labelled trials
+  estimates_leak: false  # reports estimated_leak_lpm
 window_s: 2.0        # window length (s): one period of the default 0.5 Hz sine
 hop_s: 0.1           # one window every hop_s (s)
 block_s: 0.01        # signals are block-averaged over 10 ms before the window statistics

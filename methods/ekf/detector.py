@@ -3,7 +3,7 @@
 Residuals are the a-priori pressure innovations e_k = z_k - H x_k^- (Pa) of chambers 1 and 2;
 the decision rule (`decision=`, default the paper's moving average of |e|) turns them into
 alarms and an isolated kind. The filter holds no leak model: a leak shows only as a persistent
-innovation. The numba kernel is `methods.ekf_kernel`. Besides ``dp_sign`` (every residual
+innovation. The numba kernel is `methods.ekf.kernel`, the streaming form `methods.ekf.stream`. Besides ``dp_sign`` (every residual
 method's), the filter gives its rules the context ``nis`` (the normalised innovation squared
 with its own innovation covariance, for `methods.decision.Chi2`), computed only when the rule
 needs it.
@@ -14,7 +14,10 @@ import numpy as np
 
 from datasets.batch import Measurements
 from methods.base import ResidualDetector
-from methods.ekf_kernel import STATUS_NAMES, ekf_batch
+from methods.ekf.kernel import STATUS_NAMES, ekf_batch
+from methods.ekf.stream import ekf_step, pack_state
+
+__all__ = ["EKFDetector"]
 
 
 class EKFDetector(ResidualDetector):
@@ -35,6 +38,7 @@ class EKFDetector(ResidualDetector):
 
     supervised = False
     context_provided = ("dp_sign", "nis")
+    stream_step = staticmethod(ekf_step)
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
                  end_stops=False, decision=None, name="ekf"):
@@ -48,8 +52,15 @@ class EKFDetector(ResidualDetector):
         self.decision = decision
         self.name = name
 
-    def _x0_array(self) -> np.ndarray:
+    def x0_array(self) -> np.ndarray:
+        """x0 (6,) float64, SI, NaN for a null entry (filled by the first measurement)."""
         return np.array([np.nan if v is None else float(v) for v in self.x0])
+
+    def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
+        """The state of `stream_step` for this fitted filter at period dt_s (s); the NIS is
+        computed per sample only if ``needs`` holds 'nis'."""
+        return pack_state(self.plant_, self.q_diag, self.r_diag, self.p0_diag, self.x0_array(),
+                          self.v0_mps, self.dp_floor_pa, self.end_stops, dt_s, "nis" in needs)
 
     def residuals(self, data: Measurements):
         return self.residuals_with_context(data)[:3]
@@ -60,7 +71,7 @@ class EKFDetector(ResidualDetector):
         want_nis = "nis" in needs
         out = ekf_batch(self.plant_, data.u_v, data.x_m, data.p1_pa, data.p2_pa,
                         data.dt_s, self.q_diag, self.r_diag, self.p0_diag,
-                        self._x0_array(), v0_mps=self.v0_mps,
+                        self.x0_array(), v0_mps=self.v0_mps,
                         dp_floor_pa=self.dp_floor_pa, end_stops=self.end_stops,
                         return_nis=want_nis)
         res, est, status = out[:3]

@@ -1,4 +1,4 @@
-"""Batch extended Kalman filter of An & Sepehri (2005), Eq. 7-14 with PAPER_NOTES corrections 1-7.
+"""Batch extended Kalman filter of An & Sepehri (2005), Eq. 7-14 with the print's errors corrected.
 
 State (SI), 0-based index:
     0 xsp   spool position (m)
@@ -17,14 +17,23 @@ Per sample k = 0..n-1, given the prior x_k^-, P_k^- (x_0^- = x0, P_0^- = P0):
 
 The states and the model stay in SI; the covariances are propagated in scaled units (spool, ram
 position and the velocities in mm and mm/s, pressures in MPa). In SI the innovation covariance
-mixes 1e-10 m^2 with 4e8 Pa^2 (reciprocal condition ~1e-21, PAPER_NOTES finding 6); scaled, its
+mixes 1e-10 m^2 with 4e8 Pa^2 (reciprocal condition ~1e-21); scaled, its
 entries are within a few decades of each other. A Kalman filter is invariant under a diagonal
 change of units, so this changes rounding only, never the estimates.
 
+Corrections of the printed equations, each noted where it is coded: the flow terms -A v and
++A v belong inside the T beta/V bracket of Eq. 7; the spool row has -wn^2 xsp; the friction rows
+of the Jacobian (Eq. 14) carry -T A/m on p2 and, slipping, T/m and the Stribeck sign on v; the
+stick conditions of Eq. 6 and 8 compare |f_a| with f_st, break-away friction is f_st sign(f_a);
+the square root of the pressure drop is signed, and its derivative is floored in the Jacobian.
+
 Public entry points: `ekf_batch` (the numba kernel behind a validating wrapper),
-`ekf_measurements` (the same on a `Measurements`), the single-step njit functions `f_model`,
-`jacobian`, `end_stop_project`, `pack_plant`, and `simulate_euler` (the filter's own model run
-open loop, for tests and timing only; it is not the benchmark's simulator).
+`ekf_measurements` (the same on a `Measurements`), `ekf_sample` (one sample of the filter, the
+step of the batch kernel and of the stream), the single-step njit functions `model_step`,
+`f_model`, `jacobian`, `end_stop_project`, `innovation_inverse`, `pack_plant`, the input checks
+`check_inputs` and `variances` (shared with the observer and the leak-augmented EKF), and
+`simulate_euler` (the filter's own model run open loop, for tests and timing only; it is not the
+benchmark's simulator).
 """
 from __future__ import annotations
 
@@ -35,6 +44,15 @@ from numba import njit, prange
 
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+
+__all__ = ["I_A", "I_M", "I_XMIN", "I_XMAX", "I_D", "I_FSL", "I_FST", "I_STRIB", "I_KSP", "I_WN",
+           "I_DM", "I_V10", "I_V20", "I_PS", "I_PE", "I_BETA", "I_VC", "N_PRM", "SCALE",
+           "STATUS_OK", "STATUS_DIVERGED", "STATUS_NAMES", "PAPER_Q", "PAPER_R", "PAPER_P0",
+           "PAPER_X0", "WORKING_R", "WORKING_P0", "TUNING_A_Q", "TUNING_B_Q", "working_x0",
+           "pack_plant", "model_step", "f_model", "jacobian", "end_stop_project",
+           "simulate_euler", "innovation_inverse", "SAMPLE_OK", "SAMPLE_SINGULAR",
+           "SAMPLE_DIVERGED", "ekf_sample", "variances", "check_inputs", "ekf_batch",
+           "ekf_measurements"]
 
 # Indices into the packed plant array (see `pack_plant`). Module-level ints are compile-time
 # constants for numba.
@@ -51,7 +69,8 @@ _SC = SCALE  # a global tuple: a compile-time constant for numba
 STATUS_OK, STATUS_DIVERGED = 0, 1
 STATUS_NAMES = ("ok", "diverged")  # status code -> name used by `methods.base.Detections`
 
-# Tunings (SI variances). `PAPER_*` is the printed tuning verbatim (it does not work, finding 6);
+# Tunings (SI variances). `PAPER_*` is the printed tuning verbatim (it does not work: the
+# position estimate drifts away and the healthy residuals are 1e6-3e6 Pa);
 # the working tuning starts at the measured position (NaN entry of x0, see `ekf_batch`).
 PAPER_Q = (1e-10, 1e2, 1e2, 1e-3, 1e-2, 1e-10)
 PAPER_R = (1e-2, 1e3, 1e3)
@@ -98,7 +117,7 @@ def _ssqrt(y):
 
 
 @njit(cache=True)
-def _model(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
+def model_step(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
     """One Euler step x -> xn (SI) and, if want_jac, its Jacobian into F (SI). No allocation."""
     xsp, p1, p2, pos, v, xspd = x[0], x[1], x[2], x[3], x[4], x[5]
     A = prm[I_A]
@@ -136,7 +155,8 @@ def _model(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
     b1 = q1 - A * v
     b2 = A * v - q2
 
-    # Eq. 8 (with correction 6): the mode is decided on the current estimate.
+    # Eq. 8, its conditions comparing |f_a| with f_st (corrected): the mode is decided on the
+    # current estimate.
     fa = A * (p1 - p2)
     av = abs(v)
     if av > v0:
@@ -166,7 +186,7 @@ def _model(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
         for j in range(6):
             F[i, j] = 0.0
     # d ssqrt(y)/dy = 1/(2 sqrt|y|) is singular at a zero drop (end stops, valve at a rail):
-    # floor |y| in the Jacobian only (correction 7), the prediction keeps the exact flow.
+    # floor |y| in the Jacobian only, the prediction keeps the exact flow.
     h1 = 0.5 / math.sqrt(max(abs(dp1), dp_floor))
     h2 = 0.5 / math.sqrt(max(abs(dp2), dp_floor))
     F[0, 0] = 1.0
@@ -182,11 +202,11 @@ def _model(x, u, prm, dt, v0, dp_floor, xn, F, want_jac):
     F[3, 3] = 1.0
     F[3, 4] = dt
     F[4, 4] = 1.0
-    if mode == 0:  # corrections 4: p2 entry -T*A/m, v entry with T/m and the Stribeck sign
+    if mode == 0:  # slipping: p2 entry -T*A/m, v entry with T/m and the Stribeck sign (corrected)
         F[4, 1] = dt * A / m
         F[4, 2] = -dt * A / m
         F[4, 4] = 1.0 - dt / m * (d - (fst - fsl) / a * ex)
-    elif mode == 2:  # correction 5
+    elif mode == 2:  # break-away: p2 entry -T*A/m (corrected); stuck: the v row is [0 0 0 0 1 0]
         F[4, 1] = dt * A / m
         F[4, 2] = -dt * A / m
     F[5, 0] = -dt * wn2
@@ -198,7 +218,7 @@ def f_model(x, u, prm, dt_s, v0_mps):
     """Euler prediction f(x, u) of Eq. 7 (corrected), SI state (6,), input u (V) -> new (6,)."""
     xn = np.empty(6)
     F = np.empty((1, 1))
-    _model(x, u, prm, dt_s, v0_mps, 0.0, xn, F, False)
+    model_step(x, u, prm, dt_s, v0_mps, 0.0, xn, F, False)
     return xn
 
 
@@ -207,7 +227,7 @@ def jacobian(x, u, prm, dt_s, v0_mps, dp_floor_pa):
     """Analytic Jacobian df/dx of Eq. 14 (corrected) at (x, u), SI, (6, 6)."""
     xn = np.empty(6)
     F = np.empty((6, 6))
-    _model(x, u, prm, dt_s, v0_mps, dp_floor_pa, xn, F, True)
+    model_step(x, u, prm, dt_s, v0_mps, dp_floor_pa, xn, F, True)
     return F
 
 
@@ -248,7 +268,7 @@ def simulate_euler(u, x_init, prm, dt_s, substeps, v0_mps):
         for j in range(n):
             out[i, j, :] = x
             for _ in range(substeps):
-                _model(x, u[i, j], prm, h, v0_mps, 0.0, xn, F, False)
+                model_step(x, u[i, j], prm, h, v0_mps, 0.0, xn, F, False)
                 end_stop_project(xn, prm)
                 x[:] = xn
     return out
@@ -262,7 +282,7 @@ def innovation_inverse(P, rs, PH):
     of S^-1. Only an exactly singular or non-finite S is not ok: with the printed tuning
     (P0 = 1e4 on every state) rounding can make det(S) slightly negative while the state is
     still finite; filterpy's LU inverse carries on there, and so do we. Shared by `ekf_sample`
-    and `methods.ekf_aug_kernel.ekf_aug_sample`."""
+    and `methods.ekf_aug.kernel.ekf_aug_sample`."""
     for a in range(P.shape[0]):
         PH[a, 0] = P[a, 3]
         PH[a, 1] = P[a, 1]
@@ -293,7 +313,7 @@ def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, P
                u, zx, zp1, zp2, want_nis, out):
     """One sample of the filter, in place: the update with z = [zx, zp1, zp2] (m, Pa, Pa) and
     the prediction with u (V). The one per-sample step of the batch kernel (`_ekf_kernel`) and
-    of the stream (`methods.stream_generators`), so the two are the same arithmetic.
+    of the stream (`methods.ekf.stream.ekf_step`), so the two are the same arithmetic.
 
     x (6,) SI prior state in, next prior out; P (6, 6) scaled prior covariance likewise; xn,
     F, W, PH (6, 3), K (6, 3) scratch. prm the packed plant, qs, rs the scaled process and
@@ -346,7 +366,7 @@ def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, P
             P[b, a] = val
 
     # ---- predict with u_k ----
-    _model(x, u, prm, dt, v0, dp_floor, xn, F, True)
+    model_step(x, u, prm, dt, v0, dp_floor, xn, F, True)
     if end_stops:
         end_stop_project(xn, prm)
     for a in range(6):
@@ -437,30 +457,33 @@ def _ekf_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end_sto
         status[i] = st
 
 
-def _diag(name, values, size):
+def variances(name, values, size):
+    """``values`` as a float64 array of ``size`` finite variances >= 0; ConfigError naming
+    ``method.<name>`` otherwise (the key the user sets, whichever method it is)."""
     arr = np.asarray(values, dtype=np.float64).reshape(-1)
     if arr.shape != (size,):
-        raise ConfigError(f"ekf.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
+        raise ConfigError(f"method.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"ekf.{name}", arr.tolist(), "variances must be finite and >= 0")
+        raise ConfigError(f"method.{name}", arr.tolist(), "variances must be finite and >= 0")
     return arr
 
 
-def check_inputs(name, u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa):
+def check_inputs(u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa):
     """The four measured signals as C-contiguous float64 (k, n) arrays, after checking their
-    shapes and the filter's dt_s (s) > 0, v0_mps (m/s) >= 0 and dp_floor_pa (Pa) > 0; errors
-    name `name`.key (shared by `ekf_batch` and `methods.ekf_aug_kernel.ekf_aug_batch`)."""
+    shapes and the filter's dt_s (s) > 0 (ValueError: arguments, not configuration),
+    v0_mps (m/s) >= 0 and dp_floor_pa (Pa) > 0 (ConfigError naming ``method.<key>``). Shared
+    by `ekf_batch` and `methods.ekf_aug.kernel.ekf_aug_batch`."""
     arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)) for a in (u_v, x_m, p1_pa, p2_pa)]
     u, zx, zp1, zp2 = [np.atleast_2d(a) for a in arrays]
     if not (u.ndim == 2 and u.shape == zx.shape == zp1.shape == zp2.shape):
-        raise ConfigError(f"{name}.inputs", [a.shape for a in (u, zx, zp1, zp2)],
-                          "u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape")
+        raise ValueError(f"u_v, x_m, p1_pa, p2_pa must be (k, n) arrays of one shape, not "
+                         f"{[a.shape for a in (u, zx, zp1, zp2)]}")
     if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ConfigError(f"{name}.dt_s", dt_s, "must be > 0")
+        raise ValueError(f"dt_s must be > 0, not {dt_s!r}")
     if not (np.isfinite(v0_mps) and v0_mps >= 0):
-        raise ConfigError(f"{name}.v0_mps", v0_mps, "must be >= 0")
+        raise ConfigError("method.v0_mps", v0_mps, "must be >= 0")
     if not (np.isfinite(dp_floor_pa) and dp_floor_pa > 0):
-        raise ConfigError(f"{name}.dp_floor_pa", dp_floor_pa, "must be > 0")
+        raise ConfigError("method.dp_floor_pa", dp_floor_pa, "must be > 0")
     return u, zx, zp1, zp2
 
 
@@ -511,17 +534,17 @@ def ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, 
         the filter's own innovation covariance S_k = H P_k^- H^T + R (chi-square with 3 degrees
         of freedom for a consistent filter). NaN where the residual is NaN.
     """
-    u, zx, zp1, zp2 = check_inputs("ekf", u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
+    u, zx, zp1, zp2 = check_inputs(u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
     k, n = u.shape
     sc = np.array(SCALE)
-    qs = _diag("q_diag", q_diag, 6) / sc ** 2
-    p0s = _diag("p0_diag", p0_diag, 6) / sc ** 2
-    rs = _diag("r_diag", r_diag, 3) / sc[[3, 1, 2]] ** 2
+    qs = variances("q_diag", q_diag, 6) / sc ** 2
+    p0s = variances("p0_diag", p0_diag, 6) / sc ** 2
+    rs = variances("r_diag", r_diag, 3) / sc[[3, 1, 2]] ** 2
     x0a = np.asarray(x0, dtype=np.float64)
     if x0a.shape == (6,):
         x0a = np.broadcast_to(x0a, (k, 6))
     if x0a.shape != (k, 6):
-        raise ConfigError("ekf.x0", x0a.shape, f"must be (6,) or ({k}, 6)")
+        raise ConfigError("method.x0", x0a.shape, f"must be (6,) or ({k}, 6)")
     x0a = np.array(x0a)
     if n > 0:
         for col, z in ((3, zx), (1, zp1), (2, zp2)):

@@ -1,7 +1,8 @@
 """A leak-estimating EKF: the working EKF with the three leak coefficients as states.
 
-The filter (`methods.ekf_aug_kernel`) is the benchmark's working EKF (tuning B, end stops
-modelled; PAPER_NOTES findings 6, 7, 13, 18) whose state also holds k_el1, k_el2, k_i
+The filter (`methods.ekf_aug.kernel`) is the benchmark's working EKF (conf/method/ekf.yaml:
+sensor-variance R, pressure process noise 1e9 Pa^2, end stops modelled) whose state also holds
+k_el1, k_el2, k_i
 (random walks, clamped at >= 0), with the laminar leak flows q_el1 = k_el1 (p1 - pe),
 q_el2 = k_el2 (p2 - pe), q_i = k_i (p1 - p2) in its pressure equations, estimated online from
 the same three measurements. It is its own decision rule: it alarms when a coefficient is
@@ -67,11 +68,15 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
-from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS, _number,
+from methods.checks import check_number
+from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS,
                               calibrate_threshold, held_minimum, monitor_windows, samples_in,
                               trial_alarm_probability)
-from methods.ekf_aug_kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
-from methods.ekf_kernel import STATUS_NAMES
+from methods.ekf.kernel import STATUS_NAMES
+from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
+from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
+
+__all__ = ["EKFAugDetector", "M3PS_TO_LPM"]
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 
@@ -95,6 +100,9 @@ class EKFAugDetector(BaseDetector):
     """
 
     supervised = False
+    stream_step = staticmethod(ekf_aug_step)
+    # where its stream state holds e1, e2, then k_hat (3) and k_sd (3) in K_UNIT (for its rule)
+    stream_output_offset = X_OUT
     _FITTED = ("threshold_", "n_calibration_", "n_calibration_ok_", "calibration_method_code_",
                "target_probability_", "dt_s_")
 
@@ -122,25 +130,33 @@ class EKFAugDetector(BaseDetector):
 
     # ---- keywords ---------------------------------------------------------------------------
     def _validate(self) -> None:
-        _number("method.warmup_s", self.warmup_s, "must be >= 0", lambda v: v >= 0)
-        _number("method.target_fa_per_h", self.target_fa_per_h, "must be > 0", lambda v: v > 0)
-        _number("method.hold_s", self.hold_s, "must be >= 0", lambda v: v >= 0)
+        check_number("method.warmup_s", self.warmup_s, "must be >= 0", lambda v: v >= 0)
+        check_number("method.target_fa_per_h", self.target_fa_per_h, "must be > 0", lambda v: v > 0)
+        check_number("method.hold_s", self.hold_s, "must be >= 0", lambda v: v >= 0)
         if self.tail not in TAILS:
             raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
         ref = self.reference_s
         if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
             raise ConfigError("method.reference_s", ref, "must be a pair [start, end] in s")
-        r0 = _number("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
-        _number("method.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
+        r0 = check_number("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
+        check_number("method.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
         for key in ("leak_q", "leak_p0", "leak_x0"):
             v = getattr(self, key)
             if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
                 raise ConfigError(f"method.{key}", v, "must be 3 numbers [k_el1, k_el2, k_i]")
             for x in v:
-                _number(f"method.{key}", x, "must be finite and >= 0", lambda y: y >= 0)
+                check_number(f"method.{key}", x, "must be finite and >= 0", lambda y: y >= 0)
 
-    def _x0_array(self) -> np.ndarray:
+    def x0_array(self) -> np.ndarray:
+        """x0 (6,) float64, SI, NaN for a null entry (filled by the first measurement)."""
         return np.array([np.nan if v is None else float(v) for v in self.x0])
+
+    def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
+        """The state of `stream_step` for this fitted filter at period dt_s (s) (it gives no
+        context, so ``needs`` changes nothing)."""
+        return pack_state(self.plant_, self.q_diag, self.r_diag, self.p0_diag, self.x0_array(),
+                          self.leak_q, self.leak_p0, self.leak_x0, self.v0_mps,
+                          self.dp_floor_pa, self.end_stops, dt_s)
 
     @property
     def calibration_method_(self) -> str:
@@ -161,7 +177,7 @@ class EKFAugDetector(BaseDetector):
         for i in range(0, data.n_trials, CHUNK_TRIALS):
             d = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
             parts.append(ekf_aug_batch(self.plant_, d.u_v, d.x_m, d.p1_pa, d.p2_pa, d.dt_s,
-                                       self.q_diag, self.r_diag, self.p0_diag, self._x0_array(),
+                                       self.q_diag, self.r_diag, self.p0_diag, self.x0_array(),
                                        self.leak_q, self.leak_p0, self.leak_x0,
                                        v0_mps=self.v0_mps, dp_floor_pa=self.dp_floor_pa,
                                        end_stops=self.end_stops))

@@ -1,24 +1,25 @@
-"""Batch EKF with the three leak coefficients as states (PAPER_NOTES finding 18).
+"""Batch EKF with the three leak coefficients as states.
 
-State (0-based): the six states of `methods.ekf_kernel` [xsp, p1, p2, x, v, xspd] (SI), then
+State (0-based): the six states of `methods.ekf.kernel` [xsp, p1, p2, x, v, xspd] (SI), then
     6 k_el1  external leak coefficient of chamber 1 (m^3/(s Pa))
     7 k_el2  external leak coefficient of chamber 2 (m^3/(s Pa))
     8 k_i    internal leak coefficient, flow from chamber 1 into chamber 2 (m^3/(s Pa))
-The model is the working EKF's forward-Euler model (`methods.ekf_kernel._model`, the same
+The model is the working EKF's forward-Euler model (`methods.ekf.kernel.model_step`, the same
 code) with the laminar leak flows of the paper's Eq. 15 in the pressure equations:
     p1+ = p1 + T beta/V1 (q1 - A v - q_el1 - q_i),  q_el1 = k_el1 (p1 - pe)
     p2+ = p2 + T beta/V2 (A v - q2 - q_el2 + q_i),  q_el2 = k_el2 (p2 - pe), q_i = k_i (p1 - p2)
     k+  = k  (random walks: process noise on the k's only)
 Measurement z = [x, p1, p2], the a-priori residual e_k = z_k - H x_k^-, the Joseph-form update
-and the end-stop projection are those of `methods.ekf_kernel`; after each update the k's are
+and the end-stop projection are those of `methods.ekf.kernel`; after each update the k's are
 clamped at >= 0 (a projection of the estimate; P is kept). The covariance is propagated in
-scaled units: the six states as `methods.ekf_kernel.SCALE`, the k's in units of 1e-12
+scaled units: the six states as `methods.ekf.kernel.SCALE`, the k's in units of 1e-12
 m^3/(s Pa), so their variances are given in (1e-12 m^3/(s Pa))^2. The prediction exploits the
 sparsity of the Jacobian (at most 7 non-zeros per row), which keeps the 9-state filter at about
 twice the 6-state one's cost.
 
 Entry point: `ekf_aug_batch` (validating wrapper around the numba kernel, parallel over
-trials); `f_aug` and `jacobian_aug` (single step, for tests).
+trials); `ekf_aug_sample` (one sample, the step of the batch kernel and of the stream);
+`f_aug` and `jacobian_aug` (single step, for tests).
 """
 from __future__ import annotations
 
@@ -29,9 +30,13 @@ from numba import njit, prange
 
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
-from methods.ekf_kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
-                                STATUS_DIVERGED, STATUS_OK, _model, check_inputs, end_stop_project, innovation_inverse,
-                                pack_plant)
+from methods.ekf.kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
+                                STATUS_DIVERGED, STATUS_OK, check_inputs, end_stop_project,
+                                innovation_inverse, model_step, pack_plant, variances)
+
+__all__ = ["K_UNIT", "SCALE_AUG", "N_AUG", "LEAK_STATES", "JAC_NZ", "JAC_NNZ", "f_aug",
+           "jacobian_aug", "AUG_OK", "AUG_SINGULAR", "AUG_DIVERGED", "ekf_aug_sample",
+           "ekf_aug_batch"]
 
 K_UNIT = 1e-12  # m^3/(s Pa): the unit of the leak states' covariance (and of `k_hat` outputs)
 SCALE_AUG = tuple(SCALE) + (K_UNIT,) * 3
@@ -39,7 +44,7 @@ N_AUG = 9
 LEAK_STATES = ("k_el1", "k_el2", "k_i")
 
 # Structural non-zeros of the 9 x 9 Jacobian, per row (padded with -1).
-_NZ = np.array([
+JAC_NZ = np.array([
     [0, 5, -1, -1, -1, -1, -1],
     [0, 1, 2, 3, 4, 6, 8],
     [0, 1, 2, 3, 4, 7, 8],
@@ -50,13 +55,13 @@ _NZ = np.array([
     [7, -1, -1, -1, -1, -1, -1],
     [8, -1, -1, -1, -1, -1, -1],
 ], dtype=np.int64)
-_NNZ = (_NZ >= 0).sum(axis=1).astype(np.int64)
+JAC_NNZ = (JAC_NZ >= 0).sum(axis=1).astype(np.int64)
 
 
 @njit(cache=True)
 def _model_aug(x, u, prm, dt, v0, dp_floor, xn, F6, F, want_jac):
     """One Euler step x -> xn (9 states, SI) and, if want_jac, its SI Jacobian into F (9, 9)."""
-    _model(x, u, prm, dt, v0, dp_floor, xn, F6, want_jac)
+    model_step(x, u, prm, dt, v0, dp_floor, xn, F6, want_jac)
     A = prm[I_A]
     beta = prm[I_BETA]
     pe = prm[I_PE]
@@ -128,7 +133,7 @@ AUG_OK, AUG_SINGULAR, AUG_DIVERGED = 0, 1, 2
 def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P, xn, F6, F,
                    W, PH, K, u, zx, zp1, zp2, out):
     """One sample of the augmented filter, in place (the one per-sample step of the batch
-    kernel and of the stream, `methods.stream_generators`).
+    kernel and of the stream, `methods.ekf_aug.stream.ekf_aug_step`).
 
     x (9,) SI prior in, next prior out; P (9, 9) scaled prior covariance likewise; xn, F6, F,
     W, PH, K scratch. out[0:2] = the a-priori pressure residuals e1, e2 (Pa); out[2:5] = the
@@ -272,16 +277,6 @@ def _ekf_aug_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, x0, v0, dp_floor, end
         status[i] = st
 
 
-def _diag(name, values, size):
-    arr = np.asarray(values, dtype=np.float64).reshape(-1)
-    if arr.shape != (size,):
-        raise ConfigError(f"ekf_aug.{name}", list(np.atleast_1d(values)),
-                          f"must have {size} entries")
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"ekf_aug.{name}", arr.tolist(), "variances must be finite and >= 0")
-    return arr
-
-
 def ekf_aug_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, p0_diag,
                   x0, leak_q, leak_p0, leak_x0=(0.0, 0.0, 0.0), v0_mps=1e-3, dp_floor_pa=1e4,
                   end_stops=True):
@@ -290,7 +285,7 @@ def ekf_aug_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_di
     Parameters
     ----------
     plant, u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa, end_stops
-        As `methods.ekf_kernel.ekf_batch`.
+        As `methods.ekf.kernel.ekf_batch`.
     q_diag, p0_diag : 6 variances, x0 : (6,) or (k, 6)
         Process noise per step, initial covariance and initial prior of the six plant states
         (SI, as `ekf_batch`; a NaN entry of x0 for x, p1 or p2 takes the first measurement).
@@ -310,24 +305,24 @@ def ekf_aug_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_di
     k_sd : (k, n, 3) float32       sqrt of their posterior variances (1e-12 m^3/(s Pa))
     status : (k,) int8             0 ok, 1 diverged (outputs NaN from then on), as `ekf_batch`
     """
-    u, zx, zp1, zp2 = check_inputs("ekf_aug", u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
+    u, zx, zp1, zp2 = check_inputs(u_v, x_m, p1_pa, p2_pa, dt_s, v0_mps, dp_floor_pa)
     k, n = u.shape
     sc = np.array(SCALE_AUG)
-    qs = np.concatenate([_diag("q_diag", q_diag, 6), _diag("leak_q", leak_q, 3) * K_UNIT ** 2])
-    p0s = np.concatenate([_diag("p0_diag", p0_diag, 6),
-                          _diag("leak_p0", leak_p0, 3) * K_UNIT ** 2])
+    qs = np.concatenate([variances("q_diag", q_diag, 6), variances("leak_q", leak_q, 3) * K_UNIT ** 2])
+    p0s = np.concatenate([variances("p0_diag", p0_diag, 6),
+                          variances("leak_p0", leak_p0, 3) * K_UNIT ** 2])
     qs = qs / sc ** 2
     p0s = p0s / sc ** 2
-    rs = _diag("r_diag", r_diag, 3) / sc[[3, 1, 2]] ** 2
+    rs = variances("r_diag", r_diag, 3) / sc[[3, 1, 2]] ** 2
     kx0 = np.asarray(leak_x0, dtype=np.float64).reshape(-1)
     if kx0.shape != (3,) or not np.all(np.isfinite(kx0)) or np.any(kx0 < 0):
-        raise ConfigError("ekf_aug.leak_x0", list(np.atleast_1d(leak_x0)),
+        raise ConfigError("method.leak_x0", list(np.atleast_1d(leak_x0)),
                           "must be 3 finite coefficients >= 0")
     x0a = np.asarray(x0, dtype=np.float64)
     if x0a.shape == (6,):
         x0a = np.broadcast_to(x0a, (k, 6))
     if x0a.shape != (k, 6):
-        raise ConfigError("ekf_aug.x0", x0a.shape, f"must be (6,) or ({k}, 6)")
+        raise ConfigError("method.x0", x0a.shape, f"must be (6,) or ({k}, 6)")
     x0full = np.empty((k, N_AUG))
     x0full[:, :6] = x0a
     x0full[:, 6:] = kx0 * K_UNIT
@@ -341,6 +336,6 @@ def ekf_aug_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_di
     ksd = np.empty((k, n, 3), dtype=np.float32)
     status = np.zeros(k, dtype=np.int8)
     _ekf_aug_kernel(pack_plant(plant), u, zx, zp1, zp2, float(dt_s), qs, rs, p0s, x0full,
-                    float(v0_mps), float(dp_floor_pa), bool(end_stops), _NZ, _NNZ,
+                    float(v0_mps), float(dp_floor_pa), bool(end_stops), JAC_NZ, JAC_NNZ,
                     res, est, kh, ksd, status)
     return res, est, kh, ksd, status

@@ -1,4 +1,5 @@
-"""A linear Kalman filter on the actuator linearised about one operating point (python-control).
+"""The linear model of the actuator about one operating point (python-control), for
+`methods.linear_kf` and the observer's gain design (`methods.observer.design`).
 
 The model
 ---------
@@ -26,7 +27,8 @@ The operating point (`operating_point`) is steady motion at a documented spool o
 (1.589 m^2/s and 8.9e-12 m^3/(s Pa) on Table 1 with the default u_op = 6/pi V, v_op = 0.195 m/s),
 no volume-change terms (q1 = A v there) and the friction slope d - (f_st - f_sl)/a exp(-v_op/a)
 (tanh(v_op / v_s) is saturated): +173 N s/m on the default plant, -976 N s/m on `plant=paper`,
-whose linear model is then unstable (the limit cycle of PAPER_NOTES finding 2; the filter is
+whose linear model is then unstable (Table 1's friction slope makes that plant oscillate in a limit
+cycle; the filter is
 still stable, the measurements hold it). At the centred spool Kc would be zero (a critically lapped
 valve has no pressure sensitivity at null), which is why the Jacobian is taken at an opening.
 The linear model is this Jacobian about the centre c = [0, 0, ps/2, ps/2, x_op, 0], u = 0, an
@@ -48,32 +50,18 @@ It is discretised with `control.c2d(..., dt, method='zoh')`. The ram position is
 integrator (an eigenvalue 1 of A_d, as is fd); the model drifts from the truth (Kq and the
 chamber volumes change along the stroke, the friction is not linear), and the position and
 pressure measurements keep the filter on it.
-
-The filter
-----------
-A standard linear Kalman filter on the deviations from c, a-priori form per sample k
-(P_0^- = P0, s_0^- = [0, 0, z_p1[0], z_p2[0], z_x[0], 0, 0] - c, i.e. the first measurements):
-    e_k = z_k - H s_k^-;  S_k = H P_k^- H^T + R;  K_k = P_k^- H^T S_k^-1
-    s_k^+ = s_k^- + K_k e_k;  P_k^+ = (I - K_k H) P_k^- (I - K_k H)^T + K_k R K_k^T  (Joseph)
-    s_{k+1}^- = A_d s_k^+ + B_d u_k;  P_{k+1}^- = A_d P_k^+ A_d^T + Q
-The covariances and gains do not depend on the data, so they are computed once per trial length
-(`gain_sequence`, serial numba, in the scaled units) and shared by the batch; `lkf_batch` is a
-numba kernel parallel over trials. Residuals: the a-priori innovations of p1 and p2 (Pa), no
-leak model (a leak shows as a persistent innovation). `innovation_covariance` gives S_k (SI),
-and a rule that needs the context ``nis`` (`methods.decision.Chi2`) gets e_k^T S_k^-1 e_k of the
-full innovation [x, p1, p2], as from the EKF. Nothing is learned from data: `fit` only calibrates the decision rule.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit, prange
 
-from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
-from methods.base import ResidualDetector
+
+__all__ = ["PLANT_STATES", "STATE_NAMES", "N_X", "SCALE", "PLANT_SCALE", "MEAS_STATE", "MEAS_SCALE",
+           "rhs_si", "plant_nlsys", "operating_point", "valve_coefficients", "linear_model", "scaled_noise"]
 
 PLANT_STATES = ("xsp", "xspd", "p1", "p2", "x", "v")
 STATE_NAMES = PLANT_STATES + ("fd",)
@@ -91,7 +79,7 @@ def _ssqrt(y):
     return math.copysign(math.sqrt(abs(y)), y)
 
 
-def _rhs_si(x, u, plant: PlantParams, v_smooth_mps: float) -> np.ndarray:
+def rhs_si(x, u, plant: PlantParams, v_smooth_mps: float) -> np.ndarray:
     """Continuous right-hand side of Eq. 1-6 (no leak, slipping friction smoothed), SI."""
     xsp, xspd, p1, p2, pos, v = x
     A = plant.area_m2
@@ -119,11 +107,11 @@ def _rhs_si(x, u, plant: PlantParams, v_smooth_mps: float) -> np.ndarray:
 
 def plant_nlsys(plant: PlantParams, v_smooth_mps: float):
     """The continuous nonlinear plant as a `control.nlsys` in scaled units (see module doc)."""
-    import control
+    import control  # imported on use: python-control takes a while to import
 
     def updfcn(t, s, u, params):
         x = np.asarray(s, dtype=float) * PLANT_SCALE
-        return _rhs_si(x, float(np.atleast_1d(u)[0]), plant, v_smooth_mps) / PLANT_SCALE
+        return rhs_si(x, float(np.atleast_1d(u)[0]), plant, v_smooth_mps) / PLANT_SCALE
 
     def outfcn(t, s, u, params):
         return np.asarray(s, dtype=float)[list(MEAS_STATE)]
@@ -169,7 +157,7 @@ def linear_model(plant: PlantParams, dt_s: float, x_op_m: float, u_op_v: float,
     `plant_nlsys` from `control.linearize`), Ac, Bc (augmented with the force state), Ad, Bd
     (`control.c2d` 'zoh' at dt_s), H (3, 7), centre (SI, (7,)), x_eq (SI, (6,)), u_eq (V).
     """
-    import control
+    import control  # imported on use: python-control takes a while to import
 
     _check_op(plant, x_op_m, u_op_v, v_smooth_mps)
     x_eq, u_eq, centre = operating_point(plant, x_op_m, u_op_v)
@@ -192,7 +180,7 @@ def linear_model(plant: PlantParams, dt_s: float, x_op_m: float, u_op_v: float,
             "u_eq": u_eq}
 
 
-def scaled_noise(q_diag, r_diag, p0_diag, key="linear_kf"):
+def scaled_noise(q_diag, r_diag, p0_diag, key="method"):
     """Q, R, P0 (SI variances, state order `STATE_NAMES`, R order [x, p1, p2]) in scaled units."""
     out = []
     for name, values, size, scale in (("q_diag", q_diag, N_X, SCALE),
@@ -207,217 +195,3 @@ def scaled_noise(q_diag, r_diag, p0_diag, key="linear_kf"):
     if np.any(np.diag(out[1]) <= 0):
         raise ConfigError(f"{key}.r_diag", list(r_diag), "must be > 0")
     return tuple(out)
-
-
-# --------------------------------------------------------------------------- the filter
-
-@njit(cache=True)
-def riccati_step(P, Ad, H, Q, R, eye):
-    """(K, S, P_next): the gain K (6, 3) and innovation covariance S (3, 3) at the prior P, and
-    the next prior covariance (Joseph-form update, then Ad P^+ Ad^T + Q, symmetrised); scaled
-    units. The one step of `gain_sequence` and of `gain_table`."""
-    PHt = P @ H.T
-    Sj = H @ PHt + R
-    Kj = PHt @ np.linalg.inv(Sj)
-    IKH = eye - Kj @ H
-    P = IKH @ P @ IKH.T + Kj @ R @ Kj.T
-    P = Ad @ P @ Ad.T + Q
-    P = 0.5 * (P + P.T)
-    return Kj, Sj, P
-
-
-@njit(cache=True)
-def gain_steps(Ad, H, Q, R, P0, n, K, S, Ps):
-    """`riccati_step` n times from P0 into K (n, 6, 3), S (n, 3, 3) and, if Ps has n rows,
-    the priors Ps (n, 7, 7)."""
-    nx = Ad.shape[0]
-    P = P0.copy()
-    eye = np.eye(nx)
-    keep = Ps.shape[0] >= n
-    for j in range(n):
-        if keep:
-            Ps[j] = P
-        Kj, Sj, P = riccati_step(P, Ad, H, Q, R, eye)
-        K[j] = Kj
-        S[j] = Sj
-
-
-def gain_sequence(Ad, H, Q, R, P0, n):
-    """Kalman gains K (n, 6, 3) and innovation covariances S (n, 3, 3) of the a-priori filter.
-
-    Joseph-form update, then P^- = Ad P^+ Ad^T + Q; scaled units. Identical for every trial.
-    """
-    nx, nz = Ad.shape[0], H.shape[0]
-    K = np.empty((n, nx, nz))
-    S = np.empty((n, nz, nz))
-    gain_steps(Ad, H, Q, R, P0, n, K, S, np.empty((0, nx, nx)))
-    return K, S
-
-
-def gain_table(Ad, H, Q, R, P0, max_n: int = 1 << 20):
-    """(K (m, 6, 3), S (m, 3, 3), start, period): the gain sequence of `gain_sequence` up to
-    the first prior covariance that repeats one before it bit for bit, P_m == P_start. From
-    there the recursion repeats itself exactly, so gain j >= m is K[start + (j - start) %
-    period] with period = m - start (in floating point the Riccati recursion ends in a short
-    cycle, e.g. P_79 == P_65 on the default tuning). A constant-size table of the whole
-    infinite sequence, for the stream. RuntimeError if no repeat comes within max_n."""
-    n = 256
-    nx, nz = Ad.shape[0], H.shape[0]
-    while n <= max_n:
-        K = np.empty((n, nx, nz))
-        S = np.empty((n, nz, nz))
-        Ps = np.empty((n, nx, nx))
-        gain_steps(Ad, H, Q, R, P0, n, K, S, Ps)
-        seen = {}
-        for j in range(n):
-            key = Ps[j].tobytes()
-            if key in seen:
-                return K[:j].copy(), S[:j].copy(), seen[key], j - seen[key]
-            seen[key] = j
-        n *= 4
-    raise RuntimeError(f"the Riccati recursion did not repeat within {max_n} steps")
-
-
-@njit(cache=True, inline="always")
-def lkf_sample(Ad, Bd, K, s, sn, zx, zp1, zp2, u, out):
-    """One sample of the filter on scaled deviations, in place: out[0:3] = the a-priori
-    innovation [x, p1, p2] (scaled), then s^+ = s^- + K e and s^- <- Ad s^+ + Bd u (sn scratch).
-    The one per-sample step of `lkf_batch` and of the stream."""
-    nx = Ad.shape[0]
-    e0 = zx - s[4]
-    e1 = zp1 - s[2]
-    e2 = zp2 - s[3]
-    out[0] = e0
-    out[1] = e1
-    out[2] = e2
-    for a in range(nx):
-        s[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
-    for a in range(nx):
-        acc = Bd[a, 0] * u
-        for b in range(nx):
-            acc += Ad[a, b] * s[b]
-        sn[a] = acc
-    for a in range(nx):
-        s[a] = sn[a]
-
-
-@njit(cache=True)
-def nis_scaled(e, Sinv):
-    """e^T Sinv e summed as numpy's einsum('c,cd,d->') does: over c, then d, each term
-    (e_c Sinv_cd) e_d (the order of `LinearKFDetector`'s batch NIS)."""
-    acc = 0.0
-    for c in range(3):
-        for d in range(3):
-            acc += e[c] * Sinv[c, d] * e[d]
-    return acc
-
-
-@njit(parallel=True, cache=True)
-def lkf_batch(Ad, Bd, K, zx, zp1, zp2, u, s0, res, est):
-    """The filter on k trials (scaled deviations): res (k, n, 3) a-priori innovations and est
-    (k, n, 2) prior [p1, p2], both scaled; s0 (k, 6) the initial priors. Parallel over trials;
-    each sample is one `lkf_sample`."""
-    k, n = u.shape
-    nx = Ad.shape[0]
-    for i in prange(k):
-        s = s0[i].copy()
-        sn = np.empty(nx)
-        out = np.empty(3)
-        for j in range(n):
-            est[i, j, 0] = s[2]
-            est[i, j, 1] = s[3]
-            lkf_sample(Ad, Bd, K[j], s, sn, zx[i, j], zp1[i, j], zp2[i, j], u[i, j], out)
-            res[i, j, 0] = out[0]
-            res[i, j, 1] = out[1]
-            res[i, j, 2] = out[2]
-
-
-class LinearKFDetector(ResidualDetector):
-    """Linear Kalman filter residuals (model of the module doc) + a shared decision rule.
-
-    Parameters (stored unchanged; SI variances; state order [xsp, xsp', p1, p2, x, v, fd])
-    ----------
-    q_diag : 7 floats   process noise per step (m^2, m^2/s^2, Pa^2, Pa^2, m^2, m^2/s^2, N^2)
-    r_diag : 3 floats   measurement noise, [x, p1, p2] (m^2, Pa^2, Pa^2)
-    p0_diag : 7 floats  initial covariance
-    x_op_m : float      ram position of the operating point (m)
-    u_op_v : float      input whose spool opening k_sp*u_op sets Kc (V)
-    v_smooth_mps : float  velocity of the tanh smoothing of the friction sign (m/s)
-    decision : rule     a `methods.decision` rule (the `decision=` config group)
-    name : str          the name in tables
-    """
-
-    supervised = False
-    context_provided = ("dp_sign", "nis")
-
-    def __init__(self, q_diag, r_diag, p0_diag, x_op_m, u_op_v, v_smooth_mps, decision=None,
-                 name="linear_kf"):
-        self.q_diag = q_diag
-        self.r_diag = r_diag
-        self.p0_diag = p0_diag
-        self.x_op_m = x_op_m
-        self.u_op_v = u_op_v
-        self.v_smooth_mps = v_smooth_mps
-        self.decision = decision
-        self.name = name
-
-    # the model and the gains are functions of the plant, the parameters and (n, dt): derived,
-    # not learned, so `state()` holds nothing of them and they are rebuilt on demand
-    def _model(self, dt_s: float) -> dict:
-        key = (float(dt_s), self.plant_)
-        cached = getattr(self, "_model_cache", None)
-        if cached is None or cached[0] != key:
-            model = linear_model(self.plant_, dt_s, float(self.x_op_m), float(self.u_op_v),
-                                 float(self.v_smooth_mps))
-            Q, R, P0 = scaled_noise(self.q_diag, self.r_diag, self.p0_diag)
-            model.update(Q=Q, R=R, P0=P0)
-            self._model_cache = (key, model)
-            self._gain_cache = None
-        return self._model_cache[1]
-
-    def _gains(self, n: int, dt_s: float):
-        model = self._model(dt_s)
-        cached = getattr(self, "_gain_cache", None)
-        if cached is None or cached[0] < n:
-            K, S = gain_sequence(model["Ad"], model["H"], model["Q"], model["R"], model["P0"], n)
-            self._gain_cache = (n, K, S)
-        _, K, S = self._gain_cache
-        return K[:n], S[:n]
-
-    def innovation_covariance(self, n_samples: int, dt_s: float) -> np.ndarray:
-        """S_k (n, 3, 3) in SI ([x, p1, p2]: m^2, Pa^2), the same for every trial."""
-        _, S = self._gains(n_samples, dt_s)
-        return S * np.outer(MEAS_SCALE, MEAS_SCALE)
-
-    def residuals(self, data: Measurements):
-        return self.residuals_with_context(data)[:3]
-
-    def residuals_with_context(self, data: Measurements, needs=()):
-        """(residual (k, n, 2) Pa, estimates, status, context): context['nis'] (k, n) float32,
-        the normalised innovation squared e_k^T S_k^-1 e_k of the full innovation [x, p1, p2]
-        with the filter's own S_k, if ``needs`` holds 'nis' (as the EKF's)."""
-        model = self._model(data.dt_s)
-        k, n = data.n_trials, data.n_samples
-        K, _ = self._gains(n, data.dt_s)
-        c = model["centre"]
-        zx = (np.asarray(data.x_m, dtype=np.float64) - c[4]) / SCALE[4]
-        zp1 = (np.asarray(data.p1_pa, dtype=np.float64) - c[2]) / SCALE[2]
-        zp2 = (np.asarray(data.p2_pa, dtype=np.float64) - c[3]) / SCALE[3]
-        u = np.ascontiguousarray(data.u_v, dtype=np.float64)
-        s0 = np.zeros((k, N_X))
-        if n > 0:
-            s0[:, 4], s0[:, 2], s0[:, 3] = zx[:, 0], zp1[:, 0], zp2[:, 0]
-        res = np.empty((k, n, 3))
-        est = np.empty((k, n, 2))
-        lkf_batch(model["Ad"], model["Bd"], np.ascontiguousarray(K), zx, zp1, zp2, u, s0, res, est)
-        residual = res[:, :, 1:3] * SCALE[2]
-        finite = np.isfinite(residual).all(axis=(1, 2))
-        status = np.where(finite, "ok", "diverged").astype(object)
-        estimates = {"p1_hat_pa": (est[:, :, 0] * SCALE[2] + c[2]).astype(np.float32),
-                     "p2_hat_pa": (est[:, :, 1] * SCALE[3] + c[3]).astype(np.float32)}
-        context = {}
-        if "nis" in needs:
-            _, S = self._gains(n, data.dt_s)
-            Sinv = np.linalg.inv(S)  # scaled units, like res
-            context["nis"] = np.einsum("knc,ncd,knd->kn", res, Sinv, res).astype(np.float32)
-        return residual, estimates, status, context

@@ -4,7 +4,8 @@ Not a residual method: it has no plant model and does not use the `decision` gro
 average. It learns, from labelled training trials (`benchmark.training`), to tell healthy
 windows from windows of an external_1, external_2 or internal leak, and calibrates its alarm
 threshold on the healthy calibration trials at the target false-alarm rate, with the same
-helpers as the residual methods (`methods.decision`).
+helpers as the residual methods (`methods.decision`). The window layout and the features are
+`methods.mlp.features`, the network and its training `methods.mlp.network`.
 
 Features (per window, computed vectorised over the batch)
 --------
@@ -91,44 +92,14 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from methods.base import BaseDetector, Detections
 from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS, calibrate_threshold,
-                              held_minimum, moving_average, sample_period, samples_in,
-                              trial_alarm_probability)
+                              held_minimum, moving_average, samples_in, trial_alarm_probability)
+from methods.mlp.features import FEATURE_SETS, log_moving_mean, window_features, window_layout
+from methods.mlp.network import N_CLASSES, build_network, forward, torch_module, train_network
 
-SIGNALS = ("u_v", "x_m", "p1_pa", "p2_pa")
-SERIES = ("u", "x", "p1", "p2", "du", "dx", "dp1", "dp2")  # block means, then their rates
-N_CLASSES = 4  # healthy, external_1, external_2, internal (label codes 0..3)
+__all__ = ["MLPDetector", "SIZE_UNIT"]
+
 SIZE_UNIT = 1e-12  # m^3/(s Pa): the size head regresses log10(k / SIZE_UNIT)
 CHUNK_TRIALS = 64  # trials per feature/network pass: bounds memory on long calibrations
-_IU = np.triu_indices(len(SERIES))
-_OFF = _IU[0] != _IU[1]  # off-diagonal pairs of the upper triangle (the 28 correlations)
-_DIAG = np.flatnonzero(~_OFF)
-
-
-FEATURE_SETS = ("relative", "absolute", "both")
-
-
-def feature_names(features: str = "relative") -> list:
-    """Names of the network's inputs, in order, for a ``features`` choice."""
-    names = ([f"mean_{s}" for s in SERIES] + [f"std_{s}" for s in SERIES]
-             + [f"corr_{SERIES[a]}_{SERIES[b]}" for a, b in zip(*_IU) if a != b])
-    relative = [f"{n}-ref" for n in names]
-    return {"relative": relative, "absolute": names, "both": names + relative}[features]
-
-
-def _torch():
-    import torch
-
-    return torch
-
-
-def _network(n_in: int, hidden):
-    torch = _torch()
-    layers, d = [], n_in
-    for h in hidden:
-        layers += [torch.nn.Linear(d, int(h)), torch.nn.ReLU()]
-        d = int(h)
-    layers.append(torch.nn.Linear(d, N_CLASSES + 1))
-    return torch.nn.Sequential(*layers)
 
 
 def _check(key, value, why, ok, integer=False):
@@ -138,19 +109,6 @@ def _check(key, value, why, ok, integer=False):
         raise ConfigError(key, value, "must be an integer")
     if not math.isfinite(float(value)) or not ok(float(value)):
         raise ConfigError(key, value, why)
-
-
-def log_moving_mean(logx, n_window: int) -> np.ndarray:
-    """log of the causal moving mean of exp(logx) along axis 1 of ``logx (k, m, c)`` over the
-    last ``n_window`` entries (the first ones average over what is available), computed with
-    logsumexp: exact for probabilities of any size (a cumulative sum would cancel a 1e-12
-    probability that follows a 1)."""
-    k, m, c = logx.shape
-    n_window = max(1, min(int(n_window), m))
-    padded = np.concatenate([np.full((k, n_window - 1, c), -np.inf), logx], axis=1)
-    win = np.lib.stride_tricks.sliding_window_view(padded, n_window, axis=1)  # (k, m, c, n)
-    count = np.minimum(np.arange(1, m + 1), n_window).astype(np.float64)
-    return logsumexp(win, axis=-1) - np.log(count)[None, :, None]
 
 
 def _log(msg: str) -> None:
@@ -255,102 +213,30 @@ class MLPDetector(BaseDetector):
                    lambda v: v > float(ref[0]))
 
     # ---- timing -----------------------------------------------------------------------------
-    def _layout(self, t_s, n_samples: int) -> dict:
-        """Sample counts of blocks and windows for trials sampled at t_s (ConfigError if the
-        trials are too short or the block is not a whole number of samples)."""
-        dt = sample_period(t_s)
-        bn = samples_in(self.block_s, dt)
-        if abs(bn * dt - float(self.block_s)) > 1e-6 * float(self.block_s):
-            raise ConfigError("method.block_s", self.block_s,
-                              f"must be a whole number of samples (dt = {dt:g} s)")
-        wb = int(round(float(self.window_s) / float(self.block_s)))
-        hb = int(round(float(self.hop_s) / float(self.block_s)))
-        nb = n_samples // bn
-        if nb < wb:
-            raise ConfigError("method.window_s", self.window_s,
-                              f"is longer than the trial ({n_samples * dt:g} s)")
-        nw = (nb - wb) // hb + 1
-        starts = np.arange(nw) * hb * bn              # first sample of each window's data
-        ends = (np.arange(nw) * hb + wb) * bn         # one past its last sample
-        t_mon = max(float(self.warmup_s), float(self.window_s))
-        reference = None
-        if self.features != "absolute":
-            r0, r1 = (float(v) for v in self.reference_s)
-            t_mon = max(t_mon, r1)
-            tol = 1e-9 + 1e-6 * dt
-            reference = (starts * dt >= r0 - tol) & (ends * dt <= r1 + tol)
-            if not reference.any():
-                raise ConfigError("method.reference_s", list(self.reference_s),
-                                  f"holds no complete window of method.window_s={self.window_s:g} s")
-        t = np.arange(n_samples) * dt
-        monitored = t >= t_mon - 1e-9
-        if monitored.sum() < samples_in(self.hold_s, dt):
-            raise ConfigError("scenario.duration_s", n_samples * dt,
-                              f"must be at least t_monitor + hold = {t_mon:g} + {float(self.hold_s):g} s")
-        # per sample: the latest window complete at it (the first window before that)
-        sample_window = np.clip(((np.arange(n_samples) + 1) // bn - wb) // hb, 0, nw - 1)
-        return {"dt": dt, "bn": bn, "wb": wb, "hb": hb, "nb": nb, "nw": nw, "starts": starts,
-                "ends": ends, "reference": reference, "t_mon": t_mon, "monitored": monitored,
-                "monitored_h": float(monitored.sum()) * dt / 3600.0,
-                "sample_window": sample_window,
-                "window_monitored": (ends - 1) * dt >= t_mon - 1e-9,
-                "smooth_n": max(1, int(round(float(self.smooth_s) / float(self.hop_s))))}
+    def layout(self, t_s, n_samples: int) -> dict:
+        """`methods.mlp.features.window_layout` of trials of n_samples sampled at t_s (s) for
+        this detector's windows."""
+        return window_layout(t_s, n_samples, self.window_s, self.hop_s, self.block_s,
+                             self.features, self.reference_s, self.warmup_s, self.hold_s,
+                             self.smooth_s)
 
     # ---- features ---------------------------------------------------------------------------
-    def _features(self, data: Measurements, lay: dict) -> np.ndarray:
+    def window_features(self, data: Measurements, lay: dict) -> np.ndarray:
         """(k, nw, F) float64 window features of every trial (see the module doc)."""
-        k = data.n_trials
-        bn, nb, wb, hb, nw = lay["bn"], lay["nb"], lay["wb"], lay["hb"], lay["nw"]
-        blocks = np.stack([np.asarray(getattr(data, s))[:, :nb * bn].reshape(k, nb, bn)
-                           .mean(axis=2, dtype=np.float64) for s in SIGNALS], axis=-1)
-        rates = np.diff(blocks, axis=1) / float(self.block_s)
-        z = np.concatenate([blocks[:, 1:], rates], axis=-1)  # (k, nb - 1, 8)
-        offset = z[:, :1, :].copy()  # a per-trial constant keeps the cumulative sums small
-        z -= offset
-        L = wb - 1  # points per window of each series
-        lo = np.arange(nw) * hb
-        hi = lo + L
-
-        def window_mean(y):
-            c = np.zeros((k, y.shape[1] + 1, y.shape[2]))
-            np.cumsum(y, axis=1, out=c[:, 1:])
-            return (c[:, hi] - c[:, lo]) / L
-
-        m1 = window_mean(z)
-        m2 = window_mean(z[:, :, _IU[0]] * z[:, :, _IU[1]])
-        cov = m2 - m1[:, :, _IU[0]] * m1[:, :, _IU[1]]
-        var = np.maximum(cov[:, :, _DIAG], 0.0)
-        std = np.sqrt(var)
-        denom = std[:, :, _IU[0][_OFF]] * std[:, :, _IU[1][_OFF]]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            corr = np.where(denom > 0, cov[:, :, _OFF] / np.where(denom > 0, denom, 1.0), 0.0)
-        corr = np.clip(corr, -1.0, 1.0)
-        feats = np.concatenate([m1 + offset, std, corr], axis=-1)
-        if self.features == "absolute":
-            return feats
-        rel = feats - feats[:, lay["reference"], :].mean(axis=1, keepdims=True)
-        return rel if self.features == "relative" else np.concatenate([feats, rel], axis=-1)
+        return window_features(data, lay, self.block_s, self.features)
 
     def _features_chunked(self, data: Measurements, lay: dict) -> np.ndarray:
-        return np.concatenate([self._features(data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), lay)
+        return np.concatenate([self.window_features(data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), lay)
                                for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
 
     # ---- network ----------------------------------------------------------------------------
     def _forward(self, feats: np.ndarray):
-        """(log-probabilities (k, nw, 4) float64, size output (k, nw) float64) of raw features."""
-        torch = _torch()
-        k, nw, f = feats.shape
-        x = ((feats.reshape(-1, f) - self.feature_mean_) / self.feature_std_).astype(np.float32)
-        x = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)  # bad trials are masked anyway
-        with torch.inference_mode():
-            out = self.net_(torch.from_numpy(x))
-            logp = torch.log_softmax(out[:, :N_CLASSES], dim=1).numpy().astype(np.float64)
-            size = out[:, N_CLASSES].numpy().astype(np.float64)
-        return logp.reshape(k, nw, N_CLASSES), size.reshape(k, nw)
+        """(log-probabilities (k, nw, 4), size output (k, nw)) of raw features, float64."""
+        return forward(self.net_, feats, self.feature_mean_, self.feature_std_)
 
     def _window_outputs(self, data: Measurements, lay: dict) -> dict:
         """Per window: probabilities, smoothed probabilities, smoothed log-odds and size."""
-        feats = self._features(data, lay)
+        feats = self.window_features(data, lay)
         ok = np.isfinite(feats).all(axis=(1, 2))
         logp, size = self._forward(feats)
         prob = np.exp(logp)
@@ -388,7 +274,6 @@ class MLPDetector(BaseDetector):
         return feats[use], y, size, y > 0
 
     def _train(self, training, validation, lay: dict) -> None:
-        torch = _torch()
         log = _log if self.verbose else (lambda m: None)
         t0 = time.perf_counter()
         xt, yt, st, ft = self._training_windows(training, lay)
@@ -406,65 +291,19 @@ class MLPDetector(BaseDetector):
         log(f"{self.name}: {xt.shape[0]} training and {xv.shape[0]} validation windows of "
             f"{self.n_features_} features ({time.perf_counter() - t0:.1f} s)")
 
-        def tensors(x, y, s, f):
-            return (torch.from_numpy(((x - self.feature_mean_) / self.feature_std_).astype(np.float32)),
-                    torch.from_numpy(y), torch.from_numpy(s.astype(np.float32)),
-                    torch.from_numpy(f))
+        def standardised(x, y, s, f):
+            return (((x - self.feature_mean_) / self.feature_std_).astype(np.float32), y,
+                    s.astype(np.float32), f)
 
-        Xt, Yt, St, Ft = tensors(xt, yt, st, ft)
-        Xv, Yv, Sv, Fv = tensors(xv, yv, sv, fv)
-        torch.manual_seed(int(self.seed))
-        net = _network(self.n_features_, self.hidden)
-        opt = torch.optim.Adam(net.parameters(), lr=float(self.lr),
-                               weight_decay=float(self.weight_decay))
-        rng = np.random.default_rng(int(self.seed))
-        ce = torch.nn.functional.cross_entropy
-        w = float(self.size_weight)
-
-        def loss_of(out, y, s, f):
-            loss = ce(out[:, :N_CLASSES], y)
-            nf = int(f.sum())
-            if w > 0 and nf:
-                loss = loss + w * ((out[f, N_CLASSES] - s[f]) ** 2).sum() / nf
-            return loss
-
-        best, best_epoch, best_state, since = math.inf, -1, None, 0
-        n, bs = Xt.shape[0], int(self.batch_size)
-        for epoch in range(1, int(self.epochs) + 1):
-            net.train()
-            perm = torch.from_numpy(rng.permutation(n))
-            total = 0.0
-            for i in range(0, n, bs):
-                idx = perm[i:i + bs]
-                opt.zero_grad()
-                loss = loss_of(net(Xt[idx]), Yt[idx], St[idx], Ft[idx])
-                loss.backward()
-                opt.step()
-                total += float(loss.detach()) * idx.shape[0]
-            net.eval()
-            with torch.no_grad():
-                out = net(Xv)
-                vloss = float(loss_of(out, Yv, Sv, Fv))
-                vacc = float((out[:, :N_CLASSES].argmax(dim=1) == Yv).float().mean())
-            improved = vloss < best
-            if improved:
-                best, best_epoch, since = vloss, epoch, 0
-                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
-            else:
-                since += 1
-            log(f"  {self.name} epoch {epoch}/{self.epochs}: training loss {total / n:.4f}, "
-                f"validation loss {vloss:.4f}, accuracy {vacc:.3f}{' *' if improved else ''} "
-                f"({time.perf_counter() - t0:.1f} s)")
-            if since >= int(self.patience):
-                log(f"  {self.name}: early stop, best epoch {best_epoch}")
-                break
-        net.load_state_dict(best_state)
-        net.eval()
+        net, epochs_run, best_epoch, best = train_network(
+            standardised(xt, yt, st, ft), standardised(xv, yv, sv, fv), self.hidden, self.lr,
+            self.weight_decay, self.batch_size, self.size_weight, self.seed, self.epochs,
+            self.patience, log, self.name, t0)
         self.net_ = net
-        self.epochs_run_ = epoch  # diagnostics of this fit (not part of the state)
+        self.epochs_run_ = epochs_run  # diagnostics of this fit (not part of the state)
         self.train_s_ = time.perf_counter() - t0
-        self.best_epoch_ = int(best_epoch)
-        self.best_validation_loss_ = float(best)
+        self.best_epoch_ = best_epoch
+        self.best_validation_loss_ = best
 
     def _calibrate(self, calibration: Measurements, lay: dict) -> None:
         """The threshold from the HEALTHY calibration trials only (see the module doc)."""
@@ -483,7 +322,7 @@ class MLPDetector(BaseDetector):
     def calibration_maxima(self, data: Measurements, lay: dict | None = None) -> np.ndarray:
         """M (k,): per trial, the max over monitored samples of the held log-odds q (NaN on a
         trial with a non-finite measurement); a trial alarms at lambda iff M > lambda."""
-        lay = lay if lay is not None else self._layout(data.t_s, data.n_samples)
+        lay = lay if lay is not None else self.layout(data.t_s, data.n_samples)
         out = np.empty(data.n_trials)
         for i in range(0, data.n_trials, CHUNK_TRIALS):
             part = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
@@ -498,8 +337,8 @@ class MLPDetector(BaseDetector):
         if training is None or validation is None:
             raise ValueError(f"{self.name} is supervised: fit needs training and validation trials")
         self._validate()
-        torch = _torch()
-        lay = self._layout(training.t_s, training.n_samples)
+        torch = torch_module()
+        lay = self.layout(training.t_s, training.n_samples)
         threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
         torch.set_num_threads(int(self.n_threads))
         torch.use_deterministic_algorithms(True)
@@ -518,7 +357,7 @@ class MLPDetector(BaseDetector):
         if not hasattr(self, "net_"):
             raise RuntimeError(f"{self.name}.calibrate before the network is trained")
         t0 = time.perf_counter()
-        lay = self._layout(calibration.t_s, calibration.n_samples)
+        lay = self.layout(calibration.t_s, calibration.n_samples)
         self._check_dt(lay["dt"])
         self._calibrate(calibration, lay)
         self.calibrate_s_ = time.perf_counter() - t0
@@ -541,7 +380,7 @@ class MLPDetector(BaseDetector):
     def run(self, data: Measurements) -> Detections:
         if not hasattr(self, "threshold_"):
             raise RuntimeError(f"{self.name}.run before fit")
-        lay = self._layout(data.t_s, data.n_samples)
+        lay = self.layout(data.t_s, data.n_samples)
         self._check_dt(lay["dt"])
         k, n = data.n_trials, data.n_samples
         residual = np.empty((k, n, N_CLASSES), dtype=np.float32)
@@ -586,13 +425,13 @@ class MLPDetector(BaseDetector):
         return out
 
     def _set_state(self, state: dict) -> None:
-        torch = _torch()
+        torch = torch_module()
         for name in self._FITTED:
             v = np.asarray(state[name])
             setattr(self, name, v.item() if v.ndim == 0 else v.astype(np.float64).copy())
         for name in ("n_calibration_", "calibration_method_code_", "n_features_", "best_epoch_"):
             setattr(self, name, int(getattr(self, name)))
-        net = _network(self.n_features_, self.hidden)
+        net = build_network(self.n_features_, self.hidden)
         weights = {k[2:]: torch.from_numpy(np.array(v, dtype=np.float32))
                    for k, v in state.items() if k.startswith("w.")}
         net.load_state_dict(weights, strict=True)

@@ -129,7 +129,7 @@ def test_constructor_keywords_are_explicit_and_stored_unchanged(name):
     params = det.get_params()
     assert set(params) == set(sig.parameters) - {"self"}
     for key, value in job.method.items():
-        if key in ("_target_", "training"):
+        if key in ("_target_", "training", "tags"):
             continue
         assert key in params, f"YAML key {key} is not a constructor keyword"
         assert params[key] == value, f"{key}: stored {params[key]!r}, passed {value!r}"
@@ -147,7 +147,7 @@ def test_fit_returns_self_and_leaves_keywords(fitted):
     job = fitted.job
     params = fitted.detector.get_params()
     for key, value in job.method.items():
-        if key not in ("_target_", "training"):
+        if key not in ("_target_", "training", "tags"):
             assert params[key] == value, key
 
 

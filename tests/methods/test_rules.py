@@ -413,7 +413,7 @@ def test_residual_detector_hands_dp_sign_to_the_rule():
 def test_ekf_gives_nis_to_chi2_and_refuses_nothing():
     from datasets.plant import load_plant
     from methods.ekf import EKFDetector
-    from methods.ekf_kernel import TUNING_B_Q, WORKING_P0, WORKING_R, ekf_batch, working_x0
+    from methods.ekf.kernel import TUNING_B_Q, WORKING_P0, WORKING_R, ekf_batch, working_x0
 
     assert set(Chi2.needs) <= set(EKFDetector.context_provided)
     plant = load_plant("paper_stable")
@@ -442,7 +442,7 @@ def test_ekf_nis_matches_filterpy_and_changes_nothing_else():
 
     from benchmark.perf_ekf import _data
     from datasets.plant import load_plant
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     plant = load_plant("paper_stable")
     prm = ek.pack_plant(plant)

@@ -5,7 +5,8 @@ import pytest
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
-from methods import arx
+from methods.arx import ARXDetector
+from methods.arx import identify as arx
 
 DT = 1e-3
 # chamber 1: (na, nb) = (2, 2); chamber 2: (1, 4). Columns as arx.column_names(na, nb).
@@ -44,7 +45,7 @@ def fitted(data, **kw):
     params = dict(na_grid=[1, 2, 4], nb_grid=[1, 2, 4], validation_fraction=0.3,
                   max_fit_trials=64, rmse_tolerance=1e-3)
     params.update(kw)
-    det = arx.ARXDetector(**params)
+    det = ARXDetector(**params)
     det._fit_generator(data)
     return det
 
@@ -68,12 +69,12 @@ def test_least_squares_recovers_the_coefficients(data):
 
 def test_qr_shortcut_equals_explicit_least_squares(data):
     """The sub-model solved on R of the largest regression equals lstsq on its own columns."""
-    u, x, ps = arx._signals(data)
+    u, x, ps = arx.signals(data)
     X, y = arx.regressors(ps[1], u, x, 4, 4, 4)
     Xy = np.column_stack([X, y])
     R = arx.tsqr([Xy[i:i + 5000] for i in range(0, len(Xy), 5000)])
     for na, nb in [(1, 1), (2, 4), (4, 2)]:
-        cols = arx._subset(na, nb, 4, 4)
+        cols = arx.subset(na, nb, 4, 4)
         Xs, ys = arx.regressors(ps[1], u, x, na, nb, 4)
         ref, res, *_ = np.linalg.lstsq(Xs, ys, rcond=None)
         theta = arx.solve_subset(R, cols)
@@ -98,7 +99,7 @@ def test_fit_uses_at_most_max_fit_trials(data):
     det = fitted(data, max_fit_trials=5)
     assert det.n_fit_trials_ == 5
     state = det._generator_state()
-    other = arx.ARXDetector([1, 2, 4], [1, 2, 4], 0.3, 5, 1e-3)
+    other = ARXDetector([1, 2, 4], [1, 2, 4], 0.3, 5, 1e-3)
     other._set_generator_state(state)
     np.testing.assert_array_equal(other.residuals(data)[0], det.residuals(data)[0])
 

@@ -1,4 +1,4 @@
-"""The paper's EKF detector on the default scenario (issue 8's checks).
+"""The paper's EKF detector on the default scenario: it detects and isolates every kind.
 
 Ten evaluation trials per case (each its own seed), thresholds calibrated on 200 healthy
 calibration trials; the magnitudes are not tested (they are results/paper_table2.md).

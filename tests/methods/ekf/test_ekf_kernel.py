@@ -9,7 +9,7 @@ import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 
 from datasets.plant import load_plant
-from methods import ekf_kernel as ek
+from methods.ekf import kernel as ek
 
 DT = 1e-3
 V0 = 1e-3
@@ -157,7 +157,7 @@ def moving_average(a, w=100):
     return (c[w:] - c[:-w]) / w
 
 
-# filterpy inverts the SI innovation covariance (rcond ~1e-19, finding 6) and scipy warns; with
+# filterpy inverts the SI innovation covariance (rcond ~1e-19: 1e-10 m^2 beside 4e8 Pa^2) and scipy warns; with
 # LU and partial pivoting on this nearly diagonal matrix the result is still accurate: the SI
 # filterpy run agrees with the scaled kernel to ~1e-12, so no scaled filterpy run is needed.
 @pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
@@ -177,7 +177,7 @@ def test_matches_filterpy(plant, prm):
     for c in (1, 2):
         ma, ma_ref = moving_average(np.abs(res[0, :, c])), moving_average(np.abs(ref[:, c]))
         np.testing.assert_allclose(ma, ma_ref, rtol=1e-6)
-    # The pressure residuals are of the size the feasibility study found (finding 8: ~4.5e4 Pa).
+    # The pressure residuals are of the size the feasibility study found (~4.5e4 Pa).
     assert 2e4 < np.mean(np.abs(res[0, 500:, 1:])) < 2e5
 
 

@@ -1,4 +1,4 @@
-"""The leak-augmented EKF (methods.ekf_aug, methods.ekf_aug_kernel) on short simulated trials.
+"""The leak-augmented EKF (methods.ekf_aug) on short simulated trials.
 
 Trials of 20 s of the default plant (paper_stable, 3 V / 0.5 Hz sine), leaks at 12 s.
 """
@@ -12,8 +12,8 @@ from datasets.faults import CODES, Leak
 from datasets.plant import load_plant
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.simulator import simulate
-from methods import ekf_aug_kernel as ak
-from methods import ekf_kernel as ek
+from methods.ekf import kernel as ek
+from methods.ekf_aug import kernel as ak
 from methods.ekf_aug import EKFAugDetector
 
 DURATION_S = 20.0
@@ -74,7 +74,7 @@ def test_jacobian_matches_finite_differences(plant, state):
     np.testing.assert_allclose(J / scale, fd / scale, atol=1e-6)
     nz = np.zeros((9, 9), bool)
     for a in range(9):
-        nz[a, ak._NZ[a, :ak._NNZ[a]]] = True
+        nz[a, ak.JAC_NZ[a, :ak.JAC_NNZ[a]]] = True
     assert (J[~nz] == 0).all()  # the kernel's sparse prediction covers every non-zero
 
 
@@ -165,7 +165,7 @@ def test_detects_isolates_and_sizes_the_leak(plant, detector, kind):
     first = metrics.first_alarm_time(det.alarm, t, hold, t_from=ONSET_S)
     assert np.all(first - ONSET_S < 0.5)
     # in the first few hundred ms another coefficient may lead (the internal leak first moves
-    # k_el2 / k_el1, finding 18's 1.3-2.7 s to settle); from 1 s after onset the kind is right
+    # k_el2 / k_el1, which take 1.3-2.7 s to settle); from 1 s after onset the kind is right
     after = det.alarm & (t >= ONSET_S)
     assert (metrics.majority_isolated_kind(det.isolated, t, first) == CODES[kind]).all()
     assert (det.isolated[after & (t >= ONSET_S + 1.0)] == CODES[kind]).mean() > 0.99

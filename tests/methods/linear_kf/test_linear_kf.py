@@ -10,8 +10,9 @@ from datasets.errors import ConfigError
 from datasets.plant import load_plant
 from datasets.scenario import Scenario
 from datasets.simulator import simulate
-from methods import ekf_kernel as ek
-from methods import linear_kf as lk
+from methods.ekf import kernel as ek
+from methods.linear_kf import LinearKFDetector
+from methods.linear_kf import model as lk
 
 DT = 1e-3
 X_OP, U_OP, V_S = 0.303, 6.0 / math.pi, 1e-3
@@ -43,9 +44,9 @@ def central_jacobian(plant, x, u):
     for j in range(6):
         d = np.zeros(6)
         d[j] = steps[j]
-        J[:, j] = (lk._rhs_si(x + d, u, plant, V_S) - lk._rhs_si(x - d, u, plant, V_S)) / (2 * steps[j])
+        J[:, j] = (lk.rhs_si(x + d, u, plant, V_S) - lk.rhs_si(x - d, u, plant, V_S)) / (2 * steps[j])
     du = 1e-3
-    B = (lk._rhs_si(x, u + du, plant, V_S) - lk._rhs_si(x, u - du, plant, V_S)) / (2 * du)
+    B = (lk.rhs_si(x, u + du, plant, V_S) - lk.rhs_si(x, u - du, plant, V_S)) / (2 * du)
     return J, B
 
 
@@ -102,7 +103,7 @@ def test_discretisation_is_zoh(model):
 
 
 def _detector(plant):
-    det = lk.LinearKFDetector(Q, R, P0, X_OP, U_OP, V_S)
+    det = LinearKFDetector(Q, R, P0, X_OP, U_OP, V_S)
     det.plant_ = plant
     return det
 
@@ -140,7 +141,7 @@ def test_vectorised_filter_equals_filterpy(plant, model, data):
 
 def test_filter_is_stable_and_tracks(plant, model, data):
     det = _detector(plant)
-    K, _ = det._gains(5000, DT)
+    K, _ = det.gains(5000, DT)
     # the gains have converged: the steady-state filter's error dynamics are stable
     np.testing.assert_allclose(K[-1], K[-2], rtol=1e-9, atol=1e-12)
     E = model["Ad"] @ (np.eye(lk.N_X) - K[-1] @ model["H"])
@@ -165,8 +166,8 @@ def test_steady_state_filter_is_stable_on_both_plants(name):
     is unstable; the filter's error dynamics are stable on both."""
     plant = load_plant(name)
     det = _detector(plant)
-    model = det._model(DT)
-    K, _ = det._gains(5000, DT)
+    model = det.model(DT)
+    K, _ = det.gains(5000, DT)
     E = model["Ad"] @ (np.eye(lk.N_X) - K[-1] @ model["H"])
     assert np.abs(np.linalg.eigvals(E)).max() < 1.0
     open_loop = np.abs(np.linalg.eigvals(model["Ad"])).max()

@@ -15,7 +15,8 @@ from datasets.cache import TrialCache
 from datasets.errors import ConfigError
 from datasets.simulator import simulate
 from methods.decision import calibrate_threshold, trial_alarm_probability
-from methods.mlp import MLPDetector, feature_names
+from methods.mlp import MLPDetector
+from methods.mlp.features import feature_names
 
 SHORT = ["method=mlp", "scenario.duration_s=14", "decision.reference_s=[2.0,5.0]",
          "decision.warmup_s=2.0", "fault=internal", "fault.onset_s=8.0", "trials=4",
@@ -228,7 +229,7 @@ def test_bad_keywords_are_config_errors(setup, kw, key):
 def test_reference_must_hold_a_window(setup):
     det = MLPDetector(**{**setup["det"].get_params(), "reference_s": [2.0, 3.0]})
     with pytest.raises(ConfigError) as e:
-        det._layout(setup["cal"].t_s, setup["cal"].n_samples)
+        det.layout(setup["cal"].t_s, setup["cal"].n_samples)
     assert e.value.key == "method.reference_s"
 
 
@@ -250,8 +251,8 @@ def test_window_features_match_a_naive_computation():
     data = Measurements(t, dt, *sig)
     det = MLPDetector(window_s=0.2, hop_s=0.05, block_s=0.01, features="both",
                       reference_s=[0.1, 0.4], warmup_s=0.0, hold_s=0.01)
-    lay = det._layout(t, n)
-    f = det._features(data, lay)
+    lay = det.layout(t, n)
+    f = det.window_features(data, lay)
     assert f.shape == (2, lay["nw"], 88) and lay["nw"] == (100 - 20) // 5 + 1
     blocks = np.stack([s.reshape(2, 100, 10).mean(axis=2) for s in sig], axis=-1)
     z = np.concatenate([blocks[:, 1:], np.diff(blocks, axis=1) / 0.01], axis=-1)
@@ -272,16 +273,16 @@ def test_window_features_match_a_naive_computation():
     # absolute features need no reference and can alarm from the first complete window
     absolute = MLPDetector(window_s=0.2, hop_s=0.05, block_s=0.01, features="absolute",
                            reference_s=None, warmup_s=0.0, hold_s=0.01)
-    lay_a = absolute._layout(t, n)
+    lay_a = absolute.layout(t, n)
     assert lay_a["t_mon"] == pytest.approx(0.2) and lay["t_mon"] == pytest.approx(0.4)
-    np.testing.assert_array_equal(absolute._features(data, lay_a), f[:, :, :44])
+    np.testing.assert_array_equal(absolute.window_features(data, lay_a), f[:, :, :44])
 
 
 @pytest.mark.parametrize("factor,shift", [(0.2, []), (6.0, []), (1.0, ["signal.amplitude_v=2.0"])])
 def test_generalises_beyond_the_training_levels_and_to_another_amplitude(setup, factor, shift):
     """Trained on 0.3-3x the Table 2 low level on the 3 V sine: leaks below and above that
     range, and a 2 V sine (no retraining, no re-calibration), are still detected without false
-    alarms. A smoke check; the full table (against the EKF, same seeds) is in the issue report."""
+    alarms. A smoke check, not the comparison with the EKF on the same seeds."""
     import dataclasses
 
     from datasets.faults import CODES, Leak

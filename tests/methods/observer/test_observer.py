@@ -8,8 +8,9 @@ import pytest
 from datasets.plant import load_plant
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.simulator import simulate
-from methods import ekf_kernel as ek
-from methods import observer as ob
+from methods.ekf import kernel as ek
+from methods.observer import ObserverDetector
+from methods.observer import kernel as ob_kernel
 
 DT = 1e-3
 PARAMS = dict(q_diag=[1e-14, 1e9, 1e9, 1e-10, 1e-4, 1e-8], r_diag=[1e-10, 4e8, 4e8],
@@ -24,7 +25,7 @@ def plant(request):
 
 
 def detector(plant, **kw):
-    det = ob.ObserverDetector(**{**PARAMS, **kw})
+    det = ObserverDetector(**{**PARAMS, **kw})
     det.plant_ = plant
     return det
 
@@ -77,7 +78,7 @@ def test_estimates_converge_on_noise_free_data():
 
 
 def reference_observer(plant, K, u, zx, zp1, zp2, x0, v0, end_stops):
-    """The observer of the module doc in plain Python with `ekf_kernel.f_model`."""
+    """The observer of the module doc in plain Python with `methods.ekf.kernel.f_model`."""
     prm = ek.pack_plant(plant)
     x = x0.copy()
     out = np.empty((u.size, 2))
@@ -97,7 +98,7 @@ def test_kernel_equals_reference():
     det = detector(plant)
     residual, _, _ = det.residuals(data)
     K = det.design(DT)["K"]
-    x0 = det._x0_array(data)
+    x0 = det.initial_states(data)
     for i in range(2):
         ref = reference_observer(plant, K, data.u_v[i], data.x_m[i], data.p1_pa[i], data.p2_pa[i],
                                  x0[i], 1e-3, True)
@@ -117,8 +118,8 @@ def test_divergence_is_reported():
     arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (data.u_v, data.x_m, data.p1_pa, data.p2_pa)]
     K = np.zeros((6, 3))
     K[1, 1] = K[2, 2] = 3.0
-    ob.observer_batch_kernel(ek.pack_plant(plant), *arrays, DT, K,
-                             det._x0_array(data), 1e-3, False, res, est, status)
+    ob_kernel.observer_batch_kernel(ek.pack_plant(plant), *arrays, DT, K,
+                             det.initial_states(data), 1e-3, False, res, est, status)
     assert status[0] == ek.STATUS_DIVERGED
     first_nan = np.argmax(np.isnan(res[0, :, 0]))
     assert first_nan > 0 and np.isnan(res[0, first_nan:]).all()
