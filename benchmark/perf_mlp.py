@@ -1,4 +1,4 @@
-"""Speed of the supervised MLP (methods/mlp.py): training of the default configuration, and
+"""Speed of the supervised MLP (methods/mlp/): training of the default configuration, and
 inference per sample per trial.
 
 `measure()` returns a dict; `python -m benchmark.perf_mlp` prints it. The training figure is the

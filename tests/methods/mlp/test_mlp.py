@@ -1,4 +1,4 @@
-"""The supervised sliding-window MLP (methods/mlp.py) on short trials.
+"""The supervised sliding-window MLP (methods/mlp/) on short trials.
 
 14 s trials, reference window [2, 5) s, warm-up 2 s, onsets 6-9 s; 24 training, 8 validation and
 16 calibration trials; a few epochs. Fast, and enough for the network to beat chance by far.
