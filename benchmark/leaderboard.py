@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from benchmark.rows import COLUMNS
+from benchmark.rows import COLUMNS, false_alarm_counts
 from datasets.faults import KINDS
 
 GROUP = ["method", "plant", "variability", "decision", "conditions"]
@@ -410,7 +410,8 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
         if len(h):
             fa = _flags(h["false_alarm"])
             _with_ci(out, "false_alarm_rate", M.false_alarm_rate(fa), fa.astype(float))
-            out["false_alarms_per_h"] = M.false_alarms_per_h(int(fa.sum()), float(h["monitored_h"].sum()))
+            out["false_alarms_per_h"] = M.false_alarms_per_h(int(false_alarm_counts(h["false_alarm"]).sum()),
+                                                            float(h["monitored_h"].sum()))
         else:
             _with_ci(out, "false_alarm_rate", np.nan, [])
             out["false_alarms_per_h"] = np.nan

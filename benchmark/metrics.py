@@ -4,10 +4,13 @@ Arrays are over a batch of k trials of n samples: ``alarm (k, n) bool`` (a detec
 ``isolated (k, n) int8`` (-1 = no decision, else a label code), ``t_s (n,)`` uniform sample
 times (s). ``onset_s (k,)`` is NaN on healthy trials.
 
-Counting convention (DESIGN.md, "Metric definitions"): an alarm counts when it holds for
-``hold_s``, i.e. for m = max(1, round(hold_s / dt)) consecutive samples, and it is counted at
-the START of that run (the first sample of a raw-alarm run that then holds m samples). The
-same m is what `methods.decision` calibrates its thresholds against.
+Counting convention (docs/metrics.md): an alarm run is a maximal run of raw alarm samples
+from the monitoring start, max(warm-up, reference end). A run that begins at sample i counts
+once it has held ``hold_s``: it is confirmed at the first sample j with t_j - t_i >= hold_s,
+which is when a monitor raises the alarm. A counted run that begins before a fault's onset is
+an early alarm, never a detection; the detection is the first counted run that begins at or
+after the onset, and its delay is its confirmation time minus the onset (the hold included).
+False alarms are counted runs on healthy trials, per monitored healthy hour.
 
 Label codes: 0 healthy, 1 external_1, 2 external_2, 3 internal; codes >= 4 are non-leak kinds
 (confounders), never a correct leak isolation.
@@ -24,9 +27,17 @@ LEAK_CODES = (1, 2, 3)
 LABELS = (0, 1, 2, 3)
 
 
-def _hold_samples(dt_s: float, hold_s: float) -> int:
-    """m = max(1, round(hold_s / dt)): the samples an alarm must hold to count."""
-    return max(1, int(round(float(hold_s) / float(dt_s))))
+def hold_samples(dt_s: float, hold_s: float) -> int:
+    """m: the samples after a run's first sample by which it is confirmed.
+
+    A run that begins at sample i is confirmed at the first sample j with t_j - t_i >= hold_s,
+    i.e. j = i + m with m = ceil(hold_s / dt_s) (to within a millionth of a sample, so that
+    0.5 s at 1 kHz is 500 samples, not 501 by rounding). A run confirmed at j has held m + 1
+    raw alarm samples. hold_s = 0 confirms a run at its first sample.
+    """
+    if not hold_s > 0:
+        return 0
+    return max(0, int(np.ceil(float(hold_s) / float(dt_s) - 1e-6)))
 
 
 def _dt(t_s) -> float:
@@ -39,58 +50,89 @@ def _per_trial(value, k: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
-# Counted alarms
+# Alarm runs: counted, confirmed, early or detecting
 # --------------------------------------------------------------------------------------------
-def held_alarm(alarm, dt_s: float, hold_s: float) -> np.ndarray:
-    """held (k, n) bool: True at sample i where ``alarm`` is True on all of [i - m + 1, i].
+class CountedRuns(NamedTuple):
+    """The counted alarm runs of a batch, as masks over its samples (k, n).
 
-    m = max(1, round(hold_s / dt_s)). The first True of a held run is m - 1 samples after the
-    run's start; the counted alarm time is that start (`first_alarm_time`).
+    confirmed: True at the confirmation sample j of each counted run (one True per run);
+    start: at every sample, the index of the first sample of the run it belongs to (-1 off a
+    run). A run's start time is ``t_s[start[j]]`` and its confirmation time ``t_s[j]``.
+    """
+
+    confirmed: np.ndarray
+    start: np.ndarray
+
+
+def counted_runs(alarm, t_s, hold_s: float, monitor_from_s=None) -> CountedRuns:
+    """The counted alarm runs of ``alarm (k, n)`` monitored from ``monitor_from_s``.
+
+    An alarm run is a maximal run of raw alarm samples. Samples before ``monitor_from_s``
+    (scalar or (k,), default -inf; NaN: nothing is monitored) are not monitored, so a run
+    already on there begins, for the monitor, at its first monitored sample. A run that begins
+    at sample i counts once it has held ``hold_s``: it is confirmed at the first sample j with
+    t_j - t_i >= hold_s (`hold_samples`); a shorter run is not counted.
     """
     alarm = np.asarray(alarm, dtype=bool)
-    m = _hold_samples(dt_s, hold_s)
-    idx = np.arange(alarm.shape[-1])
-    # index of the latest non-alarm sample at or before i; the run length is i minus it
-    last_off = np.maximum.accumulate(np.where(alarm, -1, idx), axis=-1)
-    return (idx - last_off) >= m
-
-
-def _first_counted_index(alarm, t_s, hold_s, t_from) -> np.ndarray:
-    """(k,) int: start index of the first run of m alarm samples at or after t_from; -1 if none."""
-    alarm = np.asarray(alarm, dtype=bool)
     t_s = np.asarray(t_s, dtype=np.float64)
-    k = alarm.shape[0]
-    t_from = _per_trial(-np.inf if t_from is None else t_from, k)
-    m = _hold_samples(_dt(t_s), hold_s)
-    # samples before t_from are ignored, so a run that started earlier counts from t_from on
-    # (NaN t_from: no sample qualifies)
-    masked = alarm & (t_s[None, :] >= t_from[:, None])
-    held = held_alarm(masked, _dt(t_s), hold_s)
-    any_held = held.any(axis=1)
-    return np.where(any_held, held.argmax(axis=1) - (m - 1), -1)
+    k, n = alarm.shape
+    t_from = _per_trial(-np.inf if monitor_from_s is None else monitor_from_s, k)
+    on = alarm & (t_s[None, :] >= t_from[:, None])
+    idx = np.arange(n)
+    # the latest monitored non-alarm sample at or before i; the run begins one after it
+    last_off = np.maximum.accumulate(np.where(on, -1, idx)[:, :], axis=-1) if n else \
+        np.zeros((k, 0), np.int64)
+    start = np.where(on, last_off + 1, -1)
+    m = hold_samples(_dt(t_s), hold_s)
+    return CountedRuns(confirmed=on & (idx[None, :] - start == m), start=start)
 
 
-def first_alarm_time(alarm, t_s, hold_s: float, t_from=None) -> np.ndarray:
-    """(k,) float: time (s) of the first counted alarm at or after ``t_from``; NaN if none.
+def _first(mask) -> np.ndarray:
+    """(k,) index of the first True per row, -1 where none."""
+    mask = np.asarray(mask, dtype=bool)
+    return np.where(mask.any(axis=1), mask.argmax(axis=1), -1)
 
-    A counted alarm at time t_i: the raw alarm is True on the m = max(1, round(hold_s / dt))
-    samples i .. i + m - 1, and t_i >= t_from. ``t_from`` is a scalar or (k,) (default -inf;
-    NaN gives NaN). A run that starts before t_from and continues past it is counted at the
-    first sample at or after t_from, provided it holds m samples from there: only what happens
-    from t_from on is looked at.
-    """
+
+def _time_at(t_s, idx) -> np.ndarray:
     t_s = np.asarray(t_s, dtype=np.float64)
-    idx = _first_counted_index(alarm, t_s, hold_s, t_from)
     return np.where(idx >= 0, t_s[np.maximum(idx, 0)], np.nan)
 
 
-def detection_delay(first_alarm_s, onset_s) -> np.ndarray:
-    """(k,) delay (s) = first counted alarm at or after onset minus onset; NaN = missed.
+def first_alarm_time(alarm, t_s, hold_s: float, t_from=None) -> np.ndarray:
+    """(k,) confirmation time (s) of the first counted run monitored from ``t_from``; NaN if none.
 
-    Pass ``first_alarm_s = first_alarm_time(alarm, t_s, hold_s, t_from=onset_s)``. An undetected
-    trial is a miss (NaN), never a delay; a healthy trial (onset NaN) has NaN too.
+    ``t_from`` is the monitoring start (scalar or (k,), default -inf; NaN gives NaN): a run
+    already on there begins at ``t_from`` for the monitor (`counted_runs`). The time is when a
+    monitor raises the alarm: the run's start plus at least ``hold_s``.
     """
-    return np.asarray(first_alarm_s, dtype=np.float64) - np.asarray(onset_s, dtype=np.float64)
+    runs = counted_runs(alarm, t_s, hold_s, t_from)
+    return _time_at(t_s, _first(runs.confirmed))
+
+
+def detection_time(alarm, t_s, hold_s: float, monitor_from_s, onset_s) -> np.ndarray:
+    """(k,) confirmation time (s) of the first counted run that begins at or after the onset.
+
+    A counted run that begins before ``onset_s`` (scalar or (k,)) is an early alarm, never a
+    detection, even if the fault keeps it on; the detection is the next run that begins at or
+    after the onset. NaN when there is none, and on healthy trials (onset NaN).
+    """
+    alarm = np.asarray(alarm, dtype=bool)
+    t_s = np.asarray(t_s, dtype=np.float64)
+    k = alarm.shape[0]
+    onset = _per_trial(onset_s, k)
+    runs = counted_runs(alarm, t_s, hold_s, monitor_from_s)
+    begins = _time_at(t_s, runs.start.ravel()).reshape(runs.start.shape)
+    with np.errstate(invalid="ignore"):
+        after = runs.confirmed & (begins >= onset[:, None])
+    return _time_at(t_s, _first(after))
+
+
+def detection_delay(detection_s, onset_s) -> np.ndarray:
+    """(k,) delay (s) = `detection_time` minus onset: it includes the hold; NaN = missed.
+
+    An undetected trial is a miss (NaN), never a delay; a healthy trial (onset NaN) has NaN too.
+    """
+    return np.asarray(detection_s, dtype=np.float64) - np.asarray(onset_s, dtype=np.float64)
 
 
 def detected_within(delay_s, within_s: float) -> np.ndarray:
@@ -99,18 +141,32 @@ def detected_within(delay_s, within_s: float) -> np.ndarray:
     return np.isfinite(delay_s) & (delay_s <= within_s)
 
 
-def false_alarm(alarm, t_s, hold_s: float, warmup_s: float, onset_s):
+def false_alarm_count(alarm, t_s, hold_s: float, monitor_from_s, onset_s) -> np.ndarray:
+    """(k,) int: counted runs on healthy trials (onset NaN) from the monitoring start; 0 on
+    faulty trials. Each counted run is one false alarm."""
+    k = np.shape(alarm)[0]
+    healthy = np.isnan(_per_trial(onset_s, k))
+    runs = counted_runs(alarm, t_s, hold_s, monitor_from_s)
+    return np.where(healthy, runs.confirmed.sum(axis=1), 0).astype(np.int64)
+
+
+def false_alarm(alarm, t_s, hold_s: float, monitor_from_s, onset_s):
     """(false_alarm (k,) bool, early_alarm (k,) bool).
 
-    false_alarm: on a healthy trial (onset NaN), a counted alarm at or after warmup_s.
-    early_alarm: on a faulty trial, a counted alarm at or after warmup_s whose start is before
-    the onset (the run may continue past the onset; the trial may then also be detected, at
-    the onset, by `first_alarm_time` with t_from = onset). Each is False on the other kind.
+    false_alarm: a healthy trial (onset NaN) with at least one counted run from the monitoring
+    start. early_alarm: a faulty trial with a counted run that begins before the onset (it is
+    never that trial's detection). Each is False on the other kind.
     """
-    onset_s = _per_trial(onset_s, np.shape(alarm)[0])
-    first = first_alarm_time(alarm, t_s, hold_s, t_from=warmup_s)
-    healthy = np.isnan(onset_s)
-    return healthy & np.isfinite(first), ~healthy & (first < onset_s)
+    alarm = np.asarray(alarm, dtype=bool)
+    t_s = np.asarray(t_s, dtype=np.float64)
+    k = alarm.shape[0]
+    onset = _per_trial(onset_s, k)
+    healthy = np.isnan(onset)
+    runs = counted_runs(alarm, t_s, hold_s, monitor_from_s)
+    begins = _time_at(t_s, runs.start.ravel()).reshape(runs.start.shape)
+    with np.errstate(invalid="ignore"):
+        early = (runs.confirmed & (begins < onset[:, None])).any(axis=1)
+    return healthy & runs.confirmed.any(axis=1), ~healthy & early
 
 
 # --------------------------------------------------------------------------------------------
@@ -129,15 +185,26 @@ def false_alarm_rate(false_alarm_flags, healthy=None) -> float:
     return _rate(false_alarm_flags, healthy)
 
 
-def false_alarms_per_h(n_false_alarm_trials, monitored_hours) -> float:
-    """False alarms per hour = healthy trials with a false alarm / monitored healthy hours.
+def false_alarms_per_h(n_false_alarms, monitored_hours) -> float:
+    """False alarms per hour = counted runs on healthy trials / monitored healthy hours.
 
-    A trial counts once however many alarms it raises, so for rates where p = rate * T_trial is
-    not small this is below the Poisson rate -ln(1 - p) / T_trial. monitored_hours is the total
-    healthy time after warm-up, e.g. n_healthy * (duration - warmup_s) / 3600. NaN if 0 h.
+    ``n_false_alarms`` is the number of counted runs (`false_alarm_count` summed), so a trial
+    that alarms twice counts twice; monitored_hours is the total healthy time from the
+    monitoring start, n_healthy * (duration - max(warmup_s, reference end)) / 3600. NaN if 0 h.
     """
     hours = float(monitored_hours)
-    return float(n_false_alarm_trials) / hours if hours > 0 else float("nan")
+    return float(n_false_alarms) / hours if hours > 0 else float("nan")
+
+
+def poisson_interval(count: int, exposure: float, alpha: float = 0.05) -> tuple[float, float]:
+    """Exact (Garwood) two-sided 1 - alpha interval of a Poisson rate: ``count`` events over
+    ``exposure`` (e.g. monitored hours), from the chi-square quantiles
+    chi2(alpha/2; 2c)/2 and chi2(1 - alpha/2; 2c + 2)/2, divided by the exposure."""
+    c = int(count)
+    lo = 0.0 if c == 0 else stats.chi2.ppf(alpha / 2.0, 2 * c) / 2.0
+    hi = stats.chi2.ppf(1.0 - alpha / 2.0, 2 * c + 2) / 2.0
+    e = float(exposure)
+    return (lo / e, hi / e) if e > 0 else (float("nan"), float("nan"))
 
 
 def detection_rate(detected, faulty=None) -> float:
@@ -154,22 +221,19 @@ def missed_detection_rate(detected, faulty=None) -> float:
 # --------------------------------------------------------------------------------------------
 # Isolation
 # --------------------------------------------------------------------------------------------
-def isolated_kind_at_detection(isolated, t_s, first_alarm_s, hold_s: float) -> np.ndarray:
-    """(k,) int: the isolated code when the detection is counted; -1 where not detected.
+def isolated_kind_at_detection(isolated, t_s, detection_s) -> np.ndarray:
+    """(k,) int: the isolated code at the confirmation sample ``detection_s``; -1 where NaN.
 
-    That is the code at sample i + m - 1, i the first counted alarm's sample (``first_alarm_s``)
-    and m = max(1, round(hold_s / dt)): the first sample at which the alarm has held, i.e. what
-    an operator would be told when the alarm goes off. `majority_isolated_kind` gives the
+    What an operator is told when the alarm goes off. `majority_isolated_kind` gives the
     majority over the alarmed samples from then on, `final_isolated_kind` the last word.
     """
     isolated = np.asarray(isolated)
     t_s = np.asarray(t_s, dtype=np.float64)
     k, n = isolated.shape
-    first = _per_trial(first_alarm_s, k)
+    first = _per_trial(detection_s, k)
     hit = np.isfinite(first)
-    m = _hold_samples(_dt(t_s), hold_s)
-    start = np.rint((np.where(hit, first, t_s[0]) - t_s[0]) / _dt(t_s)).astype(np.int64)
-    at = np.clip(start + m - 1, 0, n - 1)
+    at = np.clip(np.rint((np.where(hit, first, t_s[0]) - t_s[0]) / _dt(t_s)).astype(np.int64),
+                 0, n - 1)
     return np.where(hit, isolated[np.arange(k), at], -1).astype(np.int64)
 
 
@@ -201,14 +265,17 @@ def final_isolated_kind(isolated) -> np.ndarray:
     return np.where(decided.any(axis=1), isolated[np.arange(isolated.shape[0]), last], -1)
 
 
-def time_to_isolate(isolated, t_s, true_code, onset_s) -> np.ndarray:
-    """(k,) time (s) from onset until the isolated kind becomes the true code and stays so.
+def time_to_isolate(isolated, t_s, true_code, onset_s, detection_s=None) -> np.ndarray:
+    """(k,) time (s) from onset until the monitor reports the true kind and keeps reporting it.
 
     Only samples at or after the onset with a decision (isolated != -1) are looked at; samples
     without a decision (the alarm dropped) neither break nor make the isolation. With L the last
-    such sample whose code differs from ``true_code`` (scalar or (k,)), the time is that of the
-    first decided sample after L (all of which carry the true code) minus the onset. NaN when
-    the trial's last decision is wrong, when it has none, or on healthy trials (onset NaN).
+    such sample whose code differs from ``true_code`` (scalar or (k,)), the isolation time is
+    that of the first decided sample after L (all of which carry the true code). A monitor
+    reports a kind only once its alarm is confirmed, so the time is the later of that and the
+    detection's confirmation ``detection_s`` (when given), minus the onset. NaN when the
+    trial's last decision is wrong, when it has none, when it is not detected, or on healthy
+    trials (onset NaN).
     """
     isolated = np.asarray(isolated)
     t_s = np.asarray(t_s, dtype=np.float64)
@@ -221,7 +288,10 @@ def time_to_isolate(isolated, t_s, true_code, onset_s) -> np.ndarray:
     last_wrong = np.where(wrong, idx, -1).max(axis=1)
     right = decided & ~wrong & (idx[None, :] > last_wrong[:, None])
     found = right.any(axis=1)
-    return np.where(found, t_s[right.argmax(axis=1)] - onset_s, np.nan)
+    t_right = np.where(found, t_s[right.argmax(axis=1)], np.nan)
+    if detection_s is not None:
+        t_right = np.maximum(t_right, _per_trial(detection_s, k))  # NaN in either: NaN
+    return t_right - onset_s
 
 
 def isolation_accuracy(true_codes, isolated_codes, detected) -> float:

@@ -17,9 +17,12 @@ COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_ki
            "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
 
 
-def trial_rows(det, batch, labels: dict, metrics_cfg: dict, warmup_s: float,
+def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: float,
                reference_start_s: float, nominal_onset_s: float | None) -> pd.DataFrame:
     """One row per trial of `batch` from its `Detections` `det`.
+
+    monitor_from_s: the monitoring start, max(decision.warmup_s, decision.reference_s[1]) (s).
+    ``false_alarm`` holds the number of counted runs on a healthy trial (its false alarms).
 
     labels: method, plant, variability, decision, conditions, level (for faulty trials).
     Healthy trials' change columns use the fault's nominal onset (the same windows as the
@@ -33,14 +36,15 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, warmup_s: float,
     onset = tr["onset_s"].to_numpy(dtype=np.float64)
     healthy = np.isnan(onset)
     true_code = np.array([ALL_KINDS.index(x) for x in tr["fault_kind"]])
-    first_any = M.first_alarm_time(det.alarm, t_s, hold, t_from=warmup_s)
-    first_after = M.first_alarm_time(det.alarm, t_s, hold, t_from=onset)
-    delay = M.detection_delay(first_after, onset)
+    first_any = M.first_alarm_time(det.alarm, t_s, hold, t_from=monitor_from_s)
+    detection = M.detection_time(det.alarm, t_s, hold, monitor_from_s, onset)
+    delay = M.detection_delay(detection, onset)
     detected = np.isfinite(delay)
-    fa, early = M.false_alarm(det.alarm, t_s, hold, warmup_s, onset)
-    decided_from = np.where(healthy, first_any, first_after)
+    _, early = M.false_alarm(det.alarm, t_s, hold, monitor_from_s, onset)
+    n_false = M.false_alarm_count(det.alarm, t_s, hold, monitor_from_s, onset)
+    decided_from = np.where(healthy, first_any, detection)
     iso = M.majority_isolated_kind(det.isolated, t_s, decided_from)
-    tti = M.time_to_isolate(det.isolated, t_s, true_code, onset)
+    tti = M.time_to_isolate(det.isolated, t_s, true_code, onset, detection)
     win_onset = np.where(healthy, np.nan if nominal_onset_s is None else nominal_onset_s, onset)
     change = M.window_change(det.statistic[:, :, :2], t_s, win_onset, reference_start_s, duration,
                              metrics_cfg["settle_s"], metrics_cfg["before_s"])
@@ -57,7 +61,7 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, warmup_s: float,
         "first_alarm_s": first_any, "detection_delay_s": delay,
         "isolated_kind": np.array([KINDS[c] if c >= 0 else "" for c in iso], dtype=object),
         "time_to_isolate_s": tti,
-        "false_alarm": np.where(healthy, fa, None).astype(object),
+        "false_alarm": np.where(healthy, n_false, None).astype(object),
         "early_alarm": np.where(healthy, None, early).astype(object),
         "change_p1_pa": change[:, 0], "change_p2_pa": change[:, 1],
         "fault_size_indicator": det.fault_size_indicator,
@@ -73,6 +77,11 @@ def _flag(col) -> np.ndarray:
     return np.array([bool(v) if v is not None and v == v and v != "" else False for v in col])
 
 
+def false_alarm_counts(col) -> np.ndarray:
+    """A `false_alarm` column as counts (a bool True, from older files, counts once)."""
+    return np.array([int(v) if v is not None and v == v and v != "" else 0 for v in col])
+
+
 def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
     """The aggregates of `summary.json` over one job's rows (faulty and healthy trials)."""
     healthy = rows["fault_kind"].to_numpy() == "none"
@@ -82,6 +91,7 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
     faulty = ~healthy & ~confounded
     det = _flag(rows["detected"])
     fa = _flag(rows["false_alarm"])
+    n_false = false_alarm_counts(rows["false_alarm"])
     early = _flag(rows["early_alarm"])
     true_code = np.array([ALL_KINDS.index(x) for x in rows["fault_kind"]])
     iso_code = np.array([KINDS.index(x) if x else -1 for x in rows["isolated_kind"].fillna("")])
@@ -94,7 +104,7 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
         "n_not_ok": int((rows["status"] != "ok").sum()),
         "detection_rate": M.detection_rate(det, faulty) if faulty.any() else None,
         "false_alarm_rate": M.false_alarm_rate(fa, healthy) if n_h else None,
-        "false_alarms_per_h": M.false_alarms_per_h(int(fa[healthy].sum()), n_h * monitored_h_per_trial) if n_h else None,
+        "false_alarms_per_h": M.false_alarms_per_h(int(n_false[healthy].sum()), n_h * monitored_h_per_trial) if n_h else None,
         "early_alarm_rate": float(early[faulty].mean()) if faulty.any() else None,
         "median_detection_delay_s": float(np.median(delays)) if delays.size else None,
         "isolation_accuracy": M.isolation_accuracy(true_code[faulty], iso_code[faulty], det[faulty]) if faulty.any() else None,

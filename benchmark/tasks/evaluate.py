@@ -110,7 +110,7 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
               "conditions": job.scenario.conditions.label, "level": job.level}
-    rows = trial_rows(det, batch, labels, job.metrics, warmup, ref_start, nominal_onset)
+    rows = trial_rows(det, batch, labels, job.metrics, t_monitor, ref_start, nominal_onset)
     agg = summarize(rows, (job.scenario.duration_s - t_monitor) / 3600.0)
     coefficient = rows["coefficient_m3pspa"].dropna()
     summary = {

@@ -117,7 +117,7 @@ def evaluate_recordings(job, choices: dict, cache):
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
               "conditions": "recorded", "level": "custom"}
-    rows = trial_rows(det, scored, labels, job.metrics, warmup, ref_start, nominal_onset)
+    rows = trial_rows(det, scored, labels, job.metrics, t_monitor, ref_start, nominal_onset)
     rows["index"] = tr["index"].to_numpy()
     monitored_h = (batch.n_samples * batch.dt_s - t_monitor) / 3600.0
     if labelled.all():

@@ -17,74 +17,103 @@ def runs(*spans, n=T.size):
     return a
 
 
-def test_held_alarm():
-    a = np.array([runs((2, 4), (6, 10)), runs()])
-    held = M.held_alarm(a, DT, HOLD)
-    np.testing.assert_array_equal(np.flatnonzero(held[0]), [8, 9])
-    assert not held[1].any()
-    np.testing.assert_array_equal(M.held_alarm(a, DT, 0.0), a)  # m = max(1, 0)
+def test_a_run_is_confirmed_once_it_has_held_hold_s():
+    # HOLD = 0.3 s at 0.1 s: a run beginning at sample i is confirmed at i + 3 (4 samples)
+    assert M.hold_samples(DT, HOLD) == 3 and M.hold_samples(1e-3, 0.5) == 500
+    assert M.hold_samples(DT, 0.0) == 0
+    a = np.array([runs((2, 5), (6, 10), (12, 17)), runs()])
+    r = M.counted_runs(a, T, HOLD)
+    np.testing.assert_array_equal(np.flatnonzero(r.confirmed[0]), [9, 15])  # (2, 5) too short
+    assert r.start[0, 9] == 6 and r.start[0, 15] == 12 and not r.confirmed[1].any()
+    np.testing.assert_array_equal(M.counted_runs(a, T, 0.0).confirmed[0],
+                                  np.isin(np.arange(20), [2, 6, 12]))
 
 
-def test_first_alarm_time_counts_the_start_of_a_held_run():
-    a = np.array([runs((2, 4), (6, 10)),  # blip of 2 samples is not counted; run at 0.6 s is
-                  runs(),  # no alarm at all
+def test_first_alarm_time_is_the_confirmation_of_the_first_counted_run():
+    a = np.array([runs((2, 4), (6, 10)),  # the 2-sample blip is not counted; 0.6 s run is, at 0.9
+                  runs(),
                   runs((0, 20))])
-    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD), [0.6, np.nan, 0.0])
-    # a run that began before t_from counts at t_from if it holds from there
-    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=0.7), [0.7, np.nan, 0.7])
-    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=0.8), [np.nan, np.nan, 0.8])
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD), [0.9, np.nan, 0.3])
+    # monitoring from t_from: a run already on there begins at t_from for the monitor
+    np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=0.7), [np.nan, np.nan, 1.0])
     np.testing.assert_allclose(M.first_alarm_time(a, T, HOLD, t_from=[0.0, 0.0, np.nan]),
-                               [0.6, np.nan, np.nan])
-    # a run ending exactly at the last sample still counts if it has m samples
-    assert M.first_alarm_time(runs((17, 20))[None], T, HOLD)[0] == pytest.approx(1.7)
-    assert np.isnan(M.first_alarm_time(runs((18, 20))[None], T, HOLD)[0])
+                               [0.9, np.nan, np.nan])
+    # a run ending at the last sample counts if it is confirmed by then
+    assert M.first_alarm_time(runs((16, 20))[None], T, HOLD)[0] == pytest.approx(1.9)
+    assert np.isnan(M.first_alarm_time(runs((17, 20))[None], T, HOLD)[0])
+
+
+def test_a_run_that_begins_before_onset_is_an_early_alarm_and_never_a_detection():
+    onset = np.array([1.0])
+    a = runs((8, 20))[None]  # begins at 0.8 s, before the 1.0 s onset, and persists after it
+    detection = M.detection_time(a, T, HOLD, 0.5, onset)
+    assert np.isnan(detection[0]) and np.isnan(M.detection_delay(detection, onset)[0])
+    fa, early = M.false_alarm(a, T, HOLD, 0.5, onset)
+    assert early[0] and not fa[0]
+
+
+def test_detection_delay_includes_the_hold():
+    onset = np.array([1.0])
+    a = runs((10, 20))[None]  # begins exactly at onset
+    assert M.detection_delay(M.detection_time(a, T, HOLD, 0.5, onset), onset)[0] == \
+        pytest.approx(HOLD)
 
 
 def test_detection_and_false_alarms():
     onset = np.array([1.0, 1.0, 1.0, 1.0, np.nan, np.nan, np.nan])
     a = np.array([
-        runs((10, 14)),           # alarm exactly at onset: delay 0
-        runs((5, 9), (12, 16)),   # early alarm, then detected at 1.2 s
-        runs((8, 13)),            # early alarm running into the onset: counted at onset
-        runs((11, 12)),           # blip after onset: missed
+        runs((10, 14)),           # begins at onset: confirmed 0.3 s later
+        runs((5, 9), (12, 16)),   # early alarm, then detected: begins 1.2 s, confirmed 1.5 s
+        runs((8, 13)),            # early alarm running into the onset: never a detection
+        runs((11, 13)),           # blip after onset: missed
         runs(),                   # healthy, quiet
-        runs((1, 5)),             # healthy, alarm only during warm-up (0.0 .. 0.5 s)
-        runs((15, 19)),           # healthy, false alarm
+        runs((1, 5)),             # healthy, alarm only before monitoring (0.0 .. 0.5 s)
+        runs((6, 10), (15, 19)),  # healthy, two false alarms
     ])
-    first = M.first_alarm_time(a, T, HOLD, t_from=onset)
-    delay = M.detection_delay(first, onset)
-    np.testing.assert_allclose(delay, [0.0, 0.2, 0.0, np.nan, np.nan, np.nan, np.nan], atol=1e-12)
-    fa, early = M.false_alarm(a, T, HOLD, warmup_s=0.5, onset_s=onset)
+    detection = M.detection_time(a, T, HOLD, 0.5, onset)
+    delay = M.detection_delay(detection, onset)
+    np.testing.assert_allclose(delay, [0.3, 0.5, np.nan, np.nan, np.nan, np.nan, np.nan],
+                               atol=1e-12)
+    fa, early = M.false_alarm(a, T, HOLD, 0.5, onset)
     np.testing.assert_array_equal(fa, [0, 0, 0, 0, 0, 0, 1])
     np.testing.assert_array_equal(early, [0, 1, 1, 0, 0, 0, 0])
+    np.testing.assert_array_equal(M.false_alarm_count(a, T, HOLD, 0.5, onset), [0] * 6 + [2])
     faulty = ~np.isnan(onset)
-    detected = np.isfinite(first)
-    assert M.detection_rate(detected, faulty) == pytest.approx(0.75)
-    assert M.missed_detection_rate(detected, faulty) == pytest.approx(0.25)
+    detected = np.isfinite(detection)
+    assert M.detection_rate(detected, faulty) == pytest.approx(0.5)
+    assert M.missed_detection_rate(detected, faulty) == pytest.approx(0.5)
     assert M.false_alarm_rate(fa, ~faulty) == pytest.approx(1 / 3)
-    assert M.false_alarms_per_h(1, 0.5) == 2.0 and np.isnan(M.false_alarms_per_h(0, 0.0))
-    np.testing.assert_array_equal(M.detected_within(delay, 0.1), [1, 0, 1, 0, 0, 0, 0])
+    assert M.false_alarms_per_h(2, 0.5) == 4.0 and np.isnan(M.false_alarms_per_h(0, 0.0))
+    np.testing.assert_array_equal(M.detected_within(delay, 0.35), [1, 0, 0, 0, 0, 0, 0])
+
+
+def test_poisson_interval_is_the_exact_garwood_interval():
+    lo, hi = M.poisson_interval(0, 1.0)
+    assert lo == 0.0 and hi == pytest.approx(3.6889, abs=1e-3)
+    lo, hi = M.poisson_interval(10, 2.0)
+    assert lo == pytest.approx(4.7954 / 2, abs=1e-3) and hi == pytest.approx(18.3904 / 2, abs=1e-3)
 
 
 def test_all_trials_missed():
     a = np.zeros((4, T.size), dtype=bool)
     onset = np.full(4, 1.0)
-    first = M.first_alarm_time(a, T, HOLD, t_from=onset)
+    first = M.detection_time(a, T, HOLD, 0.0, onset)
     assert np.isnan(M.detection_delay(first, onset)).all()
     assert M.detection_rate(np.isfinite(first)) == 0.0
     assert M.missed_detection_rate(np.isfinite(first)) == 1.0
     assert np.isnan(M.detection_rate(np.isfinite(first), np.zeros(4, bool)))
     iso = np.full((4, T.size), -1, dtype=np.int8)
-    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first, HOLD), [-1] * 4)
+    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first), [-1] * 4)
     assert np.isnan(M.isolation_accuracy([1, 1, 2, 3], [-1] * 4, np.isfinite(first)))
 
 
 def test_isolated_kind_at_detection_and_final():
     iso = np.full((3, T.size), -1, dtype=np.int8)
-    iso[0, 10:16] = [3, 3, 1, 1, 1, 1]  # counted at 1.0 s, held at sample 12: external_1
+    iso[0, 10:16] = [3, 3, 1, 1, 1, 1]  # confirmed at 1.2 s: external_1 is what is told
     iso[1, 5:8] = 2
     first = np.array([1.0, 0.5, np.nan])
-    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first, HOLD), [1, 2, -1])
+    np.testing.assert_array_equal(M.isolated_kind_at_detection(iso, T, first + [0.2, 0, 0]),
+                                  [1, 2, -1])
     np.testing.assert_array_equal(M.final_isolated_kind(iso), [1, 2, -1])
     np.testing.assert_array_equal(M.majority_isolated_kind(iso, T, first), [1, 2, -1])
     iso[0, 10:16] = [3, 3, 3, 1, 1, 1]  # a tie goes to the lower code
@@ -104,6 +133,10 @@ def test_time_to_isolate_with_flip_flop():
     onset = np.array([1.0, 1.0, 1.0, 1.0, np.nan])
     ttl = M.time_to_isolate(iso, T, [1, 1, 2, 1, 0], onset)
     np.testing.assert_allclose(ttl, [0.3, np.nan, 0.0, np.nan, np.nan], atol=1e-12)
+    # a monitor reports a kind only once its alarm is confirmed: the later of the two counts
+    confirmed = np.array([1.5, 1.2, 1.2, np.nan, np.nan])
+    np.testing.assert_allclose(M.time_to_isolate(iso, T, [1, 1, 2, 1, 0], onset, confirmed),
+                               [0.5, np.nan, 0.2, np.nan, np.nan], atol=1e-12)
 
 
 def test_isolation_accuracy_and_confusion_with_a_confounder():
