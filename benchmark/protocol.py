@@ -8,6 +8,10 @@ trials; the healthy ones are the same for every fault case and method of a sweep
 Thresholds and every fitted quantity come from calibration (role 1) or training/validation
 (roles 3, 4) trials only.
 """
+# The version of what a score means: the metric definitions, the protocol and the simulator
+# together. Every summary.json and committed table carries it; CHANGELOG.md records each change.
+BENCHMARK_VERSION = "2"
+
 ROLE_CALIBRATION = 1
 ROLE_EVAL_FAULTY = 2
 ROLE_TRAINING = 3

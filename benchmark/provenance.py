@@ -37,8 +37,12 @@ def versions() -> str:
 
 def stamp(command: str) -> str:
     """Markdown lines: the regenerating command, commit, date, Python and package versions."""
+    from benchmark.protocol import BENCHMARK_VERSION
+    from datasets.scenario import SIMULATOR_VERSION
+
     return (f"Regenerate with `{command}`.\n\n"
-            f"Commit {commit()}, {_dt.date.today().isoformat()}, Python {sys.version.split()[0]}; "
+            f"Benchmark version {BENCHMARK_VERSION} (simulator {SIMULATOR_VERSION}); commit "
+            f"{commit()}, {_dt.date.today().isoformat()}, Python {sys.version.split()[0]}; "
             f"{versions()}.\n")
 
 

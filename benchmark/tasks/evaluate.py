@@ -17,11 +17,12 @@ import pandas as pd
 from benchmark import figures
 from benchmark.fitted import takes_decision, fitted_detector
 from benchmark.paper import TABLE2
-from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
+from benchmark.protocol import BENCHMARK_VERSION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.metrics import us_per_sample_per_trial
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
+from datasets.scenario import SIMULATOR_VERSION
 from datasets.simulator import simulate
 
 
@@ -119,6 +120,7 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
         **agg,
         "fit_s": fit_s, "fit_from_cache": from_cache, "run_s": run_s,
         "us_per_sample_per_trial": us_per_sample_per_trial(run_s, data.n_trials, data.n_samples),
+        "benchmark_version": BENCHMARK_VERSION, "simulator_version": SIMULATOR_VERSION,
         "config_hash": config_hash(job.raw), "config": job.raw,
     }
     return Evaluation(rows, summary, batch, det, state_path)

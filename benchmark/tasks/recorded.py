@@ -18,10 +18,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from benchmark.protocol import decision_windows
+from benchmark.protocol import BENCHMARK_VERSION, decision_windows
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 from datasets.recordings import load_recordings
+from datasets.scenario import SIMULATOR_VERSION
 
 LABEL_DEPENDENT = ("fault_kind", "level", "coefficient_m3pspa", "mean_leak_lpm", "onset_s",
                    "detected", "detection_delay_s", "time_to_isolate_s", "false_alarm",
@@ -144,6 +145,7 @@ def evaluate_recordings(job, choices: dict, cache):
         "calibrated_on": ("recordings: " + ",".join(map(str, job.calibration_data))
                           if job.calibration_data else f"simulated: {job.calibration_trials} healthy trials"),
         "data": [str(p) for p in job.data],
+        "benchmark_version": BENCHMARK_VERSION, "simulator_version": SIMULATOR_VERSION,
         "config_hash": config_hash(job.raw), "config": job.raw,
     }
     return Evaluation(rows, summary, scored, det, state_path)
