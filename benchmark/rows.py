@@ -46,8 +46,11 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
     iso = M.majority_isolated_kind(det.isolated, t_s, decided_from)
     tti = M.time_to_isolate(det.isolated, t_s, true_code, onset, detection)
     win_onset = np.where(healthy, np.nan if nominal_onset_s is None else nominal_onset_s, onset)
+    # the after-window ends at end-stop contact, as Table 2 computes it: from contact on the
+    # residuals measure the stop, not the leak
     change = M.window_change(det.statistic[:, :, :2], t_s, win_onset, reference_start_s, duration,
-                             metrics_cfg["settle_s"], metrics_cfg["before_s"])
+                             metrics_cfg["settle_s"], metrics_cfg["before_s"],
+                             until_s=tr["end_stop_s"].to_numpy(float))
     lvl = np.where(healthy, "none", labels["level"])
     rows = {
         "method": labels["method"], "plant": labels["plant"], "variability": labels["variability"],

@@ -17,6 +17,7 @@ import pandas as pd
 from benchmark import figures
 from benchmark.fitted import takes_decision, fitted_detector
 from benchmark.paper import TABLE2
+
 from benchmark.protocol import BENCHMARK_VERSION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.metrics import us_per_sample_per_trial
@@ -24,6 +25,11 @@ from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.scenario import SIMULATOR_VERSION
 from datasets.simulator import simulate
+
+# the methods whose statistic is the paper's (its EKF, working or as printed): only these are
+# printed beside Table 2's pressures
+PAPER_METHODS = ("ekf", "ekf_paper")
+
 
 
 @functools.lru_cache(maxsize=1)
@@ -177,16 +183,31 @@ def print_summary(s: dict, rows) -> None:
     print(f"  detection rate {_fmt(s['detection_rate'])}, median delay {_fmt(s['median_detection_delay_s'])} s, "
           f"isolation accuracy {_fmt(s['isolation_accuracy'])}, false-alarm rate {_fmt(s['false_alarm_rate'])} "
           f"({_fmt(s['false_alarms_per_h'], digits=2)} per h), early alarms {_fmt(s['early_alarm_rate'])}")
-    paper = TABLE2.get((s["fault_kind"], s["level"]))
     if s["n_faulty"]:
-        line = (f"  change of the statistic, channels 0 / 1 (x 1e5; Pa for residual methods): "
-                f"{_fmt(s['mean_change_p1_pa'], 1e5)} / {_fmt(s['mean_change_p2_pa'], 1e5)}")
-        if paper:
-            line += f"   paper: p1 {paper[2] / 1e5:.3f}, p2 {paper[3] / 1e5:.3f}"
+        decision = str(rows["decision"].iloc[0]) if len(rows) else "none"
+        if decision == "ma":
+            # the paper's quantity: the 4 s moving average of |e| per chamber, in 1e5 Pa
+            line = (f"  change of the moving average of |e| (1e5 Pa; after-window cut at end-stop "
+                    f"contact), p1 / p2: {_fmt(s['mean_change_p1_pa'], 1e5)} / "
+                    f"{_fmt(s['mean_change_p2_pa'], 1e5)}")
+            paper = TABLE2.get((s["fault_kind"], s["level"]))
+            if paper and s["method"] in PAPER_METHODS:
+                line += f"   paper: p1 {paper[2] / 1e5:.3f}, p2 {paper[3] / 1e5:.3f}"
+        else:
+            line = (f"  change of the decision statistic ({decision}: channels 0 / 1, its own "
+                    f"unit; after-window cut at end-stop contact): "
+                    f"{_fmt(s['mean_change_p1_pa'], digits=3)} / "
+                    f"{_fmt(s['mean_change_p2_pa'], digits=3)}")
         print(line)
-        f = rows[rows.fault_kind != "none"]
-        print("  trial  detected  delay_s  isolated     change_p1  change_p2  end_stop_s  status")
+        faulty = rows[rows.fault_kind != "none"]
+        est = faulty["estimated_leak_lpm"].to_numpy(dtype=float)
+        if np.isfinite(est).any():
+            print(f"  estimated leak {np.nanmean(est):.4f} L/min (mean over faulty trials), "
+                  f"injected {np.nanmean(faulty['mean_leak_lpm'].to_numpy(dtype=float)):.4f} L/min")
+        f = faulty
+        scale = 1e5 if decision == "ma" else 1.0
+        print("  trial  detected  delay_s  isolated     change_0   change_1   end_stop_s  status")
         for _, r in f.iterrows():
             print(f"  {r['index']:5d}  {str(r['detected']):8s}  {_fmt(r['detection_delay_s']):>7s}  "
-                  f"{r['isolated_kind'] or '-':11s}  {_fmt(r['change_p1_pa'], 1e5):>9s}  "
-                  f"{_fmt(r['change_p2_pa'], 1e5):>9s}  {_fmt(r['end_stop_s'], digits=1):>10s}  {r['status']}")
+                  f"{r['isolated_kind'] or '-':11s}  {_fmt(r['change_p1_pa'], scale):>9s}  "
+                  f"{_fmt(r['change_p2_pa'], scale):>9s}  {_fmt(r['end_stop_s'], digits=1):>10s}  {r['status']}")
