@@ -17,7 +17,6 @@ import pandas as pd
 from benchmark import figures
 from benchmark.fitted import takes_decision, fitted_detector
 from benchmark.paper import TABLE2
-
 from benchmark.protocol import BENCHMARK_VERSION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.metrics import us_per_sample_per_trial
@@ -29,7 +28,6 @@ from datasets.simulator import simulate
 # the methods whose statistic is the paper's (its EKF, working or as printed): only these are
 # printed beside Table 2's pressures
 PAPER_METHODS = ("ekf", "ekf_paper")
-
 
 
 @functools.lru_cache(maxsize=1)
