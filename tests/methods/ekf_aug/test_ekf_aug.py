@@ -162,8 +162,8 @@ def test_detects_isolates_and_sizes_the_leak(plant, detector, kind):
     hold = DECISION["hold_s"]
     fa, early = metrics.false_alarm(det.alarm, t, hold, DECISION["warmup_s"], np.full(3, ONSET_S))
     assert not early.any()
-    first = metrics.first_alarm_time(det.alarm, t, hold, t_from=ONSET_S)
-    assert np.all(first - ONSET_S < 0.5)
+    first = metrics.detection_time(det.alarm, t, hold, DECISION["warmup_s"], np.full(3, ONSET_S))
+    assert np.all(first - ONSET_S < 0.5 + hold)  # confirmed within 0.5 s plus the hold
     # in the first few hundred ms another coefficient may lead (the internal leak first moves
     # k_el2 / k_el1, which take 1.3-2.7 s to settle); from 1 s after onset the kind is right
     after = det.alarm & (t >= ONSET_S)
