@@ -25,7 +25,7 @@ TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "met
             "data", "calibration_data", "plant_file", "detector", "follow",
             # issue 10: operating conditions (datasets.conditions)
             "load", "control", "drift", "confounder", "calibration_conditions"}
-TASKS = ("evaluate", "export", "identify", "monitor")  # identify, monitor: issue 11
+TASKS = ("evaluate", "export", "identify", "monitor", "structure")
 
 
 @dataclass(frozen=True)
