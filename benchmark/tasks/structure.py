@@ -30,6 +30,8 @@ from pathlib import Path
 
 from datasets.errors import ConfigError
 
+__all__ = ["COMMAND", "run_structure"]
+
 COMMAND = "python -m benchmark task=structure out=results"
 
 
