@@ -17,7 +17,8 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 STREAM_FILES = ("streaming.py", "stream_rules.py", "stream_generators.py")
 DEPENDENCIES = STREAM_FILES + ("stream_cache.py", "ekf_kernel.py", "ekf_aug_kernel.py",
-                               "linear_kf.py", "observer.py", "arx.py", "decision.py")
+                               "linear_kf.py", "observer.py", "arx.py") + tuple(
+    f"decision/{p.name}" for p in sorted((_HERE / "decision").glob("*.py")))
 
 
 def _install() -> None:

@@ -183,7 +183,7 @@ def test_reference_as_list_config():
 def test_bad_keywords_raise_config_error(key, value):
     with pytest.raises(ConfigError) as err:
         MovingAverage(**{key: value})
-    assert err.value.key == f"decision.{key}"
+    assert err.value.key == key
 
 
 def test_trial_too_short_for_monitoring_raises():

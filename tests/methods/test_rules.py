@@ -160,7 +160,7 @@ def test_glr_matches_brute_force():
 def test_signed_channels_and_normalisation_kernel_match_numpy():
     res, ctx = healthy(3, 1)
     res[1, :, 1] = 7.0  # a constant channel: std 0 -> unit scale, z = 0
-    win = make("cusum")._windows(T)
+    win = make("cusum").windows(T)
     x = D.signed_channels(res, ctx["dp_sign"])
     z_ref, mean_ref, std_ref = D.reference_normalise(x, win.reference)
     blk = make("cusum")._block(res, ctx, slice(0, 3), win)
@@ -306,7 +306,7 @@ def test_glr_per_sample_covariance_is_the_textbook_statistic():
 def test_bad_keywords_raise_config_error(name, key, value):
     with pytest.raises(ConfigError) as err:
         D.RULES[name](**{key: value})
-    assert err.value.key == f"decision.{key}"
+    assert err.value.key == key
 
 
 @pytest.mark.parametrize("name", NEW_RULES)

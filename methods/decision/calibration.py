@@ -1,0 +1,134 @@
+"""The one threshold calibration of every rule and every method that decides for itself.
+
+A rule (or a method's own score) gives, per healthy calibration trial j, a statistic z(t) whose
+alarm is z(t) > lambda at monitored samples. An alarm is counted once it holds hold_s, i.e.
+n_hold = round(hold_s / dt) samples (`benchmark.metrics`), so the held statistic
+h(t) = min of z over the last n_hold samples (`held_minimum`) exceeds lambda exactly where a
+counted alarm stands, and the trial has one at lambda iff its maximum M_j = max over monitored t
+of h(t) (`held_peak`) exceeds lambda. With false alarms a Poisson process at the target rate a
+healthy trial monitored for T_h hours has a counted alarm with probability
+p = 1 - exp(-target_fa_per_h * T_h) (`trial_alarm_probability`), so lambda is the (1 - p)
+quantile of the law of M, estimated from the M_j by `calibrate_threshold` (empirical where the
+sample holds enough exceedances, else an extreme-value tail). `threshold_at_rate` chains the
+two; `Threshold` is its result.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+from scipy.ndimage import minimum_filter1d
+
+__all__ = ["CALIBRATION_METHODS", "MIN_EXCEEDANCES", "TAILS", "Threshold", "calibrate_threshold",
+           "held_minimum", "held_peak", "threshold_at_rate", "trial_alarm_probability"]
+
+TAILS = ("gumbel", "gev")
+CALIBRATION_METHODS = ("empirical",) + TAILS
+# Below this many expected exceedances in the calibration set an empirical quantile is mostly
+# the luck of a few trials, so the tail is extrapolated instead.
+MIN_EXCEEDANCES = 5
+
+
+def held_minimum(z, n_hold: int) -> np.ndarray:
+    """h[:, i] = min(z[:, i - n_hold + 1 : i + 1]) of ``z (k, n)``; -inf while fewer samples exist.
+
+    h > lambda exactly where z has exceeded lambda for the last n_hold samples, i.e. where
+    `benchmark.metrics.held_alarm` of (z > lambda) is True; max_t h is the highest threshold that
+    a trial would still cross with a counted alarm. NaN counts as -inf (never an alarm).
+    """
+    z = np.where(np.isnan(z), -np.inf, np.asarray(z, dtype=np.float64))
+    if n_hold <= 1:
+        return z
+    # origin (n_hold - 1) // 2 shifts scipy's centred window to the trailing one [i - m + 1, i]
+    return minimum_filter1d(z, n_hold, axis=-1, mode="constant", cval=-np.inf,
+                            origin=(n_hold - 1) // 2)
+
+
+def held_peak(z, monitored, n_hold: int) -> np.ndarray:
+    """M (k,): max over the ``monitored (n,)`` samples of the held ``z (k, n)``
+    (`held_minimum` over n_hold samples; -inf if never finite). A trial has a counted alarm
+    at lambda iff M > lambda."""
+    z = np.where(monitored, z, -np.inf)
+    return held_minimum(z, n_hold).max(axis=-1)
+
+
+def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float:
+    """p = 1 - exp(-rate * T_h): the chance that a healthy trial monitored for T_h hours has any
+    counted alarm when false alarms arrive as a Poisson process of ``rate`` per hour."""
+    return float(-math.expm1(-float(target_fa_per_h) * float(monitored_h)))
+
+
+def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
+                        min_exceedances: float = MIN_EXCEEDANCES):
+    """Threshold lambda that a fresh healthy trial's maximum exceeds with probability p.
+
+    ``maxima`` are the per-trial maxima M_j (over the monitored samples) of a rule's held,
+    normalised statistic on n healthy calibration trials; a trial has a counted alarm at lambda
+    iff M_j > lambda, so the target is the (1 - p) quantile of the distribution of M.
+
+    - n * p >= ``min_exceedances``: the empirical quantile, numpy's 'higher' method, i.e. the
+      order statistic M_(r) with r = ceil((n - 1)(1 - p)) + 1. A fresh trial exceeds it with
+      probability (n + 1 - r) / (n + 1) <= p (for continuous M): conservative by at most 1/(n+1).
+    - otherwise the target lies in or beyond the sample's last few points, where an order
+      statistic is mostly luck: fit an extreme-value law to the M_j by maximum likelihood and
+      take its (1 - p) quantile. ``tail='gumbel'`` (`scipy.stats.gumbel_r`, the limit law of
+      maxima of many weakly dependent light-tailed samples) is stable but conservative when M's
+      tail is lighter than Gumbel's: on maxima of 150-sample moving averages of Gaussian noise
+      it gave 0.3-0.7x the target rate. ``tail='gev'`` (`scipy.stats.genextreme`, the shape
+      fitted too) was unbiased there (median 1.0-1.2x) with a wider spread (0.55-2.1x, 90%
+      range); if its fit fails the Gumbel law is used.
+
+    Returns (lambda, method) with method 'empirical', 'gumbel' or 'gev'. Non-finite maxima are
+    dropped.
+    """
+    maxima = np.asarray(maxima, dtype=np.float64)
+    maxima = maxima[np.isfinite(maxima)]
+    n = maxima.size
+    if n == 0:
+        raise ValueError("no finite per-trial maximum to calibrate a threshold on")
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"target probability must be in (0, 1), got {p}")
+    if tail not in TAILS:
+        raise ValueError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
+    if n * p >= min_exceedances:
+        return float(np.quantile(maxima, 1.0 - p, method="higher")), "empirical"
+    if np.ptp(maxima) == 0.0:  # a degenerate (constant) sample has no tail to extrapolate
+        return float(maxima[0]), tail
+    if tail == "gev":
+        try:
+            with np.errstate(all="ignore"):
+                shape, loc, scale = stats.genextreme.fit(maxima)
+                lam = float(stats.genextreme.ppf(1.0 - p, shape, loc=loc, scale=scale))
+            if math.isfinite(lam):
+                return lam, "gev"
+        except (RuntimeError, ValueError, FloatingPointError):
+            pass
+    loc, scale = stats.gumbel_r.fit(maxima)
+    return float(stats.gumbel_r.ppf(1.0 - p, loc=loc, scale=scale)), "gumbel"
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """A calibrated threshold: lambda, the number of calibration trials it rests on, how it was
+    reached (an index of CALIBRATION_METHODS) and the per-trial probability p it targets."""
+
+    threshold: float
+    n_calibration: int
+    method_code: int
+    probability: float
+
+
+def threshold_at_rate(maxima, target_fa_per_h: float, monitored_h: float,
+                      tail: str) -> Threshold:
+    """lambda at ``target_fa_per_h`` from the per-trial maxima M_j (NaN: a trial left out) of
+    trials monitored for ``monitored_h`` hours each (see the module doc). ValueError if no
+    maximum is finite."""
+    maxima = np.asarray(maxima, dtype=np.float64)
+    finite = np.isfinite(maxima)
+    if not finite.any():
+        raise ValueError("every calibration trial has a non-finite statistic")
+    p = trial_alarm_probability(target_fa_per_h, monitored_h)
+    lam, method = calibrate_threshold(maxima[finite], p, tail)
+    return Threshold(lam, int(finite.sum()), CALIBRATION_METHODS.index(method), p)
