@@ -38,7 +38,8 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
         rule_name = decision_cfg.get("_target_", "").rsplit(".", 1)[-1]
         if accepted is not None and rule_name not in accepted:
             raise ConfigError("decision", rule_name, f"not usable by {cls.__name__} (one of {', '.join(accepted)})")
-        cfg["decision"] = instantiate(decision_cfg)
+        # `tags` are the registry's data about the rule, not a constructor keyword
+        cfg["decision"] = instantiate({k: v for k, v in decision_cfg.items() if k != "tags"})
     try:
         return instantiate(cfg, _convert_="all")
     except Exception as e:  # noqa: BLE001
