@@ -1,10 +1,10 @@
 """The paper's rule: the moving average of |e| per chamber against the trial's own level.
 
-`ma_core_step` is the rule's one per-sample function: the causal moving means of |e1|, |e2|
-(`windows.moving_mean_step`) and their running sum over the reference window. The batch kernel
-(`_ma_kernel`, parallel over trials) loops over the same moving-mean step per channel; the
-stream (`ma_stream_step`) calls `ma_core_step` and then compares, so both give the same
-float64 numbers. The signed rules reuse the core for their ratio isolation.
+`ma_sample` is the rule's one per-sample function: a channel's causal moving mean
+(`windows.moving_mean_step`) and its running sum over the reference window. The batch kernel
+(`_ma_kernel`, parallel over trials) loops over it per channel; the stream
+(`ma_stream_step`) calls it for |e1| and |e2| (`ma_core_step`) and then compares, so both give
+the same float64 numbers. The signed rules reuse the core for their ratio isolation.
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from methods.decision.windows import (MonitorWindows, moving_mean_step, sample_p
                                           samples_in, trial_blocks)
 
 __all__ = ["ISOLATION_RULES", "MovingAverage", "ma_core_state", "ma_core_step",
-           "ma_stream_step", "moving_average_of_abs", "MC_REF", "MC_REFDONE"]
+           "ma_sample", "ma_stream_step", "moving_average_of_abs", "MC_REF", "MC_REFDONE"]
 
 ISOLATION_RULES = ("default", "paper")
 
@@ -37,28 +37,37 @@ def ma_core_state(n_w: int) -> np.ndarray:
     return s
 
 
+@njit(cache=True, inline="always")
+def ma_sample(buf, i_total, i_slot, full, count, a, i_refsum, in_reference):
+    """The rule's per-sample function, one channel: the causal moving mean of ``a``
+    (`windows.moving_mean_step` on the running total buf[i_total] and the ring slot
+    buf[i_slot]), added to the running reference sum buf[i_refsum] if ``in_reference``."""
+    v = moving_mean_step(buf, i_total, i_slot, full, count, a)
+    if in_reference:
+        buf[i_refsum] += v
+    return v
+
+
 @njit(cache=True)
 def ma_core_step(buf, o, t, r0, r1, a1, a2):
-    """(st1, st2): the causal moving means of a1, a2 over the last n_w samples (state at
-    buf[o:]), and the running reference sum of them over r0 <= t < r1 (the reference level
-    buf[o + MC_REF:o + MC_REF + 2] is set at the first sample with t >= r1: sum / count, NaN if
-    the window held no sample)."""
+    """(st1, st2): `ma_sample` of a1, a2 over the last n_w samples (state at buf[o:]), the
+    reference sums over r0 <= t < r1; the reference level buf[o + MC_REF:o + MC_REF + 2] is
+    set at the first sample with t >= r1 (sum / count, NaN if the window held no sample)."""
     nw = int(buf[o + MC_NW])
     j = int(buf[o + MC_J])
     slot = o + MC_RING + 2 * (j % nw)
     cnt = float(min(j + 1, nw))
-    st1 = moving_mean_step(buf, o + MC_TOT, slot, j >= nw, cnt, a1)
-    st2 = moving_mean_step(buf, o + MC_TOT + 1, slot + 1, j >= nw, cnt, a2)
-    if buf[o + MC_REFDONE] == 0.0:
-        if t >= r0 and t < r1:
-            buf[o + MC_REFSUM] += st1
-            buf[o + MC_REFSUM + 1] += st2
-            buf[o + MC_REFN] += 1.0
-        elif t >= r1:
-            n_ref = buf[o + MC_REFN]
-            buf[o + MC_REF] = buf[o + MC_REFSUM] / n_ref if n_ref > 0 else np.nan
-            buf[o + MC_REF + 1] = buf[o + MC_REFSUM + 1] / n_ref if n_ref > 0 else np.nan
-            buf[o + MC_REFDONE] = 1.0
+    pending = buf[o + MC_REFDONE] == 0.0
+    in_ref = pending and t >= r0 and t < r1
+    st1 = ma_sample(buf, o + MC_TOT, slot, j >= nw, cnt, a1, o + MC_REFSUM, in_ref)
+    st2 = ma_sample(buf, o + MC_TOT + 1, slot + 1, j >= nw, cnt, a2, o + MC_REFSUM + 1, in_ref)
+    if in_ref:
+        buf[o + MC_REFN] += 1.0
+    elif pending and t >= r1:
+        n_ref = buf[o + MC_REFN]
+        buf[o + MC_REF] = buf[o + MC_REFSUM] / n_ref if n_ref > 0 else np.nan
+        buf[o + MC_REF + 1] = buf[o + MC_REFSUM + 1] / n_ref if n_ref > 0 else np.nan
+        buf[o + MC_REFDONE] = 1.0
     buf[o + MC_J] = j + 1
     return st1, st2
 
@@ -66,25 +75,22 @@ def ma_core_step(buf, o, t, r0, r1, a1, a2):
 @njit(parallel=True, cache=True)
 def _ma_kernel(x, n_w, reference, stat, ref):
     """stat (k, n, c) float64: the causal moving means of x (k, n, c) over n_w samples, one
-    `moving_mean_step` per sample and channel; ref (k, c): their mean over the samples where
+    `ma_sample` per sample and channel; ref (k, c): their mean over the samples where
     ``reference (n,)`` is True (a running sum in sample order, NaN if none)."""
     k, n, c = x.shape
     for i in prange(k):
-        s = np.zeros(c + c * n_w)  # totals, then the ring of the last n_w totals
-        acc = np.zeros(c)
+        s = np.zeros(2 * c + c * n_w)  # totals, reference sums, the ring of the last n_w totals
         n_ref = 0
         for j in range(n):
             cnt = float(min(j + 1, n_w))
-            slot = c + (j % n_w) * c
+            slot = 2 * c + (j % n_w) * c
             for ch in range(c):
-                v = moving_mean_step(s, ch, slot + ch, j >= n_w, cnt, float(x[i, j, ch]))
-                stat[i, j, ch] = v
-                if reference[j]:
-                    acc[ch] += v
+                stat[i, j, ch] = ma_sample(s, ch, slot + ch, j >= n_w, cnt, float(x[i, j, ch]),
+                                           c + ch, reference[j])
             if reference[j]:
                 n_ref += 1
         for ch in range(c):
-            ref[i, ch] = acc[ch] / n_ref if n_ref > 0 else np.nan
+            ref[i, ch] = s[c + ch] / n_ref if n_ref > 0 else np.nan
 
 
 def moving_average_of_abs(residual, n_w: int, reference):

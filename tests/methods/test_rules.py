@@ -330,7 +330,8 @@ def ma_case():
 
 
 def test_moving_average_unchanged():
-    """Values computed with MovingAverage before the CUSUM/GLR/chi2 work (issue 9) began."""
+    """Values computed with MovingAverage before the signed-channel rules were added: the
+    context machinery and the rules beside it change none of its numbers."""
     rule, _, x = ma_case()
     assert rule.threshold_ == pytest.approx(1.8665246189080928, rel=1e-12)
     np.testing.assert_allclose(rule.scale_, [10591.758294464107, 10765.997608520509], rtol=1e-12)
@@ -483,3 +484,134 @@ def test_chi2_absolute_level():
     out = rule.apply(*leak("external_1")[:1], T, context=leak("external_1")[1])
     assert out.alarm[0].any() and not out.alarm[0, T < 2.0].any()
     assert (out.reference[:, 4] == 0).all()
+
+
+# ----------------------------------------------------------------- streams: one sample at a time
+def stream_through(rule, res, ctx, i, generator_outputs=None):
+    """Trial i sample by sample through the rule's own stream step: (alarm, isolated, stat)."""
+    state, n_stat = rule.stream_state(DT, -1 if generator_outputs is None else 0)
+    out = np.zeros(0 if generator_outputs is None else 6)
+    buf = np.concatenate([out, state, np.zeros(n_stat)])
+    o, so = out.size, out.size + state.size
+    n = res.shape[1]
+    alarm, iso, stat = np.zeros(n, bool), np.zeros(n, np.int8), np.zeros((n, n_stat))
+    for j in range(n):
+        if generator_outputs is not None:
+            buf[:6] = generator_outputs[j]
+        a, iso[j] = type(rule).stream_step(buf, o, float(T[j]), float(res[i, j, 0]),
+                                           float(res[i, j, 1]), float(ctx["dp_sign"][i, j]),
+                                           float(ctx["nis"][i, j]), so)
+        alarm[j] = a == 1
+        stat[j] = buf[so:]
+    return alarm, iso, stat
+
+
+STREAM_CASES = [("ma", {}), ("ma", {"isolation": "paper"}), ("ma", {"two_sided": False}),
+                ("cusum", {}), ("cusum", {"isolation": "ratio"}), ("glr", {}),
+                ("glr", {"covariance": "per_sample", "isolation": "ratio"}), ("chi2", {}),
+                ("chi2", {"relative": False, "isolation": "ratio"})]
+
+
+@pytest.mark.parametrize("name, kw", STREAM_CASES,
+                         ids=[f"{n}-{'-'.join(map(str, kw.values())) or 'default'}"
+                              for n, kw in STREAM_CASES])
+def test_each_rule_streams_its_apply_bit_for_bit(name, kw):
+    extra = {"window_s": 0.1} if name == "ma" else {}
+    rule = make(name, **extra, **kw)
+    res, ctx = healthy(200, 0)
+    ctx["nis"] = ctx["nis"].astype(np.float32)  # the context's dtype from the filters
+    rule.fit(res.astype(np.float32), T, context=ctx)
+    trials = [leak(kind, seed=s) for s, kind in enumerate(["external_1", "internal", "external_2"])]
+    res = np.concatenate([r for r, _ in trials])
+    ctx = {k: np.concatenate([c[k] for _, c in trials]) for k in ("dp_sign", "nis")}
+    ctx["nis"] = ctx["nis"].astype(np.float32)
+    out = rule.apply(res, T, context=ctx)
+    assert out.alarm.any(axis=1).all()  # every leaking trial alarms: the check is not vacuous
+    mon = T >= rule.reference_window[1]
+    for i in range(3):
+        alarm, iso, stat = stream_through(rule, res, ctx, i)
+        np.testing.assert_array_equal(alarm, out.alarm[i])
+        np.testing.assert_array_equal(iso, out.isolated[i])
+        if name == "ma":  # the moving averages: the same float64 numbers
+            np.testing.assert_array_equal(stat, out.statistic[i])
+        else:  # from the reference end on: combined float64, per-channel float32 as the batch
+            np.testing.assert_array_equal(stat[mon, 4], out.statistic[i, mon, 4])
+            np.testing.assert_array_equal(stat[mon, :4].astype(np.float32),
+                                          out.statistic[i, mon, :4].astype(np.float32))
+
+
+def test_isolation_rules_per_sample_equal_their_array_forms():
+    from methods.decision.isolation import paper_code, ratio_code, signed_code
+
+    d = np.random.default_rng(4).normal(size=(500, 4))
+    d[:50, 1] = d[:50, 0]  # ties
+    np.testing.assert_array_equal([ratio_code(a, b, 3.0) for a, b in d[:, :2]],
+                                  D.isolate_ratio(d, 3.0))
+    np.testing.assert_array_equal([paper_code(a, b, 0.5, -0.2) for a, b in d[:, :2]],
+                                  D.isolate_paper(d, [0.5, -0.2]))
+    np.testing.assert_array_equal([signed_code(-a, -b, -c, e) for a, b, c, e in d],
+                                  D.isolate_signed(d))
+
+
+def test_zscore_rule_batch_and_stream_agree_with_numpy_division():
+    x = np.random.default_rng(5).normal(size=(2, T.size, 3)).astype(np.float32)
+    sd = np.abs(np.random.default_rng(6).normal(size=(2, T.size, 3))).astype(np.float32)
+    x[0, 10] = [0.0, 1.0, -1.0]
+    sd[0, 10] = [0.0, 0.0, 0.0]  # 0/0 -> 0, +-1/0 -> +-inf
+    x[0, 11, 1] = np.nan
+    z, zmax, kind = D.ZScore.scores(x, sd)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = x.astype(np.float64) / sd.astype(np.float64)
+    want = np.where((x == 0) & (sd == 0), 0.0, want)
+    np.testing.assert_array_equal(z, want)
+    np.testing.assert_array_equal(zmax, want.max(axis=-1))
+    np.testing.assert_array_equal(kind, np.argmax(np.where(np.isnan(want), -np.inf, want), -1) + 1)
+    rule = D.ZScore(**SHORT)
+    win = rule.windows(T)
+    rule.calibrate(rule.peaks(zmax, win), win)
+    alarm = rule.alarm(zmax, win)
+    for i in range(2):
+        outputs = np.concatenate([x[i], sd[i]], axis=-1).astype(np.float64)
+        res = np.zeros((2, T.size, 2))
+        ctx = {"dp_sign": np.zeros((2, T.size)), "nis": np.zeros((2, T.size))}
+        a, iso, stat = stream_through(rule, res, ctx, i, generator_outputs=outputs)
+        np.testing.assert_array_equal(a, alarm[i])
+        np.testing.assert_array_equal(iso, np.where(alarm[i], kind[i], -1))
+        np.testing.assert_array_equal(stat[:, :3], z[i])
+        np.testing.assert_array_equal(stat[:, 3], zmax[i])
+
+
+def test_score_rule_takes_only_the_calibration_keys_of_a_decision_group():
+    cfg = {"_target_": "methods.decision.GLR", "window_s": 2.0, "grid_s": 0.1, "warmup_s": 1.0,
+           "reference_s": [1.0, 3.0], "target_fa_per_h": 2.0, "hold_s": 0.2, "tail": "gev",
+           "tags": {"needs": ["dp_sign"]}}
+    rule = D.ScoreThreshold.from_config(cfg)
+    assert rule.get_params() == {"warmup_s": 1.0, "reference_s": [1.0, 3.0],
+                                 "target_fa_per_h": 2.0, "hold_s": 0.2, "tail": "gev"}
+    with pytest.raises(ConfigError) as err:
+        D.ScoreThreshold.from_config({"target_fa_per_h": -1.0})
+    assert err.value.key == "target_fa_per_h"
+
+
+def test_score_rule_calibrates_as_every_rule():
+    """The same held maxima give the same threshold through ScoreThreshold as through a rule."""
+    rule = fitted("cusum")
+    res, ctx = healthy(400, 0)
+    comb = rule.statistic(res, T, context=ctx)[:, :, 4]
+    score = D.ScoreThreshold(**SHORT, target_fa_per_h=rule.target_fa_per_h)
+    win = score.windows(T)
+    score.calibrate(score.peaks(comb, win, np.isfinite(comb[:, win.monitored]).all(axis=1)), win)
+    assert score.threshold_ == rule.threshold_ and score.n_calibration_ == rule.n_calibration_
+    assert score.calibration_method_ == rule.calibration_method_
+
+
+def test_decision_yaml_tags_name_each_rules_needs():
+    import yaml
+    from pathlib import Path
+
+    conf = Path(__file__).resolve().parents[2] / "conf" / "decision"
+    names = sorted(p.stem for p in conf.glob("*.yaml"))
+    assert names == sorted(D.RULES)
+    for name in names:
+        tags = yaml.safe_load((conf / f"{name}.yaml").read_text())["tags"]
+        assert tuple(tags["needs"]) == D.RULES[name].needs
