@@ -24,7 +24,7 @@ FIT_VERSION = "1"
 
 def build_detector(method_cfg: dict, decision_cfg: dict | None):
     """Instantiate `conf/method/<name>.yaml` (its `_target_`), handing it the decision rule of
-    the `decision` group when its class takes one."""
+    the `decision` group when its class takes one (`decision_rule`)."""
     method_cfg = dict(method_cfg)
     target = method_cfg.get("_target_")
     try:
@@ -34,12 +34,7 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
     params = inspect.signature(cls.__init__).parameters
     cfg = {k: v for k, v in method_cfg.items() if k not in ("training", "tags")}
     if "decision" in params and decision_cfg is not None:
-        accepted = getattr(cls, "decision_rules", None)
-        rule_name = decision_cfg.get("_target_", "").rsplit(".", 1)[-1]
-        if accepted is not None and rule_name not in accepted:
-            raise ConfigError("decision", rule_name, f"not usable by {cls.__name__} (one of {', '.join(accepted)})")
-        # `tags` are the registry's data about the rule, not a constructor keyword
-        cfg["decision"] = instantiate({k: v for k, v in decision_cfg.items() if k != "tags"})
+        cfg["decision"] = decision_rule(cls, decision_cfg)
     try:
         return instantiate(cfg, _convert_="all")
     except Exception as e:  # noqa: BLE001
@@ -47,6 +42,27 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
         if isinstance(cause, ConfigError):
             raise cause from None
         raise ConfigError("method", method_cfg.get("name", target), str(cause).splitlines()[0]) from None
+
+
+def decision_rule(cls, decision_cfg: dict):
+    """The rule a detector class takes from the `decision` group: the group's rule, or, for a
+    class that calibrates its own score (its ``score_rule``), that rule built from the group's
+    calibration keys. A rule names a bad keyword by itself (``window_s``); here it becomes
+    ``decision.window_s``, the key the user sets."""
+    cfg = {k: v for k, v in decision_cfg.items() if k != "tags"}  # registry data, not keywords
+    score_rule = getattr(cls, "score_rule", None)
+    rule_name = cfg.get("_target_", "").rsplit(".", 1)[-1]
+    accepted = getattr(cls, "decision_rules", None)
+    if score_rule is None and accepted is not None and rule_name not in accepted:
+        raise ConfigError("decision", rule_name, f"not usable by {cls.__name__} (one of {', '.join(accepted)})")
+    try:
+        return score_rule.from_config(cfg) if score_rule is not None else instantiate(cfg)
+    except Exception as e:  # noqa: BLE001
+        cause = e.__cause__ if e.__cause__ is not None else e
+        if isinstance(cause, ConfigError):
+            key = cause.key if "." in cause.key or cause.key == "decision" else f"decision.{cause.key}"
+            raise ConfigError(key, cause.value, cause.why) from None
+        raise
 
 
 NOT_KEYED = ("verbose", "progress")  # presentation only: never changes a fit
@@ -70,7 +86,7 @@ def _fit_key(job, detector) -> str:
     h.update(_code_digest().encode())
     method = {k: v for k, v in job.method.items() if k not in NOT_KEYED}
     # job.method holds a supervised method's `training:` keys, so they key its fit too
-    h.update(json.dumps({"method": method, "decision": job.decision if takes_decision(detector) else None},
+    h.update(json.dumps({"method": method, "decision": decision_key(job, detector)},
                         sort_keys=True, default=repr).encode())
     h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
     if detector.supervised:
@@ -81,7 +97,20 @@ def _fit_key(job, detector) -> str:
 
 
 def takes_decision(detector) -> bool:
-    return "decision" in inspect.signature(type(detector).__init__).parameters
+    """True for a detector that takes a rule of the `decision` group (a residual method);
+    False for one that calibrates its own score (``score_rule``) or takes no rule."""
+    return ("decision" in inspect.signature(type(detector).__init__).parameters
+            and getattr(type(detector), "score_rule", None) is None)
+
+
+def decision_key(job, detector):
+    """What of the decision config a fit depends on: the whole group for a detector that takes
+    its rule, the calibration keywords of a score rule, nothing otherwise."""
+    if takes_decision(detector):
+        return job.decision
+    if getattr(type(detector), "score_rule", None) is not None:
+        return detector.decision.get_params()
+    return None
 
 
 def _save_state(path: Path, state: dict) -> None:

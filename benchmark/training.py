@@ -97,10 +97,10 @@ def training_config(job) -> dict:
     onset = _pair("method.training.onset_range_s", cfg["onset_range_s"],
                   lambda lo, hi: lo >= 0 and hi < duration,
                   f"must satisfy 0 <= lo <= hi < scenario.duration_s={duration:g}")
-    ref = method.get("reference_s")
+    ref = (job.decision or {}).get("reference_s")  # the window its score rule takes
     if ref is not None and onset[0] < float(ref[1]):
         raise ConfigError("method.training.onset_range_s", list(cfg["onset_range_s"]),
-                          f"must start at or after the end of method.reference_s={list(ref)}")
+                          f"must start at or after the end of decision.reference_s={list(ref)}")
     return {"trials": cfg["trials"], "validation_trials": cfg["validation_trials"],
             "coefficient_range": coef, "onset_range_s": onset}
 

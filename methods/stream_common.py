@@ -13,7 +13,6 @@ import math
 
 from numba import njit
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator of the stream modules)
 
 __all__ = ["ST_OK", "ST_DIVERGED", "ST_ERROR", "STATUS", "first_measurement"]
 

@@ -1,149 +1,135 @@
-"""On-line monitoring: a fitted residual detector's streaming form.
+"""On-line monitoring: a fitted detector's streaming form, its generator's step composed with
+its rule's step.
 
-    stream = start(detector)      # any fitted ResidualDetector, with any rule it supports,
-                                  # or the leak-augmented EKF (ekf_aug)
+    stream = start(detector)      # any fitted detector whose class streams
     alarm, isolated, statistic = stream.step(t_s, u_v, x_m, p1_pa, p2_pa)
 
-A stream composes two per-sample steps on one constant state:
+A stream composes two per-sample steps on one constant state, both numba functions:
 
-1. the residual generator's (its class's ``stream_step`` on the state its ``stream_state``
-   packs, e.g. `methods.ekf.stream`): the measured sample (SI: s, V, m, Pa, Pa) -> its status
-   (`methods.stream_common`) and the chamber residuals e1, e2 (Pa), plus the NIS if the rule
-   needs it;
-2. the decision rule's (`methods.stream_rules`): (t, e1, e2, sgn, nis) -> (alarm, isolated
-   code) and its statistic, with sgn = sign(p1 - p2) of the measured pressures (the
-   ``dp_sign`` context of `methods.base.ResidualDetector`).
+1. the generator's, the detector class's ``stream_step`` on the state its ``stream_state``
+   packs: the measured sample (SI: s, V, m, Pa, Pa) -> its status (`methods.stream_common`)
+   and the chamber residuals e1, e2 (Pa), plus the NIS if the rule needs it;
+2. the rule's, ``stream_step`` of the class of the fitted rule ``detector.decision_``
+   (`methods.decision.base`): (t, e1, e2, sgn, nis) -> (alarm, isolated code) and its
+   statistic, with sgn = sign(p1 - p2) of the measured pressures (the ``dp_sign`` context of
+   `methods.base.ResidualDetector`). A rule on the generator's own outputs (the leak-augmented
+   EKF's z-scores) reads them at the index the class names by ``stream_output_offset``.
 
-Both replicate the batch arithmetic in its order (the filters share their per-sample function
-with the batch kernels), so alarms and isolated kinds are bit-identical to `detector.run` on
-the same trial (tests/methods/test_streaming.py) while the generator stays ok. `run` clears
-every alarm of a trial whose generator later diverges (or gives a non-finite residual), which a
-stream cannot know in advance: a stream reports ``status`` 'diverged' (or 'error') from the
-sample it happens on, raises no alarm from that sample on, and stops the generator.
+`composed_step` builds, once per process and per (generator step, rule step) pair, the numba
+function of one sample calling both (the callees load from their own numba caches; the
+composition itself compiles in a fraction of a second). Both replicate the batch arithmetic in
+its order (each shares its per-sample function with its batch kernel), so alarms and isolated
+kinds are bit-identical to `detector.run` on the same trial while the generator stays ok.
+`run` clears every alarm of a trial whose generator later diverges (or gives a non-finite
+residual), which a stream cannot know in advance: a stream reports ``status`` 'diverged' (or
+'error') from the sample it happens on, raises no alarm from that sample on, and stops the
+generator.
 
-The whole state (a header, the generator's state, the rule's) is one float64 array handed to
-one numba function per sample (a numba call's cost grows with its number of arguments). Its
-size is fixed at `start` (rings of the rule's windows and a buffer of the samples up to the
-reference end, see `methods.stream_rules`), so memory does not grow with the stream, and the
-cost per sample is constant (plus a one-off pass over the buffer at the reference end).
+The whole state (a header, the generator's state, the rule's, the statistic) is one float64
+array, its size fixed at `start` (rings of the rule's windows and a buffer of the samples up to
+the reference end), so memory does not grow with the stream and the cost per sample is
+constant (plus a one-off pass over the buffer at the reference end).
 
 `step` returns ``alarm`` (bool, the raw alarm: the metrics count one that holds ``hold_s``),
 ``isolated`` (int, -1 or a label code of `datasets.faults.KINDS`) and ``statistic``, a tuple of
-the rule's statistic at the sample (`methods.stream_rules`: the moving averages of |e1|, |e2|
-in Pa for ``decision=ma``; the four channel statistics and the combined alarm statistic for
-cusum, glr, chi2; z_el1, z_el2, z_i and their max for the leak-augmented EKF, ekf_aug, which is
-its own rule and streams the same way: `methods.ekf_aug.kernel.ekf_aug_sample` is the one step
-of its batch kernel too). Samples must come at the calibration's period: a gap or another rate
-raises ValueError.
+the rule's statistic at the sample (its ``stream_state`` says how many). Samples must come at
+the calibration's period: a gap or another rate raises ValueError.
 """
 from __future__ import annotations
 
-import numpy as np
-from numba import njit, types
+import functools
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator)
-from methods import stream_rules as SR
-from methods.arx.stream import arx_step
-from methods.base import ResidualDetector
-from methods.ekf.stream import ekf_step
-from methods.ekf_aug.stream import ekf_aug_step
-from methods.linear_kf.stream import lkf_step
-from methods.observer.stream import observer_step
+import numpy as np
+from numba import njit
+
+from methods.decision.base import STREAM_BUFFER_FULL
 from methods.stream_common import ST_OK, STATUS
 
-__all__ = ["Stream", "start"]
+__all__ = ["Stream", "composed_step", "start"]
 
-# The generator steps `_step` can call, by their index here (an integer code held in the
-# state): the numba step is compiled once, ahead of any detector, so it names them statically.
-GENERATOR_STEPS = (ekf_step, lkf_step, arx_step, observer_step, ekf_aug_step)
-G_EKF, G_LKF, G_ARX, G_OBSERVER, G_EKF_AUG = range(len(GENERATOR_STEPS))
-
-# Header of the state array.
-(H_J, H_T0, H_DT, H_HALF, H_GCODE, H_RCODE, H_GOFF, H_ROFF, H_STATUS, H_NSTAT,
- H_STAT) = range(11)
-H_SIZE = H_STAT + 5
-ERR_GRID = -2
+# Header of the state array: sample count, first time, period, half period (the grid
+# tolerance), generator status, offsets of the rule's state and of the statistic, its length
+H_J, H_T0, H_DT, H_HALF, H_STATUS, H_ROFF, H_SO, H_NSTAT = range(8)
+H_SIZE = 8
+ERR_GRID = -2  # a sample off the sample grid
 
 
-@njit(types.UniTuple(types.int64, 2)(types.float64[::1], types.float64, types.float64,
-                                     types.float64, types.float64, types.float64), cache=True)
-def _step(buf, t, u, x, p1, p2):
-    """One sample of the stream on its state ``buf``: returns (alarm 0/1, isolated code), or
-    (0, ERR_GRID) for a sample off the sample grid, (0, stream_rules.ERR_BUFFER) if the
-    stream began too early for its reference buffer."""
-    j = int(buf[H_J])
-    if j == 0:
-        buf[H_T0] = t
-    elif abs((t - buf[H_T0]) - j * buf[H_DT]) > buf[H_HALF]:
-        return 0, ERR_GRID
-    # ---- the residual generator ----
-    st = int(buf[H_STATUS])
-    nan = np.nan
-    e1 = nan
-    e2 = nan
-    nis = nan
-    if st == ST_OK:
-        g = int(buf[H_GOFF])
-        code = int(buf[H_GCODE])
-        if code == G_EKF:
-            st, e1, e2, nis = ekf_step(buf, g, j, u, x, p1, p2)
-        elif code == G_LKF:
-            st, e1, e2, nis = lkf_step(buf, g, j, u, x, p1, p2)
-        elif code == G_ARX:
-            st, e1, e2, nis = arx_step(buf, g, j, u, x, p1, p2)
-        elif code == G_OBSERVER:
-            st, e1, e2, nis = observer_step(buf, g, j, u, x, p1, p2)
-        else:
-            st, e1, e2, nis = ekf_aug_step(buf, g, j, u, x, p1, p2)
-        buf[H_STATUS] = st
-    dp = p1 - p2
-    sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
-    # ---- the decision rule ----
-    r = int(buf[H_ROFF])
-    rcode = int(buf[H_RCODE])
-    if rcode == SR.R_MA:
-        alarm, iso = SR.ma_step(buf, r, t, e1, e2, H_STAT)
-    elif rcode == SR.R_ZSCORE:
-        alarm, iso = SR.zscore_step(buf, r, t, H_STAT)
-    else:
-        alarm, iso = SR.signed_step(buf, r, t, e1, e2, sgn, nis, H_STAT)
-        if iso == SR.ERR_BUFFER:
+@functools.lru_cache(maxsize=None)
+def composed_step(generator_step, rule_step):
+    """The numba function ``(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)`` of one
+    stream sample: the generator's step on its state at buf[H_SIZE:] while its status is ok,
+    then the rule's on its state at buf[buf[H_ROFF]:]; (0, ERR_GRID) for a sample off the grid
+    started at the first sample, (0, code) for a rule's error code (< -1)."""
+
+    @njit
+    def step(buf, t, u, x, p1, p2):
+        j = int(buf[H_J])
+        if j == 0:
+            buf[H_T0] = t
+        elif abs((t - buf[H_T0]) - j * buf[H_DT]) > buf[H_HALF]:
+            return 0, ERR_GRID
+        st = int(buf[H_STATUS])
+        e1 = np.nan
+        e2 = np.nan
+        nis = np.nan
+        if st == ST_OK:
+            st, e1, e2, nis = generator_step(buf, H_SIZE, j, u, x, p1, p2)
+            buf[H_STATUS] = st
+        dp = p1 - p2
+        sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
+        alarm, iso = rule_step(buf, int(buf[H_ROFF]), t, e1, e2, sgn, nis, int(buf[H_SO]))
+        if iso < -1:
             return 0, iso
-    buf[H_J] = j + 1
-    if st != ST_OK:
-        return 0, -1
-    return (1 if alarm else 0), iso
+        buf[H_J] = j + 1
+        if st != ST_OK:
+            return 0, -1
+        return alarm, iso
+
+    return step
+
+
+def _stream_steps(detector):
+    """(generator step, fitted rule, rule step) of a detector; NotImplementedError naming a
+    detector (or rule) whose class has no stream step, RuntimeError for an unfitted one."""
+    cls = type(detector)
+    name = getattr(detector, "name", cls.__name__)
+    gen_step = getattr(cls, "stream_step", None)
+    if gen_step is None:
+        raise NotImplementedError(f"no streaming form for {name}: {cls.__name__} has no "
+                                  f"stream_step")
+    rule = getattr(detector, "decision_", None)
+    if rule is None:
+        raise RuntimeError(f"start() needs a fitted detector ({name} is not fitted)")
+    rule_step = getattr(type(rule), "stream_step", None)
+    if rule_step is None:
+        raise NotImplementedError(f"no streaming form for {name}'s decision rule "
+                                  f"{type(rule).__name__}")
+    return gen_step, rule, rule_step
 
 
 class Stream:
-    """The streaming form of a fitted residual detector (see the module doc)."""
+    """The streaming form of a fitted detector (see the module doc)."""
 
     def __init__(self, detector):
-        gcode = _generator_code(detector)
-        if not isinstance(detector, ResidualDetector):  # a scorer: its own rule, on its outputs
-            rule = detector
-            dt = float(detector.dt_s_)
-            gstate = detector.stream_state(dt)
-            rcode, n_stat = SR.R_ZSCORE, 4
-            rstate = SR.zscore_state(detector, H_SIZE + type(detector).stream_output_offset)
-        else:
-            rule = detector.decision_
-            dt = float(rule.dt_s_)
-            needs = tuple(getattr(rule, "needs", ()))
-            gstate = detector.stream_state(dt, needs)
-            rcode, rstate, n_stat = SR.rule_stream_state(rule, dt)
+        gen_step, rule, rule_step = _stream_steps(detector)
+        dt = float(rule.dt_s_)
+        gstate = np.asarray(detector.stream_state(dt, tuple(rule.needs)), dtype=np.float64)
+        out = getattr(type(detector), "stream_output_offset", None)
+        rstate, n_stat = rule.stream_state(dt, -1 if out is None else H_SIZE + int(out))
         head = np.zeros(H_SIZE)
         head[H_DT] = dt
         head[H_HALF] = 0.5 * dt
-        head[H_GCODE], head[H_RCODE] = gcode, rcode
-        head[H_GOFF] = H_SIZE
+        head[H_STATUS] = ST_OK
         head[H_ROFF] = H_SIZE + gstate.size
+        head[H_SO] = H_SIZE + gstate.size + rstate.size
         head[H_NSTAT] = n_stat
-        self.buf = np.ascontiguousarray(np.concatenate([head, gstate, rstate]))
+        self.buf = np.ascontiguousarray(np.concatenate([head, gstate, rstate, np.zeros(n_stat)]))
         self.dt_s = dt
-        self.n_statistic = n_stat
+        self.n_statistic = int(n_stat)
         self.method = getattr(detector, "name", type(detector).__name__)
         self.rule = getattr(rule, "name", type(rule).__name__)
+        self._step = composed_step(gen_step, rule_step)
+        self._so = int(head[H_SO])
 
     @property
     def n_samples(self) -> int:
@@ -160,47 +146,25 @@ class Stream:
     def step(self, t_s, u_v, x_m, p1_pa, p2_pa):
         """(alarm, isolated, statistic) after the sample at t_s (s) with input u_v (V),
         position x_m (m) and pressures p1_pa, p2_pa (Pa)."""
-        alarm, iso = _step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
+        alarm, iso = self._step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
         if iso < -1:
             self._raise(iso, t_s)
-        b = self.buf
-        if self.n_statistic == 2:
-            return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1])
-        if self.n_statistic == 4:
-            return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1], b[H_STAT + 2], b[H_STAT + 3])
-        return alarm == 1, iso, (b[H_STAT], b[H_STAT + 1], b[H_STAT + 2], b[H_STAT + 3],
-                                 b[H_STAT + 4])
+        so = self._so
+        return alarm == 1, iso, tuple(self.buf[so:so + self.n_statistic].tolist())
 
     def _raise(self, code, t_s):
         j = self.n_samples
         if code == ERR_GRID:
             raise ValueError(f"sample {j} at t = {t_s} s is off the {self.dt_s:g} s grid "
                              f"started at {self.buf[H_T0]} s (a gap or another sample rate)")
-        raise ValueError(f"sample {j} at t = {t_s} s: the stream began before t = 0 s, earlier "
-                         f"than its buffer up to the reference end holds")
-
-
-def _generator_code(detector) -> int:
-    """The index in GENERATOR_STEPS of the detector class's ``stream_step``."""
-    step = getattr(type(detector), "stream_step", None)
-    for code, known in enumerate(GENERATOR_STEPS):
-        if step is known:
-            return code
-    raise NotImplementedError(f"no streaming generator for {type(detector).__name__}")
+        if code == STREAM_BUFFER_FULL:
+            raise ValueError(f"sample {j} at t = {t_s} s: the stream began before t = 0 s, "
+                             f"earlier than its buffer up to the reference end holds")
+        raise ValueError(f"sample {j} at t = {t_s} s: stream error {code}")
 
 
 def start(detector) -> Stream:
-    """The streaming form of a fitted detector whose class streams (``stream_step`` and
-    ``stream_state``): a residual method (`methods.base.ResidualDetector`: ekf, ekf_paper,
-    linear_kf, arx, observer) with its decision rule (ma, cusum, glr, chi2), or the
-    leak-augmented EKF (`methods.ekf_aug.EKFAugDetector`, its own rule). NotImplementedError
-    for a detector without one (mlp)."""
-    if getattr(type(detector), "stream_step", None) is None:
-        kind = "a residual method" if isinstance(detector, ResidualDetector) else \
-            "not a residual method"
-        raise NotImplementedError(f"no streaming form for {type(detector).__name__} ({kind} "
-                                  f"without a stream_step)")
-    fitted = "decision_" if isinstance(detector, ResidualDetector) else "threshold_"
-    if not hasattr(detector, fitted):
-        raise RuntimeError("start() needs a fitted detector")
+    """The streaming form of a fitted detector: its class's ``stream_step`` composed with its
+    fitted rule's (see the module doc). NotImplementedError for a detector whose class has no
+    stream step; RuntimeError for an unfitted one."""
     return Stream(detector)

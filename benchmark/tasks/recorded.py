@@ -47,14 +47,14 @@ def _files_digest(paths) -> str:
 
 def fitted_on_recordings(job, cache):
     """(detector, fit_s, from_cache, state_path) fitted on `job.calibration_data`."""
-    from benchmark.fitted import _code_digest, _save_state, build_detector, load_state, takes_decision
+    from benchmark.fitted import _code_digest, _save_state, build_detector, decision_key, load_state
 
     detector = build_detector(job.method, job.decision)
     h = hashlib.sha256()
     h.update(b"recorded-1")
     h.update(_code_digest().encode())
     h.update(json.dumps({"method": job.method, "plant": job.plant.to_dict(),
-                         "decision": job.decision if takes_decision(detector) else None},
+                         "decision": decision_key(job, detector)},
                         sort_keys=True, default=repr).encode())
     h.update(_files_digest(job.calibration_data).encode())
     path = cache.root / "detectors" / f"recorded-{h.hexdigest()}.npz"

@@ -3,8 +3,9 @@
 # three measurements (methods/ekf_aug/). It is its own decision rule:
 # it alarms when a coefficient's z-score k_hat / sqrt(P) passes a threshold calibrated on the
 # healthy calibration trials to decision.target_fa_per_h, and isolates by which coefficient it is.
-# It takes no `decision` rule; the decision group's warm-up, reference window and target rate
-# keep its monitored time and false-alarm rate the same as the residual methods'.
+# Its rule is the z-score rule (methods.decision.ZScore) built from the decision group's
+# calibration keys (warmup_s, reference_s, target_fa_per_h, hold_s, tail), whichever rule the
+# group names, so its monitored time and false-alarm rate are the residual methods'.
 _target_: methods.ekf_aug.EKFAugDetector
 name: ekf_aug
 tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
@@ -24,8 +25,3 @@ leak_x0: [0.0, 0.0, 0.0]           # their initial values (1e-12 m^3/(s Pa)): no
 v0_mps: 1.0e-3
 dp_floor_pa: 1.0e+4
 end_stops: true
-warmup_s: ${decision.warmup_s}         # no alarm before max(warmup_s, reference end)
-reference_s: ${decision.reference_s}   # only sets the monitored time (the filter has no reference)
-target_fa_per_h: ${decision.target_fa_per_h}
-hold_s: ${metrics.hold_s}
-tail: gumbel                           # calibrate_threshold's tail (gumbel: conservative; gev)

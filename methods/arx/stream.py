@@ -13,7 +13,6 @@ import math
 import numpy as np
 from numba import njit
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator of the stream modules)
 from methods.arx.identify import MM, MPA
 from methods.arx.kernel import arx_one_step
 from methods.stream_common import ST_ERROR, ST_OK

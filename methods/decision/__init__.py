@@ -22,8 +22,7 @@ Each rule's batch kernel and its stream step (``stream_step``, see `base`) loop 
 per-sample function in the rule's module. `RULES` maps the ``decision`` config group's names to
 the rule classes.
 """
-from methods.decision.base import (CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule,
-                                       check_number)
+from methods.decision.base import CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule
 from methods.decision.calibration import (CALIBRATION_METHODS, MIN_EXCEEDANCES, TAILS,
                                               Threshold, calibrate_threshold, held_minimum,
                                               held_peak, threshold_at_rate,
@@ -45,12 +44,11 @@ __all__ = ["CALIBRATION_METHODS", "CONTEXT", "Chi2", "Cusum", "DecisionOutput", 
            "EXTERNAL_1", "EXTERNAL_2", "GLR", "HEALTHY", "INTERNAL", "ISOLATION_RULES",
            "MIN_EXCEEDANCES", "MonitorWindows", "MovingAverage", "NO_DECISION", "RULES",
            "SIGNED_CHANNELS", "SIGNED_ISOLATION_RULES", "STREAM_BUFFER_FULL", "ScoreThreshold",
-           "SignedRule", "TAILS", "Threshold", "ZScore", "calibrate_threshold", "check_number",
+           "SignedRule", "TAILS", "Threshold", "ZScore", "calibrate_threshold",
            "cusum_statistic", "glr_matrices", "glr_statistic", "held_minimum", "held_peak",
            "isolate_paper", "isolate_ratio", "isolate_signed", "monitor_windows",
            "moving_average", "reference_level", "reference_normalise", "sample_period",
            "samples_in", "signed_channels", "signed_evidence", "threshold_at_rate",
            "trial_alarm_probability"]
 
-_number = check_number  # transitional: the methods that calibrate their own score still use it
 RULES = {cls.name: cls for cls in (MovingAverage, Cusum, GLR, Chi2)}

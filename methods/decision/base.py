@@ -18,15 +18,15 @@ from __future__ import annotations
 import inspect
 import math
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 
 from datasets.errors import ConfigError
+from methods.checks import check_number
 from methods.decision.calibration import CALIBRATION_METHODS, TAILS, threshold_at_rate
 from methods.decision.windows import MonitorWindows, monitor_windows
 
-__all__ = ["CONTEXT", "DecisionOutput", "DecisionRule", "STREAM_BUFFER_FULL", "check_number"]
+__all__ = ["CONTEXT", "DecisionOutput", "DecisionRule", "STREAM_BUFFER_FULL"]
 
 # Context keys a rule may need (`DecisionRule.needs`), each a (k, n) array over the trials:
 CONTEXT = {
@@ -35,17 +35,6 @@ CONTEXT = {
            "covariance S, per sample",
 }
 STREAM_BUFFER_FULL = -3  # a stream's isolated code: it began too early for its reference buffer
-
-
-def check_number(key, value, why, ok) -> float:
-    """float(value) if it is a real, finite number satisfying ``ok``; `ConfigError` (a
-    ValueError) naming ``key`` otherwise."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)):
-        raise ConfigError(key, value, "must be a number")
-    value = float(value)
-    if not math.isfinite(value) or not ok(value):
-        raise ConfigError(key, value, why)
-    return value
 
 
 @dataclass
@@ -157,7 +146,7 @@ class DecisionRule:
         """'empirical', 'gumbel' or 'gev': how `fit` reached the target (`calibrate_threshold`)."""
         return CALIBRATION_METHODS[int(self.calibration_method_code_)]
 
-    def _check_fitted(self, dt_s: float) -> None:
+    def check_period(self, dt_s: float) -> None:
         """RuntimeError before `fit`; ValueError if dt_s is not the calibration's period."""
         if not hasattr(self, "threshold_"):
             raise RuntimeError(f"{type(self).__name__}: apply or stream before fit")

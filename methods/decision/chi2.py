@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from datasets.errors import ConfigError
-from methods.decision.base import check_number
+from methods.checks import check_number
 from methods.decision.isolation import signed_code
 from methods.decision.signed import (SG_J, SG_R0, SG_R1, SG_SPEC, SIGNED_READY,
                                          SIGNED_REFERENCE_DONE, SignedRule, signed_stream_begin,
@@ -217,7 +217,7 @@ class Chi2(SignedRule):
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, 5) of `chi2_stream_step` at period dt_s."""
-        self._check_fitted(dt_s)
+        self.check_period(dt_s)
         nw = samples_in(self.window_s, dt_s)
         n_mean = samples_in(self.mean_window_s, dt_s)
         head = np.zeros(CH_RING)

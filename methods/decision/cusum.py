@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from methods.decision.base import check_number
+from methods.checks import check_number
 from methods.decision.isolation import signed_code
 from methods.decision.signed import (SG_IMON, SG_J, SG_SPEC, SIGNED_READY,
                                          SIGNED_REFERENCE_DONE, SignedRule, signed_stream_begin,
@@ -156,7 +156,7 @@ class Cusum(SignedRule):
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, 5) of `cusum_stream_step` at period dt_s."""
-        self._check_fitted(dt_s)
+        self.check_period(dt_s)
         spec = np.zeros(CU_SIZE)
         spec[CU_DRIFT] = float(self.drift)
         return signed_stream_state(self, dt_s, spec), 5

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from datasets.errors import ConfigError
-from methods.decision.base import check_number
+from methods.checks import check_number
 from methods.decision.isolation import signed_code
 from methods.decision.signed import (SG_IMON, SG_J, SG_SPEC, SIGNED_READY,
                                          SIGNED_REFERENCE_DONE, SignedRule, signed_stream_begin,
@@ -366,7 +366,7 @@ class GLR(SignedRule):
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, 5) of `glr_stream_step` at period dt_s."""
-        self._check_fitted(dt_s)
+        self.check_period(dt_s)
         self._check_lengths(dt_s)
         lengths = np.asarray(self.lengths_, dtype=np.int64)
         nl = lengths.size

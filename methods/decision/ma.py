@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit, prange
 
 from datasets.errors import ConfigError
-from methods.decision.base import DecisionOutput, DecisionRule, check_number
+from methods.checks import check_number
+from methods.decision.base import DecisionOutput, DecisionRule
 from methods.decision.calibration import held_peak
 from methods.decision.isolation import (NO_DECISION, isolate_paper, isolate_ratio, paper_code,
                                             ratio_code)
@@ -287,7 +288,7 @@ class MovingAverage(DecisionRule):
         """
         residual = self._check(residual, t_s)
         win = self.windows(t_s)
-        self._check_fitted(win.dt_s)
+        self.check_period(win.dt_s)
         k, n, c = residual.shape
         out_dtype = np.result_type(residual.dtype, np.float32)
         statistic = np.empty((k, n, c), dtype=out_dtype)
@@ -317,7 +318,7 @@ class MovingAverage(DecisionRule):
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, 2) of `ma_stream_step` at period dt_s: statistic = the two chambers' moving
         averages of |e| (Pa)."""
-        self._check_fitted(dt_s)
+        self.check_period(dt_s)
         head = np.zeros(MA_CORE)
         head[MA_LAM] = float(self.threshold_)
         head[MA_SCALE:MA_SCALE + 2] = np.asarray(self.scale_, np.float64)[:2]

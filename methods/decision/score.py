@@ -176,7 +176,7 @@ class ZScore(ScoreThreshold):
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, 4) of `zscore_stream_step` at period dt_s, reading three estimates and their
         standard deviations at buf[generator_output:generator_output + 6]."""
-        self._check_fitted(dt_s)
+        self.check_period(dt_s)
         if generator_output < 0:
             raise ValueError("ZScore's stream reads its estimates from the generator's outputs: "
                              "generator_output must be their index in the stream's state")

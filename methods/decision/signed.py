@@ -30,8 +30,8 @@ import numpy as np
 from numba import njit, prange
 
 from datasets.errors import ConfigError
-from methods.decision.base import (CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule,
-                                       check_number)
+from methods.checks import check_number
+from methods.decision.base import CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule
 from methods.decision.calibration import held_peak
 from methods.decision.isolation import NO_DECISION, isolate_ratio, ratio_code, signed_evidence
 from methods.decision.ma import MC_REF, ma_core_state, ma_core_step
@@ -421,7 +421,7 @@ class SignedRule(DecisionRule):
             raise RuntimeError(f"{type(self).__name__}.apply before fit")
         residual, context = self._check(residual, t_s, context)
         win = self.windows(t_s)
-        self._check_fitted(win.dt_s)
+        self.check_period(win.dt_s)
         k, n, _ = residual.shape
         out_dtype = np.result_type(residual.dtype, np.float32)
         statistic = np.empty((k, n, 5), dtype=out_dtype)

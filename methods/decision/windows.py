@@ -78,20 +78,19 @@ class MonitorWindows:
         return int(np.argmax(self.monitored))
 
 
-def monitor_windows(t_s, reference_s, warmup_s: float, hold_s: float,
-                    key: str | None = None) -> MonitorWindows:
+def monitor_windows(t_s, reference_s, warmup_s: float, hold_s: float) -> MonitorWindows:
     """The reference and monitored windows of trials sampled at ``t_s`` (s).
 
-    Raises `ConfigError` (``reference_s``, or ``{key}.reference_s``; a ValueError) when the
-    reference window holds no sample, and `ConfigError` (``scenario.duration_s``) when the
-    trial is shorter than t_monitor + hold_s, so that no alarm could ever be counted.
+    Raises `ConfigError` (``reference_s``, a ValueError) when the reference window holds no
+    sample, and `ConfigError` (``scenario.duration_s``) when the trial is shorter than
+    t_monitor + hold_s, so that no alarm could ever be counted.
     """
     t_s = np.asarray(t_s, dtype=np.float64)
     dt = sample_period(t_s)
     r0, r1 = (float(v) for v in reference_s)
     reference = (t_s >= r0) & (t_s < r1)
     if not reference.any():
-        raise ConfigError(f"{key}.reference_s" if key else "reference_s", [r0, r1],
+        raise ConfigError("reference_s", [r0, r1],
                           f"holds no sample of the trial ({t_s[0]:g} to {t_s[-1]:g} s)")
     t_mon = max(float(warmup_s), r1)
     monitored = t_s >= t_mon

@@ -8,20 +8,22 @@ q_el2 = k_el2 (p2 - pe), q_i = k_i (p1 - p2) in its pressure equations, estimate
 the same three measurements. It is its own decision rule: it alarms when a coefficient is
 significantly above zero by its own covariance, and the coefficient that is says which leak.
 
-Decision (per trial; j over the three coefficients, P_jj the filter's posterior variance)
+Decision: the z-score rule `methods.decision.ZScore` (``decision``, built from the decision
+group's calibration keys: warmup_s, reference_s, target_fa_per_h, hold_s, tail), on the three
+coefficients (j; P_jj the filter's posterior variance)
 --------
 z_j(t)     k_hat_j(t) / sqrt(P_jj(t)): the coefficient's z-score by the filter's own covariance
 z(t)       max_j z_j(t)
 t_mon      max(warmup_s, reference end): alarms are possible only from then on, as for every
-           rule of `methods.decision` (the kernel has no reference window; the reference
-           window only keeps the monitored time, and so the false-alarm rate per hour, the
-           same as the residual methods')
+           rule (the kernel has no reference window; the reference window only keeps the
+           monitored time, and so the false-alarm rate per hour, the same as the residual
+           methods')
 lambda     the threshold on z, calibrated on the healthy calibration trials to
-           target_fa_per_h through the shared machinery (`held_minimum` of z over hold_s ->
-           per-trial maxima over the monitored samples -> `calibrate_threshold`), so this
-           method runs at the same false-alarm rate as every other; a fixed n-sigma rule
-           (alarm when k_hat - n sqrt(P) > 0) would not, since the clamp at zero and the
-           filter's inconsistency on the deviating plants make z's healthy law unknown
+           target_fa_per_h by the calibration every rule uses (held z over hold_s -> per-trial
+           maxima over the monitored samples -> `methods.decision.calibration`), so this method
+           runs at the same false-alarm rate as every other; a fixed n-sigma rule (alarm when
+           k_hat - n sqrt(P) > 0) would not, since the clamp at zero and the filter's
+           inconsistency on the deviating plants make z's healthy law unknown
 alarm      z(t) > lambda at t >= t_mon; isolated = the kind of argmax_j z_j (k_el1: external_1,
            k_el2: external_2, k_i: internal) at alarmed samples
 
@@ -60,7 +62,7 @@ status                    'ok' | 'diverged' (outputs NaN from then on; no alarm)
 """
 from __future__ import annotations
 
-import math
+import copy
 
 import numpy as np
 
@@ -69,9 +71,7 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
-from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS,
-                              calibrate_threshold, held_minimum, monitor_windows, samples_in,
-                              trial_alarm_probability)
+from methods.decision import NO_DECISION, ZScore, held_minimum, samples_in
 from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
@@ -92,24 +92,24 @@ class EKFAugDetector(BaseDetector):
                             in (1e-12 m^3/(s Pa))^2
     leak_p0 : 3 floats      their initial variances, same unit
     leak_x0 : 3 floats      their initial values (1e-12 m^3/(s Pa)), >= 0
-    warmup_s, reference_s   no alarm before max(warmup_s, reference_s[1]) (s)
-    target_fa_per_h : float false alarms per hour of healthy operation
-    hold_s : float          an alarm counts once it holds this long (s): metrics.hold_s
-    tail : str              `calibrate_threshold`'s extreme-value tail, 'gumbel' | 'gev'
+    decision : ZScore       the z-score rule and its calibration keywords (warm-up, reference
+                            window, target rate, hold, tail), from the decision group
+                            (`score_rule`); its defaults if None
     name : str              the name in tables
+
+    Fitted: ``decision_`` (the calibrated rule), ``plant_``, ``n_calibration_ok_`` (calibration
+    trials whose filter stayed ok).
     """
 
     supervised = False
+    score_rule = ZScore  # the rule it takes, built from the decision group's calibration keys
     stream_step = staticmethod(ekf_aug_step)
-    # where its stream state holds e1, e2, then k_hat (3) and k_sd (3) in K_UNIT (for its rule)
-    stream_output_offset = X_OUT
-    _FITTED = ("threshold_", "n_calibration_", "n_calibration_ok_", "calibration_method_code_",
-               "target_probability_", "dt_s_")
+    # where its stream state holds k_hat (3), then k_sd (3), in K_UNIT (for its rule's stream)
+    stream_output_offset = X_OUT + 2
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, leak_q=(1e-5, 1e-5, 1e-5),
                  leak_p0=(4.0, 4.0, 4.0), leak_x0=(0.0, 0.0, 0.0), v0_mps=1e-3,
-                 dp_floor_pa=1e4, end_stops=True, warmup_s=4.0, reference_s=(4.0, 10.0),
-                 target_fa_per_h=1.0, hold_s=0.5, tail="gumbel", name="ekf_aug"):
+                 dp_floor_pa=1e4, end_stops=True, decision=None, name="ekf_aug"):
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag
@@ -120,26 +120,15 @@ class EKFAugDetector(BaseDetector):
         self.v0_mps = v0_mps
         self.dp_floor_pa = dp_floor_pa
         self.end_stops = end_stops
-        self.warmup_s = warmup_s
-        self.reference_s = reference_s
-        self.target_fa_per_h = target_fa_per_h
-        self.hold_s = hold_s
-        self.tail = tail
+        self.decision = ZScore() if decision is None else decision
         self.name = name
         self._validate()
 
     # ---- keywords ---------------------------------------------------------------------------
     def _validate(self) -> None:
-        check_number("method.warmup_s", self.warmup_s, "must be >= 0", lambda v: v >= 0)
-        check_number("method.target_fa_per_h", self.target_fa_per_h, "must be > 0", lambda v: v > 0)
-        check_number("method.hold_s", self.hold_s, "must be >= 0", lambda v: v >= 0)
-        if self.tail not in TAILS:
-            raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
-        ref = self.reference_s
-        if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
-            raise ConfigError("method.reference_s", ref, "must be a pair [start, end] in s")
-        r0 = check_number("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
-        check_number("method.reference_s", ref[1], "must be increasing: end > start", lambda v: v > r0)
+        if not isinstance(self.decision, ZScore):
+            raise ConfigError("decision", type(self.decision).__name__,
+                              f"{type(self).__name__} takes a ZScore rule (its score_rule)")
         for key in ("leak_q", "leak_p0", "leak_x0"):
             v = getattr(self, key)
             if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
@@ -157,14 +146,6 @@ class EKFAugDetector(BaseDetector):
         return pack_state(self.plant_, self.q_diag, self.r_diag, self.p0_diag, self.x0_array(),
                           self.leak_q, self.leak_p0, self.leak_x0, self.v0_mps,
                           self.dp_floor_pa, self.end_stops, dt_s)
-
-    @property
-    def calibration_method_(self) -> str:
-        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
-
-    def _windows(self, t_s):
-        return monitor_windows(t_s, tuple(float(v) for v in self.reference_s), self.warmup_s,
-                               self.hold_s, key="method")
 
     # ---- the filter -------------------------------------------------------------------------
     def filter(self, data: Measurements) -> dict:
@@ -187,61 +168,47 @@ class EKFAugDetector(BaseDetector):
     @staticmethod
     def z_scores(k_hat, k_sd) -> np.ndarray:
         """z (k, n, 3) = k_hat / k_sd (0 where both are 0; NaN where the filter diverged)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.asarray(k_hat, dtype=np.float64) / np.asarray(k_sd, dtype=np.float64)
-        return np.where((np.asarray(k_hat) == 0) & (np.asarray(k_sd) == 0), 0.0, z)
-
-    def _held_peak(self, zmax, win) -> np.ndarray:
-        zmax = np.where(win.monitored, zmax, -np.inf)
-        return held_minimum(zmax, samples_in(self.hold_s, win.dt_s)).max(axis=-1)
+        return ZScore.scores(k_hat, k_sd)[0]
 
     # ---- fit / run --------------------------------------------------------------------------
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
-        """Calibrate lambda on the HEALTHY calibration trials (the filter itself learns nothing)."""
+        """Calibrate the rule's lambda on the HEALTHY calibration trials (the filter itself learns
+        nothing): the per-trial maxima of the held z of the trials whose filter stayed ok."""
         self._validate()
         self.plant_ = plant
-        win = self._windows(calibration.t_s)
+        rule = copy.deepcopy(self.decision)
+        win = rule.windows(calibration.t_s)
         maxima = np.empty(calibration.n_trials)
         n_ok = 0
         for i in range(0, calibration.n_trials, CHUNK_TRIALS):
             sl = slice(i, min(i + CHUNK_TRIALS, calibration.n_trials))
             out = self.filter(calibration.select(np.arange(sl.start, sl.stop)))
-            zmax = self.z_scores(out["k_hat"], out["k_sd"]).max(axis=-1)
+            zmax = rule.scores(out["k_hat"], out["k_sd"])[1]
             ok = (out["status"] == 0) & np.isfinite(zmax[:, win.monitored]).all(axis=1)
             n_ok += int((out["status"] == 0).sum())
-            maxima[sl] = np.where(ok, self._held_peak(zmax, win), np.nan)
-        finite = np.isfinite(maxima)
-        if not finite.any():
+            maxima[sl] = rule.peaks(zmax, win, ok)
+        if not np.isfinite(maxima).any():
             raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
-        p = trial_alarm_probability(self.target_fa_per_h, win.monitored_h)
-        lam, method = calibrate_threshold(maxima[finite], p, self.tail)
-        self.threshold_ = float(lam)
-        self.n_calibration_ = int(finite.sum())
+        self.decision_ = rule.calibrate(maxima, win)
         self.n_calibration_ok_ = n_ok
-        self.calibration_method_code_ = CALIBRATION_METHODS.index(method)
-        self.target_probability_ = p
-        self.dt_s_ = win.dt_s
         return self
 
     def run(self, data: Measurements) -> Detections:
-        if not hasattr(self, "threshold_"):
+        if not hasattr(self, "decision_"):
             raise RuntimeError(f"{self.name}.run before fit")
-        win = self._windows(data.t_s)
-        if not math.isclose(win.dt_s, self.dt_s_, rel_tol=1e-6):
-            raise ValueError(f"sample period {win.dt_s:g} s differs from the calibration's "
-                             f"{self.dt_s_:g} s")
+        rule = self.decision_
+        win = rule.windows(data.t_s)
+        rule.check_period(win.dt_s)
         out = self.filter(data)
         k, n = data.n_trials, data.n_samples
-        lam = self.threshold_
-        z = self.z_scores(out["k_hat"], out["k_sd"])
-        zmax = z.max(axis=-1)
+        lam = rule.threshold_
+        z, zmax, kind = rule.scores(out["k_hat"], out["k_sd"])
         ok = out["status"] == 0
-        alarm = (zmax > lam) & win.monitored & ok[:, None]
-        kind = (np.argmax(np.where(np.isnan(z), -np.inf, z), axis=-1) + 1).astype(np.int8)
+        alarm = rule.alarm(zmax, win) & ok[:, None]
         isolated = np.where(alarm, kind, NO_DECISION).astype(np.int8)
         finite = ok & np.isfinite(zmax[:, win.monitored]).all(axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            score = np.where(finite, self._held_peak(zmax, win) / lam, np.nan)
+            score = rule.peaks(zmax, win, finite) / lam
 
         rows = np.arange(k)
         any_alarm = alarm.any(axis=1)
@@ -251,7 +218,7 @@ class EKFAugDetector(BaseDetector):
         size = k_hat_si[rows, -1, size_kind]
 
         # mean estimated flow of the isolated kind from the first counted alarm on
-        m = samples_in(self.hold_s, win.dt_s)
+        m = samples_in(rule.hold_s, win.dt_s)
         held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
         counted = held.any(axis=1)
         start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)
@@ -278,18 +245,19 @@ class EKFAugDetector(BaseDetector):
 
     # ---- state ------------------------------------------------------------------------------
     def state(self) -> dict:
-        if not hasattr(self, "threshold_"):
+        if not hasattr(self, "decision_"):
             raise RuntimeError(f"{self.name} is not fitted")
         out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
-        out.update({name: np.array(getattr(self, name)) for name in self._FITTED})
+        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
+        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
         return out
 
     def _set_state(self, state: dict) -> None:
-        plant = {k[len("plant."):]: v for k, v in state.items() if k.startswith("plant.")}
+        def part(prefix):
+            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
         self.plant_ = PlantParams.from_mapping(
-            {k: (str(v) if k == "name" else float(v)) for k, v in plant.items()})
-        for name in self._FITTED:
-            v = np.asarray(state[name])
-            setattr(self, name, v.item() if v.ndim == 0 else v.copy())
-        for name in ("n_calibration_", "n_calibration_ok_", "calibration_method_code_"):
-            setattr(self, name, int(getattr(self, name)))
+            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
+        rule = self.decision
+        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
+        self.n_calibration_ok_ = int(state["n_calibration_ok"])

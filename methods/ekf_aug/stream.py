@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator of the stream modules)
 from methods.ekf import kernel as EK
 from methods.ekf_aug import kernel as EA
 from methods.stream_common import ST_DIVERGED, ST_OK, first_measurement

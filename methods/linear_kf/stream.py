@@ -17,7 +17,6 @@ import math
 import numpy as np
 from numba import njit
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator of the stream modules)
 from methods.linear_kf import kernel as LK
 from methods.linear_kf.model import SCALE
 from methods.stream_common import ST_DIVERGED, ST_OK

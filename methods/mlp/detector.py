@@ -3,9 +3,11 @@
 Not a residual method: it has no plant model and does not use the `decision` group's moving
 average. It learns, from labelled training trials (`benchmark.training`), to tell healthy
 windows from windows of an external_1, external_2 or internal leak, and calibrates its alarm
-threshold on the healthy calibration trials at the target false-alarm rate, with the same
-helpers as the residual methods (`methods.decision`). The window layout and the features are
-`methods.mlp.features`, the network and its training `methods.mlp.network`.
+threshold on the healthy calibration trials at the target false-alarm rate with the calibration
+every rule uses: its rule (``decision``) is `methods.decision.ScoreThreshold`, built from the
+decision group's calibration keys (warmup_s, reference_s, target_fa_per_h, hold_s, tail). The
+window layout and the features are `methods.mlp.features`, the network and its training
+`methods.mlp.network`.
 
 Features (per window, computed vectorised over the batch)
 --------
@@ -49,9 +51,9 @@ Decision
   the first window is complete, the first window's value; no alarm is possible there).
 - t_monitor = max(warmup_s, window_s, r1 unless features='absolute'): the first time an alarm is
   possible. Threshold: on each HEALTHY CALIBRATION trial j, M_j = max over monitored samples
-  of `held_minimum`(q, round(hold_s / dt)), so M_j > lambda iff the trial has an alarm that holds
-  ``hold_s`` (as `benchmark.metrics` counts it); lambda = `calibrate_threshold`(M, p, ``tail``)
-  with p = `trial_alarm_probability`(``target_fa_per_h``, monitored hours of one trial).
+  of the held q over round(hold_s / dt) samples (`ScoreThreshold.peaks`), so M_j > lambda iff
+  the trial has an alarm that holds ``hold_s`` (as `benchmark.metrics` counts it); lambda from
+  the M_j at ``target_fa_per_h`` (`ScoreThreshold.calibrate`, `methods.decision.calibration`).
   The threshold on the probability is sigmoid(lambda) (the extreme-value tail is fitted on the
   log-odds scale, where it is not squeezed against 1).
 - alarm = q > lambda at monitored samples (i.e. smoothed P(not healthy) > sigmoid(lambda));
@@ -76,11 +78,12 @@ threshold             None (the level is absolute, sigmoid(lambda) on channel 0,
                       from a reference as the residual methods' figures assume)
 
 Fitted state (`state()`): the network weights as numpy arrays (``w.<state_dict name>``), the
-standardisation, the threshold and the calibration facts; `from_state` rebuilds the network with
-`load_state_dict` (no pickle, no torch.load).
+standardisation, and the calibrated rule's state (``decision.<name>``); `from_state` rebuilds
+the network with `load_state_dict` (no pickle, no torch.load).
 """
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -91,8 +94,7 @@ from scipy.special import logsumexp
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from methods.base import BaseDetector, Detections
-from methods.decision import (CALIBRATION_METHODS, NO_DECISION, TAILS, calibrate_threshold,
-                              held_minimum, moving_average, samples_in, trial_alarm_probability)
+from methods.decision import NO_DECISION, MonitorWindows, ScoreThreshold, moving_average
 from methods.mlp.features import FEATURE_SETS, log_moving_mean, window_features, window_layout
 from methods.mlp.network import N_CLASSES, build_network, forward, torch_module, train_network
 
@@ -123,8 +125,6 @@ class MLPDetector(BaseDetector):
     window_s, hop_s, block_s : float  window length, hop between windows, block averaging (s);
                                       window and hop are whole numbers of blocks
     features : str                    'relative' | 'absolute' | 'both' (see the module doc)
-    reference_s : [r0, r1]            each trial's reference window for the relative features
-                                      (may be null with features='absolute')
     hidden : list of int              hidden layer widths
     epochs, patience : int            most epochs; early-stopping patience (epochs)
     lr, weight_decay : float          Adam learning rate and L2 weight decay
@@ -132,29 +132,27 @@ class MLPDetector(BaseDetector):
     size_weight : float               weight of the size regression loss
     seed, n_threads : int             torch/numpy seed and CPU threads of the training
     smooth_s : float                  moving average of the window outputs (s)
-    hold_s : float                    an alarm counts once it holds this long (metrics.hold_s)
-    warmup_s : float                  no alarm before (s)
-    target_fa_per_h : float           false alarms per hour of healthy operation
-    tail : str                        'gumbel' | 'gev', `calibrate_threshold`'s tail
+    decision : ScoreThreshold         the score rule and its calibration keywords (warm-up, the
+                                      reference window of the relative features, target rate,
+                                      hold, tail), from the decision group (`score_rule`); its
+                                      defaults if None
     verbose : bool                    progress lines on stderr (per epoch)
     name : str                        the name in tables
     """
 
     supervised = True
-    _FITTED = ("feature_mean_", "feature_std_", "threshold_", "threshold_probability_",
-               "n_calibration_", "calibration_method_code_", "target_probability_", "dt_s_",
-               "n_features_", "best_epoch_", "best_validation_loss_")
+    score_rule = ScoreThreshold  # the rule it takes, built from the decision group's keys
+    _FITTED = ("feature_mean_", "feature_std_", "dt_s_", "n_features_", "best_epoch_",
+               "best_validation_loss_")
 
     def __init__(self, window_s=2.0, hop_s=0.1, block_s=0.01, features="relative",
-                 reference_s=(4.0, 10.0), hidden=(64, 64), epochs=40, patience=6, lr=1e-3, weight_decay=1e-5,
+                 hidden=(64, 64), epochs=40, patience=6, lr=1e-3, weight_decay=1e-5,
                  batch_size=256, size_weight=0.1, seed=0, n_threads=1, smooth_s=1.0,
-                 hold_s=0.5, warmup_s=4.0, target_fa_per_h=1.0, tail="gumbel", verbose=True,
-                 name="mlp"):
+                 decision=None, verbose=True, name="mlp"):
         self.window_s = window_s
         self.hop_s = hop_s
         self.block_s = block_s
         self.features = features
-        self.reference_s = reference_s
         self.hidden = hidden
         self.epochs = epochs
         self.patience = patience
@@ -165,10 +163,7 @@ class MLPDetector(BaseDetector):
         self.seed = seed
         self.n_threads = n_threads
         self.smooth_s = smooth_s
-        self.hold_s = hold_s
-        self.warmup_s = warmup_s
-        self.target_fa_per_h = target_fa_per_h
-        self.tail = tail
+        self.decision = ScoreThreshold() if decision is None else decision
         self.verbose = verbose
         self.name = name
         self._validate()
@@ -178,8 +173,8 @@ class MLPDetector(BaseDetector):
         pos = ("must be > 0", lambda v: v > 0)
         nonneg = ("must be >= 0", lambda v: v >= 0)
         for key, (why, ok) in {"window_s": pos, "hop_s": pos, "block_s": pos, "lr": pos,
-                               "weight_decay": nonneg, "size_weight": nonneg, "smooth_s": nonneg,
-                               "hold_s": nonneg, "warmup_s": nonneg, "target_fa_per_h": pos}.items():
+                               "weight_decay": nonneg, "size_weight": nonneg,
+                               "smooth_s": nonneg}.items():
             _check(f"method.{key}", getattr(self, key), why, ok)
         for key, minimum in {"epochs": 1, "patience": 1, "batch_size": 1, "seed": 0,
                              "n_threads": 1}.items():
@@ -196,29 +191,29 @@ class MLPDetector(BaseDetector):
         if isinstance(h, (str, bytes)) or not hasattr(h, "__len__") or not all(
                 isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in h):
             raise ConfigError("method.hidden", h, "must be a list of layer widths >= 1")
-        if self.tail not in TAILS:
-            raise ConfigError("method.tail", self.tail, f"must be one of {', '.join(TAILS)}")
+        if not isinstance(self.decision, ScoreThreshold):
+            raise ConfigError("decision", type(self.decision).__name__,
+                              f"{type(self).__name__} takes a ScoreThreshold rule (its score_rule)")
         if not isinstance(self.verbose, (bool, np.bool_)):
             raise ConfigError("method.verbose", self.verbose, "must be true or false")
         if self.features not in FEATURE_SETS:
             raise ConfigError("method.features", self.features,
                               f"must be one of {', '.join(FEATURE_SETS)}")
-        ref = self.reference_s
-        if ref is not None or self.features != "absolute":
-            if isinstance(ref, (str, bytes)) or not hasattr(ref, "__len__") or len(ref) != 2:
-                raise ConfigError("method.reference_s", ref,
-                                  f"must be a pair [start, end] in s for features={self.features}")
-            _check("method.reference_s", ref[0], "start must be >= 0", lambda v: v >= 0)
-            _check("method.reference_s", ref[1], "must be increasing: end > start",
-                   lambda v: v > float(ref[0]))
 
     # ---- timing -----------------------------------------------------------------------------
     def layout(self, t_s, n_samples: int) -> dict:
         """`methods.mlp.features.window_layout` of trials of n_samples sampled at t_s (s) for
         this detector's windows."""
+        rule = self.decision
         return window_layout(t_s, n_samples, self.window_s, self.hop_s, self.block_s,
-                             self.features, self.reference_s, self.warmup_s, self.hold_s,
+                             self.features, rule.reference_s, rule.warmup_s, rule.hold_s,
                              self.smooth_s)
+
+    @staticmethod
+    def monitor_windows(lay: dict) -> MonitorWindows:
+        """The rule's windows on the layout's samples: monitored from its t_mon (the first
+        complete window counts too), the reference window of the rule's keys."""
+        return MonitorWindows(lay["dt"], lay["reference_samples"], lay["monitored"], lay["t_mon"])
 
     # ---- features ---------------------------------------------------------------------------
     def window_features(self, data: Measurements, lay: dict) -> np.ndarray:
@@ -251,11 +246,6 @@ class MLPDetector(BaseDetector):
         q[bad] = np.nan
         sbar[bad] = np.nan
         return {"prob": prob, "pbar": pbar, "q": q, "size": sbar, "ok": ok}
-
-    def _held_peak(self, q_samples: np.ndarray, lay: dict) -> np.ndarray:
-        """M (k,): max over monitored samples of the held log-odds (-inf if none is finite)."""
-        z = np.where(lay["monitored"], q_samples, -np.inf)
-        return held_minimum(z, samples_in(self.hold_s, lay["dt"])).max(axis=-1)
 
     # ---- fit --------------------------------------------------------------------------------
     def _training_windows(self, batch, lay: dict):
@@ -308,27 +298,27 @@ class MLPDetector(BaseDetector):
     def _calibrate(self, calibration: Measurements, lay: dict) -> None:
         """The threshold from the HEALTHY calibration trials only (see the module doc)."""
         maxima = self.calibration_maxima(calibration, lay)
-        finite = np.isfinite(maxima)
-        if not finite.any():
+        if not np.isfinite(maxima).any():
             raise RuntimeError(f"{self.name}: no calibration trial with a finite statistic")
-        p = trial_alarm_probability(self.target_fa_per_h, lay["monitored_h"])
-        lam, method = calibrate_threshold(maxima[finite], p, self.tail)
-        self.threshold_ = float(lam)
-        self.threshold_probability_ = float(1.0 / (1.0 + math.exp(-lam))) if lam > -700 else 0.0
-        self.n_calibration_ = int(finite.sum())
-        self.calibration_method_code_ = CALIBRATION_METHODS.index(method)
-        self.target_probability_ = p
+        self.decision_ = copy.deepcopy(self.decision).calibrate(maxima, self.monitor_windows(lay))
+
+    @property
+    def threshold_probability_(self) -> float:
+        """sigmoid(lambda): the threshold on the smoothed P(not healthy)."""
+        lam = self.decision_.threshold_
+        return float(1.0 / (1.0 + math.exp(-lam))) if lam > -700 else 0.0
 
     def calibration_maxima(self, data: Measurements, lay: dict | None = None) -> np.ndarray:
         """M (k,): per trial, the max over monitored samples of the held log-odds q (NaN on a
         trial with a non-finite measurement); a trial alarms at lambda iff M > lambda."""
         lay = lay if lay is not None else self.layout(data.t_s, data.n_samples)
+        win = self.monitor_windows(lay)
         out = np.empty(data.n_trials)
         for i in range(0, data.n_trials, CHUNK_TRIALS):
             part = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
             w = self._window_outputs(part, lay)
             q = w["q"][:, lay["sample_window"]]
-            out[i:i + part.n_trials] = np.where(w["ok"], self._held_peak(q, lay), np.nan)
+            out[i:i + part.n_trials] = self.decision.peaks(q, win, w["ok"])
         return out
 
     def fit(self, calibration: Measurements, plant=None, training=None, validation=None):
@@ -362,15 +352,12 @@ class MLPDetector(BaseDetector):
         self._calibrate(calibration, lay)
         self.calibrate_s_ = time.perf_counter() - t0
         if self.verbose:
+            rule = self.decision_
             _log(f"{self.name}: threshold P(not healthy) > {self.threshold_probability_:.4g} "
-                 f"(log-odds {self.threshold_:.3f}, {self.calibration_method_}) from "
-                 f"{self.n_calibration_} healthy calibration trials "
+                 f"(log-odds {rule.threshold_:.3f}, {rule.calibration_method_}) from "
+                 f"{rule.n_calibration_} healthy calibration trials "
                  f"({time.perf_counter() - t0:.1f} s)")
         return self
-
-    @property
-    def calibration_method_(self) -> str:
-        return CALIBRATION_METHODS[int(self.calibration_method_code_)]
 
     def _check_dt(self, dt: float) -> None:
         if not math.isclose(dt, self.dt_s_, rel_tol=1e-6):
@@ -378,9 +365,10 @@ class MLPDetector(BaseDetector):
 
     # ---- run --------------------------------------------------------------------------------
     def run(self, data: Measurements) -> Detections:
-        if not hasattr(self, "threshold_"):
+        if not hasattr(self, "decision_"):
             raise RuntimeError(f"{self.name}.run before fit")
         lay = self.layout(data.t_s, data.n_samples)
+        rule, win = self.decision_, self.monitor_windows(lay)
         self._check_dt(lay["dt"])
         k, n = data.n_trials, data.n_samples
         residual = np.empty((k, n, N_CLASSES), dtype=np.float32)
@@ -390,14 +378,13 @@ class MLPDetector(BaseDetector):
         size = np.empty(k)
         score = np.empty(k)
         status = np.empty(k, dtype=object)
-        lam, lam_p = self.threshold_, self.threshold_probability_
+        lam_p = self.threshold_probability_
         sw = lay["sample_window"]
         for i in range(0, k, CHUNK_TRIALS):
             sl = slice(i, min(i + CHUNK_TRIALS, k))
             w = self._window_outputs(data.select(np.arange(sl.start, sl.stop)), lay)
             q = w["q"][:, sw]
-            with np.errstate(invalid="ignore"):
-                a = (q > lam) & lay["monitored"]
+            a = rule.alarm(q, win)
             alarm[sl] = a
             iso = (w["pbar"][:, :, 1:].argmax(axis=-1) + 1).astype(np.int8)[:, sw]
             isolated[sl] = np.where(a, iso, NO_DECISION)
@@ -406,7 +393,7 @@ class MLPDetector(BaseDetector):
             statistic[sl, :, 0] = 1.0 - pbar[:, :, 0]
             statistic[sl, :, 1] = w["size"][:, sw]
             statistic[sl, :, 2:] = pbar[:, :, 1:]
-            peak = self._held_peak(q, lay)
+            peak = rule.peaks(q, win)
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 score[sl] = np.where(w["ok"], 1.0 / (1.0 + np.exp(-peak)) / lam_p, np.nan)
                 size[sl] = SIZE_UNIT * 10.0 ** w["size"][:, -1]
@@ -418,10 +405,11 @@ class MLPDetector(BaseDetector):
     # ---- state ------------------------------------------------------------------------------
     def state(self) -> dict:
         """Weights (``w.<name>``) as numpy arrays, the standardisation and the calibration."""
-        if not hasattr(self, "threshold_"):
+        if not hasattr(self, "decision_"):
             raise RuntimeError(f"{self.name} is not fitted")
         out = {f"w.{k}": v.detach().cpu().numpy().copy() for k, v in self.net_.state_dict().items()}
         out.update({name: np.array(getattr(self, name)) for name in self._FITTED})
+        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
         return out
 
     def _set_state(self, state: dict) -> None:
@@ -429,8 +417,12 @@ class MLPDetector(BaseDetector):
         for name in self._FITTED:
             v = np.asarray(state[name])
             setattr(self, name, v.item() if v.ndim == 0 else v.astype(np.float64).copy())
-        for name in ("n_calibration_", "calibration_method_code_", "n_features_", "best_epoch_"):
+        for name in ("n_features_", "best_epoch_"):
             setattr(self, name, int(getattr(self, name)))
+        rule = self.decision
+        self.decision_ = type(rule).from_state(
+            rule.get_params(),
+            {k[len("decision."):]: v for k, v in state.items() if k.startswith("decision.")})
         net = build_network(self.n_features_, self.hidden)
         weights = {k[2:]: torch.from_numpy(np.array(v, dtype=np.float32))
                    for k, v in state.items() if k.startswith("w.")}

@@ -59,17 +59,19 @@ def window_layout(t_s, n_samples: int, window_s, hop_s, block_s, features, refer
         tol = 1e-9 + 1e-6 * dt
         reference = (starts * dt >= r0 - tol) & (ends * dt <= r1 + tol)
         if not reference.any():
-            raise ConfigError("method.reference_s", list(reference_s),
+            raise ConfigError("decision.reference_s", list(reference_s),
                               f"holds no complete window of method.window_s={window_s:g} s")
     t = np.arange(n_samples) * dt
     monitored = t >= t_mon - 1e-9
+    reference_samples = (t >= float(reference_s[0])) & (t < float(reference_s[1]))
     if monitored.sum() < samples_in(hold_s, dt):
         raise ConfigError("scenario.duration_s", n_samples * dt,
                           f"must be at least t_monitor + hold = {t_mon:g} + {float(hold_s):g} s")
     # per sample: the latest window complete at it (the first window before that)
     sample_window = np.clip(((np.arange(n_samples) + 1) // bn - wb) // hb, 0, nw - 1)
     return {"dt": dt, "bn": bn, "wb": wb, "hb": hb, "nb": nb, "nw": nw, "starts": starts,
-            "ends": ends, "reference": reference, "t_mon": t_mon, "monitored": monitored,
+            "ends": ends, "reference": reference, "reference_samples": reference_samples,
+            "t_mon": t_mon, "monitored": monitored,
             "monitored_h": float(monitored.sum()) * dt / 3600.0,
             "sample_window": sample_window,
             "window_monitored": (ends - 1) * dt >= t_mon - 1e-9,

@@ -13,7 +13,6 @@ import math
 import numpy as np
 from numba import njit
 
-from methods import stream_cache  # noqa: F401  (first: the cache locator of the stream modules)
 from methods.ekf import kernel as EK
 from methods.observer.kernel import observer_sample
 from methods.stream_common import ST_DIVERGED, ST_OK, first_measurement

@@ -1,4 +1,4 @@
-"""task=monitor (issue 11): on a piped CSV it prints the alarm/isolation changes of `run` on the
+"""task=monitor: on a piped CSV it prints the alarm/isolation changes of `run` on the
 same trial (the EKF with the moving average, and other methods and rules); follow=PATH reads a
 growing file and stops cleanly on an interrupt; bad input exits 2."""
 import json
@@ -47,7 +47,7 @@ def fitted(tmp_path_factory):
 def expected_events(npz, b):
     """The alarm/isolation changes of `run` on trial 0 of b. `run` sees it beside a copy of
     itself, as an evaluation sees several trials per block (numpy sums chi2's reference level
-    in another order on a one-trial block; see methods/stream_rules.py)."""
+    in another order on a one-trial block; see methods/decision/chi2.py)."""
     from datasets.batch import TrialBatch
 
     det, _ = load_fitted(npz)

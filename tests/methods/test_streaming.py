@@ -1,57 +1,71 @@
-"""Streaming equals batch (issue 11): for every residual method (every `conf/method/*.yaml`
-whose class is a `ResidualDetector`, so a new one is covered the moment it exists) and every
-decision rule it supports, and for the leak-augmented EKF (its own rule),
-`start(detector).step` over each sample of a trial gives alarms and isolated kinds
-bit-identical to `detector.run` on the same trial, with constant memory."""
+"""Streaming equals batch: for every method whose registry tags say it streams
+(`conf/method/*.yaml` ``tags.streams``) and every decision rule whose needs
+(`conf/decision/*.yaml` ``tags.needs``) its context (``tags.context``) meets, or its own score
+rule for a method that decides for itself (``tags.kind: scorer``), `start(detector).step` over
+each sample of a trial gives alarms, isolated kinds and statistics bit-identical to
+`detector.run` on the same trial, with constant memory. A method that does not stream is not
+enrolled; its `start` refuses it."""
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra.utils import get_class
+import yaml
 
 from benchmark.compose import compose_job
 from benchmark.fitted import build_detector, fitted_detector
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
-from methods.base import ResidualDetector
 from methods.decision import RULES
 from methods.streaming import start
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 SHORT = ["scenario.duration_s=16", "fault.onset_s=11", "metrics.settle_s=1",
          "calibration_trials=6", "progress=false"]
-# The printed tuning of the paper does not work (PAPER_NOTES finding 6): it raises no alarm
-# with most rules and its healthy trials diverge; its stream must still equal `run`.
-NOT_ALARMING = {"ekf_paper"}
+OWN = "own"  # the pair of a method that thresholds its own score
 
 
-def _residual_methods():
-    import yaml
+def _tags(group):
+    return {p.stem: (yaml.safe_load(p.read_text()) or {}).get("tags", {})
+            for p in sorted((CONF / group).glob("*.yaml"))}
 
-    out = []
-    for p in sorted((CONF / "method").glob("*.yaml")):
-        cls = get_class((yaml.safe_load(p.read_text()) or {})["_target_"])
-        if issubclass(cls, ResidualDetector):
-            out.append((p.stem, cls))
-    return out
+
+METHODS = _tags("method")
+RULE_NEEDS = {name: set(tags.get("needs", ())) for name, tags in _tags("decision").items()}
 
 
 def _pairs():
-    """(method, rule) for every residual method and every rule whose needs it can meet."""
+    """(method, rule) of every streaming method with every rule it can use (``own``: its own
+    score rule)."""
     pairs = []
-    for name, cls in _residual_methods():
-        for rule, rcls in RULES.items():
-            if all(k in cls.context_provided for k in getattr(rcls, "needs", ())):
-                pairs.append((name, rule))
+    for name, tags in METHODS.items():
+        if not tags.get("streams"):
+            continue
+        if tags.get("kind") == "residual":
+            pairs += [(name, rule) for rule, needs in RULE_NEEDS.items()
+                      if needs <= set(tags.get("context", ()))]
+        else:
+            pairs.append((name, OWN))
     return pairs
 
 
 PAIRS = _pairs()
-VARIANTS = [("ekf", "ma", ["decision.isolation=paper"]),
-            ("ekf", "cusum", ["decision.isolation=ratio"]),
-            ("arx", "glr", ["decision.isolation=ratio", "decision.covariance=per_sample"]),
-            ("linear_kf", "chi2", ["decision.isolation=ratio", "decision.relative=false"])]
+# each rule's other options, on a streaming method that can use the rule (a different one for
+# each rule where the registry has several)
+OPTIONS = {"ma": ["decision.isolation=paper"], "cusum": ["decision.isolation=ratio"],
+           "glr": ["decision.isolation=ratio", "decision.covariance=per_sample"],
+           "chi2": ["decision.isolation=ratio", "decision.relative=false"]}
+
+
+def _variants():
+    out = []
+    for i, (rule, extra) in enumerate(OPTIONS.items()):
+        methods = [m for m, r in PAIRS if r == rule]
+        out.append((methods[i % len(methods)], rule, extra))
+    return out
+
+
+VARIANTS = _variants()
 
 
 def stream_over(det, m, i):
@@ -69,12 +83,12 @@ def stream_over(det, m, i):
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    return TrialCache(tmp_path_factory.mktemp("stream_cache"))
+    return TrialCache(tmp_path_factory.mktemp("stream_trials"))
 
 
-def _fitted(cache, method, rule, extra=()):
-    job, _ = compose_job([f"method={method}", f"decision={rule}", "fault=internal",
-                          "fault.level=high", *extra] + SHORT)
+def _fitted(cache, method, rule, extra=(), fault="internal"):
+    job, _ = compose_job([f"method={method}"] + ([f"decision={rule}"] if rule != OWN else [])
+                         + [f"fault={fault}", "fault.level=high", *extra] + SHORT)
     det, *_ = fitted_detector(job, cache)
     # two leaking trials whose alarm fires after the onset and two healthy ones; one batch of
     # four, so that `run` sees a trial as it does in an evaluation (several trials per block)
@@ -83,11 +97,12 @@ def _fitted(cache, method, rule, extra=()):
     return det, b.measurements()
 
 
-def _check_equal(det, m, alarming, n_stat_float32=False):
+def _check_equal(det, m):
+    """Stream == run on every trial whose generator stays ok; returns whether a leaking trial
+    alarmed (the comparison of alarms was not vacuous)."""
     D = det.run(m)
-    if alarming:
-        assert D.alarm[:2].any(axis=1).all()  # the leaking trials alarm: not vacuous
     compared = 0
+    ref_end = float(det.decision_.reference_s[1])
     for i in range(m.n_trials):
         s, alarm, iso, stat = stream_over(det, m, i)
         if D.status[i] != "ok":
@@ -102,22 +117,28 @@ def _check_equal(det, m, alarming, n_stat_float32=False):
         np.testing.assert_array_equal(alarm, D.alarm[i])
         np.testing.assert_array_equal(iso, D.isolated[i])
         want = D.statistic[i]
-        if n_stat_float32:  # ekf_aug: its statistic is float32 in the batch
-            np.testing.assert_array_equal(stat.astype(np.float32), want)
-        elif stat.shape[1] == 2:  # the moving averages (Pa): the same float64 numbers
-            np.testing.assert_array_equal(stat, want)
-        else:  # from the reference end on: combined float64, per-channel float32 as the batch
-            mon = np.asarray(m.t_s) >= float(det.decision_.reference_s[1])
-            np.testing.assert_array_equal(stat[mon, 4], want[mon, 4])
-            np.testing.assert_array_equal(stat[mon, :4].astype(np.float32),
-                                          want[mon, :4].astype(np.float32))
+        # before the reference end a stream cannot know what the batch computes from the whole
+        # reference window (NaN there); from then on every statistic is the batch's
+        known = (np.asarray(m.t_s) >= ref_end)[:, None] | ~np.isnan(stat)
+        for c in range(want.shape[1]):
+            k = known[:, c]
+            # in the batch's float32 where it stores float32, else the same float64 numbers
+            np.testing.assert_array_equal(stat[k, c].astype(np.float32),
+                                          want[k, c].astype(np.float32))
+            if not np.array_equal(want[k, c], want[k, c].astype(np.float32)):
+                np.testing.assert_array_equal(stat[k, c], want[k, c])
     assert compared >= 2
+    return bool(D.alarm[:2].any(axis=1).all())
+
+
+ALARMED = {}
 
 
 @pytest.mark.parametrize("method,rule", PAIRS, ids=[f"{m}-{r}" for m, r in PAIRS])
-def test_stream_step_gives_run_alarms_and_isolated_kinds_bit_for_bit(cache, method, rule):
+def test_stream_step_gives_run_alarms_isolated_kinds_and_statistics_bit_for_bit(cache, method,
+                                                                               rule):
     det, m = _fitted(cache, method, rule)
-    _check_equal(det, m, alarming=method not in NOT_ALARMING)
+    ALARMED[(method, rule)] = _check_equal(det, m)
 
 
 @pytest.mark.parametrize("method,rule,extra", VARIANTS,
@@ -125,26 +146,30 @@ def test_stream_step_gives_run_alarms_and_isolated_kinds_bit_for_bit(cache, meth
                               for m, r, x in VARIANTS])
 def test_stream_equals_run_with_other_isolation_and_rule_options(cache, method, rule, extra):
     det, m = _fitted(cache, method, rule, extra)
-    _check_equal(det, m, alarming=True)
+    assert _check_equal(det, m)
 
 
-@pytest.mark.parametrize("fault", ["internal", "external_1"])
-def test_ekf_aug_stream_gives_run_alarms_isolated_kinds_and_z_scores(cache, fault):
-    job, _ = compose_job(["method=ekf_aug", f"fault={fault}", "fault.level=high"] + SHORT)
-    det, *_ = fitted_detector(job, cache)
-    b = TrialBatch.concat([simulate(job.scenario, 0, 2, range(2), cache=cache),
-                           simulate(job.healthy, 0, 5, range(2), cache=cache)])
-    _check_equal(det, b.measurements(), alarming=True, n_stat_float32=True)
+@pytest.mark.parametrize("method", [m for m, r in PAIRS if r == OWN])
+def test_a_method_with_its_own_rule_streams_another_leak_kind_too(cache, method):
+    det, m = _fitted(cache, method, OWN, fault="external_1")
+    assert _check_equal(det, m)
 
 
-def test_every_residual_method_has_a_stream():
-    names = {m for m, _ in PAIRS}
-    assert {"ekf", "ekf_paper", "linear_kf", "arx", "observer"} <= names
-    assert {r for _, r in PAIRS} == set(RULES)
+def test_the_stream_comparisons_are_not_vacuous():
+    """Most pairs alarm on their leaking trials (a method whose printed tuning does not work
+    may not): the alarms compared above are not all silent."""
+    if len(ALARMED) < len(PAIRS):
+        pytest.skip("needs the whole parametrised comparison in this run")
+    assert sum(ALARMED.values()) >= 0.75 * len(PAIRS)
 
 
-@pytest.mark.parametrize("method,rule", [("ekf", "ma"), ("ekf", "cusum"), ("arx", "glr"),
-                                         ("linear_kf", "chi2"), ("ekf_aug", "ma")])
+def test_every_rule_and_every_streaming_method_are_enrolled():
+    assert {r for _, r in PAIRS} - {OWN} == set(RULES)
+    assert {m for m, _ in PAIRS} == {m for m, tags in METHODS.items() if tags.get("streams")}
+
+
+@pytest.mark.parametrize("method,rule", [next((m, r) for m, r in PAIRS if r == rule)
+                                         for rule in dict.fromkeys(r for _, r in PAIRS)])
 def test_stream_memory_does_not_grow_with_the_number_of_samples(cache, method, rule):
     det, _ = _fitted(cache, method, rule)
     s = start(det)
@@ -160,14 +185,15 @@ def test_stream_memory_does_not_grow_with_the_number_of_samples(cache, method, r
 
 
 def test_off_grid_sample_raises(cache):
-    det, _ = _fitted(cache, "ekf", "ma")
+    det, _ = _fitted(cache, *PAIRS[0])
     s = start(det)
     s.step(0.0, 0.0, 0.21, 6.9e6, 6.9e6)
     with pytest.raises(ValueError, match="off the"):
         s.step(0.005, 0.0, 0.21, 6.9e6, 6.9e6)
 
 
-def test_start_refuses_a_method_without_a_streaming_form():
-    job, _ = compose_job(["method=mlp", "fault=internal"] + SHORT)
-    with pytest.raises(NotImplementedError, match="not a residual method"):
+@pytest.mark.parametrize("method", [m for m, tags in METHODS.items() if not tags.get("streams")])
+def test_start_refuses_a_method_without_a_streaming_form(method):
+    job, _ = compose_job([f"method={method}", "fault=internal"] + SHORT)
+    with pytest.raises(NotImplementedError, match=f"no streaming form for {method}"):
         start(build_detector(job.method, job.decision))

@@ -14,6 +14,7 @@ from datasets.scenario import Noise, Scenario, Variability
 from datasets.simulator import simulate
 from methods.ekf import kernel as ek
 from methods.ekf_aug import kernel as ak
+from methods.decision import MovingAverage, ZScore
 from methods.ekf_aug import EKFAugDetector
 
 DURATION_S = 20.0
@@ -111,8 +112,12 @@ def test_bad_leak_tuning_raises_config_error(plant):
                          TUNING["p0_diag"], np.zeros(6), (1e-5,) * 2, (4.0,) * 3)
     with pytest.raises(ConfigError):
         EKFAugDetector(**TUNING, leak_q=(1e-5, -1.0, 1e-5))
-    with pytest.raises(ConfigError):
-        EKFAugDetector(**TUNING, tail="weibull")
+    with pytest.raises(ConfigError) as err:  # the rule names its own keyword
+        EKFAugDetector(**TUNING, decision=ZScore(tail="weibull"))
+    assert err.value.key == "tail"
+    with pytest.raises(ConfigError) as err:  # a rule that is not its score rule
+        EKFAugDetector(**TUNING, decision=MovingAverage())
+    assert err.value.key == "decision"
 
 
 # --------------------------------------------------------------------------- the estimates
@@ -149,8 +154,8 @@ def test_healthy_estimates_stay_inside_their_own_three_sigma(plant):
 def detector(plant):
     # 100 healthy trials of 10 monitored s; a low target keeps these few trials' early alarms away
     cal = simulate(scenario(plant), 0, 1, range(100))
-    return EKFAugDetector(**TUNING, **{**DECISION, "target_fa_per_h": 0.1}).fit(
-        cal.measurements(), plant)
+    rule = ZScore(**{**DECISION, "target_fa_per_h": 0.1})
+    return EKFAugDetector(**TUNING, decision=rule).fit(cal.measurements(), plant)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -182,7 +187,7 @@ def test_healthy_trials_and_state_round_trip(plant, detector):
     batch = simulate(scenario(plant), 0, 5, range(4))
     det = detector.run(batch.measurements())
     assert np.isnan(det.estimated_leak_lpm[~det.alarm.any(axis=1)]).all()
-    assert detector.threshold_ > 0 and detector.n_calibration_ == 100
+    assert detector.decision_.threshold_ > 0 and detector.decision_.n_calibration_ == 100
     state = detector.state()
     again = EKFAugDetector.from_state(detector.get_params(), state)
     other = again.run(batch.measurements())
@@ -199,3 +204,21 @@ def test_two_simultaneous_leaks_raise_both_coefficients(plant):
     assert end[0] == pytest.approx(low("external_1"), rel=0.1)
     assert end[2] == pytest.approx(low("internal"), rel=0.1)
     assert end[1] < 0.1 * low("external_1")
+
+
+@pytest.mark.parametrize("rule", ["ma", "cusum"])
+def test_its_rule_is_the_z_score_rule_on_the_decision_groups_calibration_keys(rule):
+    from benchmark.compose import compose_job
+    from benchmark.fitted import build_detector, takes_decision
+
+    job, _ = compose_job(["method=ekf_aug", f"decision={rule}", "decision.warmup_s=3.0",
+                          "decision.tail=gev", "metrics.hold_s=0.25"])
+    det = build_detector(job.method, job.decision)
+    assert type(det.decision) is ZScore
+    assert det.decision.get_params() == {k: job.decision[k] for k in
+                                         ("warmup_s", "reference_s", "target_fa_per_h", "hold_s",
+                                          "tail")}
+    assert det.decision.hold_s == 0.25 and det.decision.tail == "gev"
+    assert not any(k in job.method for k in ("warmup_s", "reference_s", "target_fa_per_h",
+                                             "hold_s", "tail"))
+    assert not takes_decision(det)  # its rows say decision=none: the group's rule is not used

@@ -14,7 +14,8 @@ from benchmark.protocol import ROLE_CALIBRATION, ROLE_EVAL_FAULTY
 from datasets.cache import TrialCache
 from datasets.errors import ConfigError
 from datasets.simulator import simulate
-from methods.decision import calibrate_threshold, trial_alarm_probability
+from methods.decision import (MovingAverage, ScoreThreshold, calibrate_threshold,
+                              trial_alarm_probability)
 from methods.mlp import MLPDetector
 from methods.mlp.features import feature_names
 
@@ -49,18 +50,22 @@ def weights(det):
     return {k: v for k, v in det.state().items() if k.startswith("w.")}
 
 
-def test_built_from_its_yaml_without_a_decision_rule(setup):
+def test_built_from_its_yaml_with_the_score_rule_of_the_decision_group(setup):
     job, det = setup["job"], setup["det"]
     assert isinstance(det, MLPDetector) and det.supervised
     params = det.get_params()
-    assert "decision" not in params
     for k, v in params.items():  # stored unchanged
-        assert v == job.method[k], k
-    # the alarm timing follows the metrics and the decision group by interpolation
-    assert params["hold_s"] == job.metrics["hold_s"]
-    assert params["warmup_s"] == job.decision["warmup_s"]
-    assert params["target_fa_per_h"] == job.decision["target_fa_per_h"]
-    assert list(params["reference_s"]) == list(job.decision["reference_s"])
+        if k != "decision":
+            assert v == job.method[k], k
+    # the alarm timing and the reference window are the decision group's calibration keys
+    rule = params["decision"]
+    assert type(rule) is ScoreThreshold
+    assert rule.hold_s == job.metrics["hold_s"] == job.decision["hold_s"]
+    for k in ("warmup_s", "target_fa_per_h", "tail"):
+        assert getattr(rule, k) == job.decision[k], k
+    assert list(rule.reference_s) == list(job.decision["reference_s"])
+    assert not any(k in job.method for k in ("warmup_s", "reference_s", "target_fa_per_h",
+                                             "hold_s", "tail"))
     assert det.n_features_ == len(feature_names(job.method["features"])) == 44
 
 
@@ -79,7 +84,7 @@ def test_training_is_deterministic(setup):
     assert a.keys() == b.keys() and len(a) >= 6
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
-    assert again.threshold_ == setup["det"].threshold_
+    assert again.decision_.threshold_ == setup["det"].decision_.threshold_
     assert again.best_epoch_ == setup["det"].best_epoch_
 
 
@@ -112,17 +117,17 @@ def test_beats_chance_on_held_out_trials(setup, held_out):
     assert acc > 0.8, acc
     # per trial: faulty ones detected and isolated, healthy ones quiet
     faulty = ~np.isnan(onset)
-    delay = M.detection_delay(M.first_alarm_time(out.alarm, t, det.hold_s, t_from=onset), onset)
+    delay = M.detection_delay(M.first_alarm_time(out.alarm, t, det.decision.hold_s, t_from=onset), onset)
     assert np.isfinite(delay[faulty]).mean() >= 0.75
     kinds = held_out.trials["fault_kind"].to_numpy()
-    iso = M.majority_isolated_kind(out.isolated, t, M.first_alarm_time(out.alarm, t, det.hold_s, t_from=onset))
+    iso = M.majority_isolated_kind(out.isolated, t, M.first_alarm_time(out.alarm, t, det.decision.hold_s, t_from=onset))
     from datasets.faults import CODES
     hit = np.array([iso[i] == CODES[kinds[i]] for i in np.flatnonzero(faulty)])
     assert hit.mean() >= 0.75
-    fa, _ = M.false_alarm(out.alarm, t, det.hold_s, det.warmup_s, onset)
+    fa, _ = M.false_alarm(out.alarm, t, det.decision.hold_s, det.decision.warmup_s, onset)
     assert fa[~faulty].sum() <= 1
     # score > 1 exactly where a counted alarm exists in the monitored time
-    counted = np.isfinite(M.first_alarm_time(out.alarm, t, det.hold_s, t_from=5.0))
+    counted = np.isfinite(M.first_alarm_time(out.alarm, t, det.decision.hold_s, t_from=5.0))
     np.testing.assert_array_equal(out.score > 1, counted)
 
 
@@ -131,19 +136,20 @@ def test_thresholds_come_from_the_calibration_trials_only(setup):
     cal = setup["cal"].measurements()
     # the threshold is the calibrate_threshold of the calibration trials' held maxima
     maxima = det.calibration_maxima(cal)
-    p = trial_alarm_probability(det.target_fa_per_h, (14.0 - 5.0) / 3600.0)
-    assert det.target_probability_ == pytest.approx(p)
-    assert det.threshold_ == calibrate_threshold(maxima, p, det.tail)[0]
-    assert det.n_calibration_ == job.calibration_trials
+    rule = det.decision_
+    p = trial_alarm_probability(rule.target_fa_per_h, (14.0 - 5.0) / 3600.0)
+    assert rule.target_probability_ == pytest.approx(p)
+    assert rule.threshold_ == calibrate_threshold(maxima, p, rule.tail)[0]
+    assert rule.n_calibration_ == job.calibration_trials
     # other healthy calibration trials: same network, another threshold
     other = simulate(job.healthy, job.seed + 1, ROLE_CALIBRATION, range(16), cache=setup["cache"])
     refit = build_detector(job.method, job.decision).fit(
         other.measurements(), job.plant, training=setup["training"], validation=setup["validation"])
     for k, v in weights(det).items():
         np.testing.assert_array_equal(weights(refit)[k], v)
-    assert refit.threshold_ != det.threshold_
-    assert refit.threshold_ == calibrate_threshold(refit.calibration_maxima(other.measurements()),
-                                                   p, det.tail)[0]
+    assert refit.decision_.threshold_ != rule.threshold_
+    assert refit.decision_.threshold_ == calibrate_threshold(
+        refit.calibration_maxima(other.measurements()), p, rule.tail)[0]
 
 
 def test_detections_contract(setup, held_out):
@@ -214,10 +220,8 @@ def test_fitted_detector_trains_through_the_default_specs_and_caches(setup):
 @pytest.mark.parametrize("kw,key", [({"window_s": 2.005}, "method.window_s"),
                                     ({"hop_s": 0.0}, "method.hop_s"),
                                     ({"hidden": [64, 0]}, "method.hidden"),
-                                    ({"reference_s": [5.0, 2.0]}, "method.reference_s"),
-                                    ({"tail": "weibull"}, "method.tail"),
                                     ({"features": "raw"}, "method.features"),
-                                    ({"reference_s": None}, "method.reference_s"),
+                                    ({"decision": MovingAverage()}, "decision"),
                                     ({"epochs": 1.5}, "method.epochs")])
 def test_bad_keywords_are_config_errors(setup, kw, key):
     params = {**setup["det"].get_params(), **kw}
@@ -227,10 +231,11 @@ def test_bad_keywords_are_config_errors(setup, kw, key):
 
 
 def test_reference_must_hold_a_window(setup):
-    det = MLPDetector(**{**setup["det"].get_params(), "reference_s": [2.0, 3.0]})
+    rule = ScoreThreshold(**{**setup["det"].decision.get_params(), "reference_s": [2.0, 3.0]})
+    det = MLPDetector(**{**setup["det"].get_params(), "decision": rule})
     with pytest.raises(ConfigError) as e:
         det.layout(setup["cal"].t_s, setup["cal"].n_samples)
-    assert e.value.key == "method.reference_s"
+    assert e.value.key == "decision.reference_s"
 
 
 def test_fit_without_training_data_is_refused(setup):
@@ -249,8 +254,8 @@ def test_window_features_match_a_naive_computation():
     sig = [np.sin(2 * np.pi * t)[None] + 0.1 * rng.standard_normal((2, n)) for _ in range(4)]
     sig[2] = 7e6 + 1e6 * sig[2]  # pressure-sized values: the cumulative sums stay exact
     data = Measurements(t, dt, *sig)
-    det = MLPDetector(window_s=0.2, hop_s=0.05, block_s=0.01, features="both",
-                      reference_s=[0.1, 0.4], warmup_s=0.0, hold_s=0.01)
+    rule = ScoreThreshold(reference_s=[0.1, 0.4], warmup_s=0.0, hold_s=0.01)
+    det = MLPDetector(window_s=0.2, hop_s=0.05, block_s=0.01, features="both", decision=rule)
     lay = det.layout(t, n)
     f = det.window_features(data, lay)
     assert f.shape == (2, lay["nw"], 88) and lay["nw"] == (100 - 20) // 5 + 1
@@ -272,7 +277,7 @@ def test_window_features_match_a_naive_computation():
     np.testing.assert_allclose(f[:, :, 44:], f[:, :, :44] - f[:, ref, :44].mean(axis=1, keepdims=True))
     # absolute features need no reference and can alarm from the first complete window
     absolute = MLPDetector(window_s=0.2, hop_s=0.05, block_s=0.01, features="absolute",
-                           reference_s=None, warmup_s=0.0, hold_s=0.01)
+                           decision=rule)
     lay_a = absolute.layout(t, n)
     assert lay_a["t_mon"] == pytest.approx(0.2) and lay["t_mon"] == pytest.approx(0.4)
     np.testing.assert_array_equal(absolute.window_features(data, lay_a), f[:, :, :44])
@@ -295,7 +300,7 @@ def test_generalises_beyond_the_training_levels_and_to_another_amplitude(setup, 
         sc = dataclasses.replace(shifted.healthy, leaks=(Leak(kind, factor * low[kind], onset_s=8.0),))
         b = simulate(sc, job.seed, ROLE_EVAL_FAULTY, range(4), cache=cache)
         out = det.run(b.measurements())
-        first = M.first_alarm_time(out.alarm, b.t_s, det.hold_s, t_from=np.full(4, 8.0))
+        first = M.first_alarm_time(out.alarm, b.t_s, det.decision.hold_s, t_from=np.full(4, 8.0))
         detected += list(np.isfinite(first))
         isolated += list(M.majority_isolated_kind(out.isolated, b.t_s, first) == CODES[kind])
     assert np.mean(detected) >= 0.9
@@ -303,5 +308,5 @@ def test_generalises_beyond_the_training_levels_and_to_another_amplitude(setup, 
         assert np.mean(isolated) >= 0.75
     healthy = simulate(shifted.healthy, job.seed, 5, range(8), cache=cache)
     out = det.run(healthy.measurements())
-    fa, _ = M.false_alarm(out.alarm, healthy.t_s, det.hold_s, det.warmup_s, np.full(8, np.nan))
+    fa, _ = M.false_alarm(out.alarm, healthy.t_s, det.decision.hold_s, det.decision.warmup_s, np.full(8, np.nan))
     assert fa.sum() <= 1
