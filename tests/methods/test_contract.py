@@ -134,7 +134,11 @@ def test_constructor_keywords_are_explicit_and_stored_unchanged(name):
         assert key in params, f"YAML key {key} is not a constructor keyword"
         assert params[key] == value, f"{key}: stored {params[key]!r}, passed {value!r}"
     if "decision" in params and job.decision is not None:
-        assert type(params["decision"]).__name__ == job.decision["_target_"].rsplit(".", 1)[-1]
+        # the group's rule, or the class's own score rule built from the group's keys
+        score_rule = getattr(cls, "score_rule", None)
+        want = (score_rule.__name__ if score_rule is not None
+                else job.decision["_target_"].rsplit(".", 1)[-1])
+        assert type(params["decision"]).__name__ == want
     assert isinstance(det.name, str) and det.name
     assert isinstance(det.supervised, bool)
     # cloning from get_params gives the same keywords (scikit-learn's clone)

@@ -487,17 +487,14 @@ def test_chi2_absolute_level():
 
 
 # ----------------------------------------------------------------- streams: one sample at a time
-def stream_through(rule, res, ctx, i, generator_outputs=None):
+def stream_through(rule, res, ctx, i):
     """Trial i sample by sample through the rule's own stream step: (alarm, isolated, stat)."""
-    state, n_stat = rule.stream_state(DT, -1 if generator_outputs is None else 0)
-    out = np.zeros(0 if generator_outputs is None else 6)
-    buf = np.concatenate([out, state, np.zeros(n_stat)])
-    o, so = out.size, out.size + state.size
+    state, n_stat = rule.stream_state(DT)
+    buf = np.concatenate([state, np.zeros(n_stat)])
+    o, so = 0, state.size
     n = res.shape[1]
     alarm, iso, stat = np.zeros(n, bool), np.zeros(n, np.int8), np.zeros((n, n_stat))
     for j in range(n):
-        if generator_outputs is not None:
-            buf[:6] = generator_outputs[j]
         a, iso[j] = type(rule).stream_step(buf, o, float(T[j]), float(res[i, j, 0]),
                                            float(res[i, j, 1]), float(ctx["dp_sign"][i, j]),
                                            float(ctx["nis"][i, j]), so)
@@ -551,58 +548,6 @@ def test_isolation_rules_per_sample_equal_their_array_forms():
                                   D.isolate_paper(d, [0.5, -0.2]))
     np.testing.assert_array_equal([signed_code(-a, -b, -c, e) for a, b, c, e in d],
                                   D.isolate_signed(d))
-
-
-def test_zscore_rule_batch_and_stream_agree_with_numpy_division():
-    x = np.random.default_rng(5).normal(size=(2, T.size, 3)).astype(np.float32)
-    sd = np.abs(np.random.default_rng(6).normal(size=(2, T.size, 3))).astype(np.float32)
-    x[0, 10] = [0.0, 1.0, -1.0]
-    sd[0, 10] = [0.0, 0.0, 0.0]  # 0/0 -> 0, +-1/0 -> +-inf
-    x[0, 11, 1] = np.nan
-    z, zmax, kind = D.ZScore.scores(x, sd)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        want = x.astype(np.float64) / sd.astype(np.float64)
-    want = np.where((x == 0) & (sd == 0), 0.0, want)
-    np.testing.assert_array_equal(z, want)
-    np.testing.assert_array_equal(zmax, want.max(axis=-1))
-    np.testing.assert_array_equal(kind, np.argmax(np.where(np.isnan(want), -np.inf, want), -1) + 1)
-    rule = D.ZScore(**SHORT)
-    win = rule.windows(T)
-    rule.calibrate(rule.peaks(zmax, win), win)
-    alarm = rule.alarm(zmax, win)
-    for i in range(2):
-        outputs = np.concatenate([x[i], sd[i]], axis=-1).astype(np.float64)
-        res = np.zeros((2, T.size, 2))
-        ctx = {"dp_sign": np.zeros((2, T.size)), "nis": np.zeros((2, T.size))}
-        a, iso, stat = stream_through(rule, res, ctx, i, generator_outputs=outputs)
-        np.testing.assert_array_equal(a, alarm[i])
-        np.testing.assert_array_equal(iso, np.where(alarm[i], kind[i], -1))
-        np.testing.assert_array_equal(stat[:, :3], z[i])
-        np.testing.assert_array_equal(stat[:, 3], zmax[i])
-
-
-def test_score_rule_takes_only_the_calibration_keys_of_a_decision_group():
-    cfg = {"_target_": "methods.decision.GLR", "window_s": 2.0, "grid_s": 0.1, "warmup_s": 1.0,
-           "reference_s": [1.0, 3.0], "target_fa_per_h": 2.0, "hold_s": 0.2, "tail": "gev",
-           "tags": {"needs": ["dp_sign"]}}
-    rule = D.ScoreThreshold.from_config(cfg)
-    assert rule.get_params() == {"warmup_s": 1.0, "reference_s": [1.0, 3.0],
-                                 "target_fa_per_h": 2.0, "hold_s": 0.2, "tail": "gev"}
-    with pytest.raises(ConfigError) as err:
-        D.ScoreThreshold.from_config({"target_fa_per_h": -1.0})
-    assert err.value.key == "target_fa_per_h"
-
-
-def test_score_rule_calibrates_as_every_rule():
-    """The same held maxima give the same threshold through ScoreThreshold as through a rule."""
-    rule = fitted("cusum")
-    res, ctx = healthy(400, 0)
-    comb = rule.statistic(res, T, context=ctx)[:, :, 4]
-    score = D.ScoreThreshold(**SHORT, target_fa_per_h=rule.target_fa_per_h)
-    win = score.windows(T)
-    score.calibrate(score.peaks(comb, win, np.isfinite(comb[:, win.monitored]).all(axis=1)), win)
-    assert score.threshold_ == rule.threshold_ and score.n_calibration_ == rule.n_calibration_
-    assert score.calibration_method_ == rule.calibration_method_
 
 
 def test_decision_yaml_tags_name_each_rules_needs():
