@@ -160,7 +160,7 @@ def test_glr_matches_brute_force():
 def test_signed_channels_and_normalisation_kernel_match_numpy():
     res, ctx = healthy(3, 1)
     res[1, :, 1] = 7.0  # a constant channel: std 0 -> unit scale, z = 0
-    win = make("cusum")._windows(T)
+    win = make("cusum").windows(T)
     x = D.signed_channels(res, ctx["dp_sign"])
     z_ref, mean_ref, std_ref = D.reference_normalise(x, win.reference)
     blk = make("cusum")._block(res, ctx, slice(0, 3), win)
@@ -306,7 +306,7 @@ def test_glr_per_sample_covariance_is_the_textbook_statistic():
 def test_bad_keywords_raise_config_error(name, key, value):
     with pytest.raises(ConfigError) as err:
         D.RULES[name](**{key: value})
-    assert err.value.key == f"decision.{key}"
+    assert err.value.key == key
 
 
 @pytest.mark.parametrize("name", NEW_RULES)
@@ -330,7 +330,8 @@ def ma_case():
 
 
 def test_moving_average_unchanged():
-    """Values computed with MovingAverage before the CUSUM/GLR/chi2 work (issue 9) began."""
+    """Values computed with MovingAverage before the signed-channel rules were added: the
+    context machinery and the rules beside it change none of its numbers."""
     rule, _, x = ma_case()
     assert rule.threshold_ == pytest.approx(1.8665246189080928, rel=1e-12)
     np.testing.assert_allclose(rule.scale_, [10591.758294464107, 10765.997608520509], rtol=1e-12)
@@ -483,3 +484,79 @@ def test_chi2_absolute_level():
     out = rule.apply(*leak("external_1")[:1], T, context=leak("external_1")[1])
     assert out.alarm[0].any() and not out.alarm[0, T < 2.0].any()
     assert (out.reference[:, 4] == 0).all()
+
+
+# ----------------------------------------------------------------- streams: one sample at a time
+def stream_through(rule, res, ctx, i):
+    """Trial i sample by sample through the rule's own stream step: (alarm, isolated, stat)."""
+    state, n_stat = rule.stream_state(DT)
+    buf = np.concatenate([state, np.zeros(n_stat)])
+    o, so = 0, state.size
+    n = res.shape[1]
+    alarm, iso, stat = np.zeros(n, bool), np.zeros(n, np.int8), np.zeros((n, n_stat))
+    for j in range(n):
+        a, iso[j] = type(rule).stream_step(buf, o, float(T[j]), float(res[i, j, 0]),
+                                           float(res[i, j, 1]), float(ctx["dp_sign"][i, j]),
+                                           float(ctx["nis"][i, j]), so)
+        alarm[j] = a == 1
+        stat[j] = buf[so:]
+    return alarm, iso, stat
+
+
+STREAM_CASES = [("ma", {}), ("ma", {"isolation": "paper"}), ("ma", {"two_sided": False}),
+                ("cusum", {}), ("cusum", {"isolation": "ratio"}), ("glr", {}),
+                ("glr", {"covariance": "per_sample", "isolation": "ratio"}), ("chi2", {}),
+                ("chi2", {"relative": False, "isolation": "ratio"})]
+
+
+@pytest.mark.parametrize("name, kw", STREAM_CASES,
+                         ids=[f"{n}-{'-'.join(map(str, kw.values())) or 'default'}"
+                              for n, kw in STREAM_CASES])
+def test_each_rule_streams_its_apply_bit_for_bit(name, kw):
+    extra = {"window_s": 0.1} if name == "ma" else {}
+    rule = make(name, **extra, **kw)
+    res, ctx = healthy(200, 0)
+    ctx["nis"] = ctx["nis"].astype(np.float32)  # the context's dtype from the filters
+    rule.fit(res.astype(np.float32), T, context=ctx)
+    trials = [leak(kind, seed=s) for s, kind in enumerate(["external_1", "internal", "external_2"])]
+    res = np.concatenate([r for r, _ in trials])
+    ctx = {k: np.concatenate([c[k] for _, c in trials]) for k in ("dp_sign", "nis")}
+    ctx["nis"] = ctx["nis"].astype(np.float32)
+    out = rule.apply(res, T, context=ctx)
+    assert out.alarm.any(axis=1).all()  # every leaking trial alarms: the check is not vacuous
+    mon = T >= rule.reference_window[1]
+    for i in range(3):
+        alarm, iso, stat = stream_through(rule, res, ctx, i)
+        np.testing.assert_array_equal(alarm, out.alarm[i])
+        np.testing.assert_array_equal(iso, out.isolated[i])
+        if name == "ma":  # the moving averages: the same float64 numbers
+            np.testing.assert_array_equal(stat, out.statistic[i])
+        else:  # from the reference end on: combined float64, per-channel float32 as the batch
+            np.testing.assert_array_equal(stat[mon, 4], out.statistic[i, mon, 4])
+            np.testing.assert_array_equal(stat[mon, :4].astype(np.float32),
+                                          out.statistic[i, mon, :4].astype(np.float32))
+
+
+def test_isolation_rules_per_sample_equal_their_array_forms():
+    from methods.decision.isolation import paper_code, ratio_code, signed_code
+
+    d = np.random.default_rng(4).normal(size=(500, 4))
+    d[:50, 1] = d[:50, 0]  # ties
+    np.testing.assert_array_equal([ratio_code(a, b, 3.0) for a, b in d[:, :2]],
+                                  D.isolate_ratio(d, 3.0))
+    np.testing.assert_array_equal([paper_code(a, b, 0.5, -0.2) for a, b in d[:, :2]],
+                                  D.isolate_paper(d, [0.5, -0.2]))
+    np.testing.assert_array_equal([signed_code(-a, -b, -c, e) for a, b, c, e in d],
+                                  D.isolate_signed(d))
+
+
+def test_decision_yaml_tags_name_each_rules_needs():
+    import yaml
+    from pathlib import Path
+
+    conf = Path(__file__).resolve().parents[2] / "conf" / "decision"
+    names = sorted(p.stem for p in conf.glob("*.yaml"))
+    assert names == sorted(D.RULES)
+    for name in names:
+        tags = yaml.safe_load((conf / f"{name}.yaml").read_text())["tags"]
+        assert tuple(tags["needs"]) == D.RULES[name].needs
