@@ -1,38 +1,45 @@
-"""The Hydra task function: one job = one validated `Job`, dispatched on `task`."""
+"""The Hydra task function: one job = one validated `Job`, dispatched on `task`.
+
+The registry's resolvers are registered when this module is imported, before Hydra composes:
+in the launching process and in every job process a launcher starts (joblib, submitit), which
+imports this module to unpickle the task function.
+"""
 from __future__ import annotations
 
-import importlib
 import sys
-from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from benchmark.config import build_job
+from benchmark.compose import CONF_DIR
+from benchmark.config import validate
+from benchmark.registry import register_resolvers
+from benchmark.tasks import export, identify, monitor
+from benchmark.tasks.evaluate import run_evaluate
 from datasets.errors import ConfigError
 
+__all__ = ["RUNNERS", "hydra_entry"]
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+register_resolvers()
+
+# task name -> runner(job); evaluate also takes Hydra's choices and the job's Hydra config
+RUNNERS = {"export": export.run_export, "identify": identify.run_identify,
+           "monitor": monitor.run_monitor}
 
 
-@hydra.main(config_path=CONF_DIR, config_name="config", version_base=None)
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def hydra_entry(cfg: DictConfig):
+    choices = OmegaConf.to_container(HydraConfig.get().runtime.choices)
     try:
-        choices = OmegaConf.to_container(HydraConfig.get().runtime.choices)
-        job = build_job(cfg, choices)
+        job = validate(cfg, choices)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    if job.task == "evaluate":
-        from benchmark.tasks.evaluate import run_evaluate
-
+    if job.task == "evaluate":  # a failure is the job's (a multirun reports it and goes on)
         return run_evaluate(job, choices, HydraConfig.get())
-    # export, and issue 11's identify and monitor: `benchmark.tasks.<task>.run_<task>(job)`; a
-    # configuration error found while running (a recording, a detector file) exits 2 as well
-    runner = getattr(importlib.import_module(f"benchmark.tasks.{job.task}"), f"run_{job.task}")
-    try:
-        return runner(job)
+    try:  # a configuration error found while running (a recording, a detector file) exits 2
+        return RUNNERS[job.task](job)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -1,18 +1,31 @@
-"""The `python -m benchmark` command line: validate every override up front, then hand over to Hydra.
+"""The `python -m benchmark` command line: validate every job up front, then hand over to Hydra.
 
 Hydra writes its job directory before the task function runs, so a bad key or value must be
 caught before Hydra starts: each override (and each value of a sweep, including the grids of a
-named `sweep=`) is composed and validated with the same `benchmark.config.build_job` the job
-uses. Errors print one line, `error: KEY=VALUE: why`, and exit with status 2.
+named `sweep=`) is composed and checked by the one validator the job itself uses,
+`benchmark.config.validate`. Errors print one line, `error: KEY=VALUE: why`, and exit with
+status 2.
 """
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
+
+from benchmark import registry
+from benchmark.app import hydra_entry
+from benchmark.compose import CONF_DIR, composer, job_config
+from benchmark.config import validate
+from benchmark.sweep_grid import sweep_axes, sweep_values
+from datasets.errors import ConfigError
+
+__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "main"]
+
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                           "--experimental-rerun", "--info", "-i"}
+INFO_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i")
 
 
 class UsageError(Exception):
@@ -38,74 +51,59 @@ def _split_argv(argv):
 
 
 def _group_options(group: str):
+    """The options of config group `group` (the registry's for `method`), or None."""
+    if group == "method":
+        return list(registry.methods(include_plugins=True))
     d = CONF_DIR / group
     return sorted(p.stem for p in d.glob("*.yaml")) if d.is_dir() else None
 
 
-def _explain(override: str, exc: Exception) -> str:
-    """One line for a composition failure of `override`."""
+def _explain(override: str, exc: Exception) -> ConfigError:
+    """The ConfigError of a composition failure of `override`."""
     key, _, value = override.lstrip("+~").partition("=")
     options = _group_options(key)
     if options is not None and "/" not in key:
-        return f"{key}={value}: unknown {key} (one of: {', '.join(options)})"
-    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    if "not in struct" in str(exc) or "Could not override" in str(exc) or "Key '" in str(exc):
-        return f"{key}={value}: unknown key"
-    return f"{key}={value}: {msg}"
+        return ConfigError(key, value, f"unknown {key} (one of: {', '.join(options)})")
+    text = str(exc).strip()
+    if "not in struct" in text or "Could not override" in text or "Key '" in text:
+        return ConfigError(key, value, "unknown key")
+    return ConfigError(key, value, text.splitlines()[0] if text else type(exc).__name__)
 
 
-def validate(argv) -> None:
-    """Compose and validate every value of every override; raise ConfigError/UsageError."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf
-
-    from benchmark.config import build_job
-    from benchmark.sweep_grid import sweep_axes, sweep_values as _sweep_values
-    from datasets.errors import ConfigError
-
+def check_command_line(argv) -> None:
+    """Compose and validate every job the command line would run (each value of each
+    override, and each alternative of each axis of a named sweep); raise ConfigError or
+    UsageError."""
     overrides, _ = _split_argv(argv)
-    parser = OverridesParser.create()
     try:
-        parsed = parser.parse_overrides(overrides)
-    except Exception as e:  # noqa: BLE001
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception as e:  # noqa: BLE001 - Hydra's grammar errors
         raise UsageError(str(e).strip().splitlines()[0]) from None
     hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
-    choices = _sweep_values(hydra_free)
+    choices = sweep_values(hydra_free)
+    base = [c[0] for c in choices]
 
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        base = [c[0] for c in choices]
-
+    with composer() as compose:
         def check(ovs):
             try:
-                cfg = compose("config", overrides=ovs, return_hydra_config=True)
+                cfg = compose(ovs)
             except Exception:  # noqa: BLE001
                 for o in ovs:  # pinpoint the composition error to one override
                     try:
-                        compose("config", overrides=[o])
+                        compose([o])
                     except Exception as e:  # noqa: BLE001
-                        k, rest = _explain(o, e).split("=", 1)
-                        v, why = rest.split(": ", 1)
-                        raise ConfigError(k, v, why) from None
+                        raise _explain(o, e) from None
                 raise
             HydraConfig.instance().set_config(cfg)
-            choice_map = OmegaConf.to_container(cfg.hydra.runtime.choices)
-            sweeper = OmegaConf.to_container(cfg.hydra.sweeper)
-            job = build_job(_without_hydra(cfg), choice_map)
-            if job.task == "evaluate" and job.method is not None:
-                from benchmark.fitted import build_detector
-
-                build_detector(job.method, job.decision)  # a bad method/rule pair exits 2 here
-                if job.method.get("training"):
-                    from benchmark.training import training_config
-
-                    training_config(job)  # a supervised method's training keys, likewise
+            sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
+            job_cfg, choice_map = job_config(cfg)
+            validate(job_cfg, choice_map)
             return sweeper, choice_map.get("sweep")
 
-        sweeper, sweep_name = check(base)
+        try:
+            sweeper, sweep_name = check(base)
+        except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
+            raise UsageError(str(e)) from None
         for i, vals in enumerate(choices):
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])
@@ -121,34 +119,18 @@ def validate(argv) -> None:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
 
 
-def _without_hydra(cfg):
-    from omegaconf import OmegaConf, open_dict
-
-    c = cfg.copy()
-    with open_dict(c):
-        c.pop("hydra", None)
-    return c
-
-
 def main(argv=None) -> None:
-    from datasets.errors import ConfigError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
     # can only name a file inside the group)
     argv = [f"plant_file={a.split('=', 1)[1]}"
             if a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a) else a
             for a in argv]
-    if not any(a in ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i") for a in argv):
+    if not any(a in INFO_FLAGS for a in argv):
         try:
-            validate(argv)
-        except ConfigError as e:
+            check_command_line(argv)
+        except (ConfigError, UsageError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
-        except UsageError as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
-    from benchmark.app import hydra_entry
-
     sys.argv = [sys.argv[0]] + argv
     hydra_entry()

@@ -1,31 +1,48 @@
-"""Validate a composed Hydra config once, at the boundary, into typed objects.
+"""The one validator at the boundary: a composed Hydra config into a typed `Job`.
 
+`validate(cfg, choices)` is what the command line (`benchmark.cli`, before Hydra writes
+anything), the Hydra task (`benchmark.app`), `benchmark.compose.compose_job` (tests, tables,
+perf) and the named sweeps (each value of each axis, through the command line's check) call.
 Everything below `benchmark/` works on a `Job`; no other module reads the raw config. Every
-error is a `ConfigError` naming the key and value.
+error is a `ConfigError` naming the key and the value, e.g. `fault.coefficient=-1e-12: must be
+>= 0`; a method's or a rule's own parameter errors are named by the group the user set
+(`benchmark.detector_config`).
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.conditions import Conditions
+from benchmark.detector_config import check_detector
+from benchmark.protocol import decision_windows
+from datasets.conditions import Conditions, conditions_from_config
 from datasets.errors import ConfigError
 from datasets.faults_config import leaks_from_config, level_name
 from datasets.plant import PlantParams, load_plant
+from datasets.recordings import load_recordings
 from datasets.scenario import Noise, Scenario, Variability
+from datasets.signals import make_input
+from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S
+
+__all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "validate"]
 
 TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
             "metrics", "task", "sweep", "seed", "trials", "calibration_trials", "out",
-            "cache_dir", "progress", "figures",
-            # issue 11: recordings, a plant file, identification and on-line monitoring
+            "cache_dir", "progress", "figures", "include_plugins",
+            # recordings from the user's rig, a plant file, identification, on-line monitoring
             "data", "calibration_data", "plant_file", "detector", "follow",
-            # issue 10: operating conditions (datasets.conditions)
+            # operating conditions (datasets.conditions)
             "load", "control", "drift", "confounder", "calibration_conditions"}
-TASKS = ("evaluate", "export", "identify", "monitor")  # identify, monitor: issue 11
+TASKS = ("evaluate", "export", "identify", "monitor")
+SCENARIO_KEYS = ("duration_s", "sample_rate_hz", "substep_s", "x0_m")
+# registry data (benchmark.registry), not parameters: the method and rule are built without them
+REGISTRY_KEYS = ("tags",)
 
 
 @dataclass(frozen=True)
@@ -42,12 +59,12 @@ class Job:
     out: Path | None
     cache_dir: str | None
     progress: bool
-    method: dict | None
-    decision: dict | None
+    method: dict | None           # the method group's parameters (without its tags)
+    decision: dict | None         # the decision group's parameters (without its tags)
     metrics: dict
     variability_name: str
-    raw: dict
-    data: tuple = ()                # issue 11: recording files to evaluate on (empty: simulate)
+    raw: dict                     # the resolved config (the job's identity, summary.json)
+    data: tuple = ()                # recording files to evaluate on (empty: simulate)
     calibration_data: tuple = ()    # healthy recordings to calibrate on (empty: simulate)
     plant_label: str | None = None  # the plant's name when it came from plant_file=PATH
     calibration: Scenario | None = None  # calibration and training trials (see calibration_conditions)
@@ -93,12 +110,41 @@ def _check_finite(tree, prefix=""):
         raise ConfigError(prefix.rstrip("."), tree, "must be finite")
 
 
-def _conditions(raw: dict, fault: dict):
+def _top_level(cfg: DictConfig) -> dict:
+    """The resolved config without Hydra's node; unknown keys, non-finite numbers and a
+    non-boolean include_plugins are errors. include_plugins is dropped: it shapes a named
+    sweep's grid, not a job (a job's identity does not depend on it)."""
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    raw.pop("hydra", None)
+    for k in raw:
+        if k not in TOP_KEYS:
+            raise ConfigError(k, raw[k], "unknown top-level key")
+    _check_finite(raw)
+    if not isinstance(raw.pop("include_plugins", False), bool):
+        raise ConfigError("include_plugins", OmegaConf.select(cfg, "include_plugins"), "must be true or false")
+    return raw
+
+
+def plant_from_config(cfg_plant) -> PlantParams:
+    data = dict(cfg_plant)
+    if set(data) == {"path"}:
+        return load_plant(data["path"])
+    return PlantParams.from_mapping(data)
+
+
+def _plant(raw: dict) -> tuple[PlantParams, str | None]:
+    """(plant, its label when it came from plant_file=PATH, a YAML outside conf/plant)."""
+    if raw.get("plant_file"):
+        pf = str(raw["plant_file"])
+        if not Path(pf).is_file():
+            raise ConfigError("plant_file", pf, "no such file")
+        return load_plant(pf), Path(pf).stem
+    return plant_from_config(raw["plant"]), None
+
+
+def _conditions(raw: dict, fault: dict) -> Conditions:
     """The load/control/drift/confounder groups as `Conditions` (absent groups: off); a
     confounder's onset_s null takes fault.onset_s, else 18 s; a confounder needs fault=none."""
-    from datasets.conditions import conditions_from_config
-    from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S
-
     cond = conditions_from_config(raw)
     cf = cond.confounder
     if cf.kind != "none":
@@ -110,35 +156,11 @@ def _conditions(raw: dict, fault: dict):
     return cond
 
 
-def plant_from_config(cfg_plant) -> PlantParams:
-    data = dict(cfg_plant)
-    if set(data) == {"path"}:
-        return load_plant(data["path"])
-    return PlantParams.from_mapping(data)
-
-
-def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
-    raw = OmegaConf.to_container(cfg, resolve=True)
-    raw.pop("hydra", None)
-    for k in raw:
-        if k not in TOP_KEYS:
-            raise ConfigError(k, raw[k], "unknown top-level key")
-    _check_finite(raw)
-    task = (raw.get("task") or {}).get("name")
-    if task not in TASKS:
-        raise ConfigError("task", task, f"must be one of {', '.join(TASKS)}")
-    plant_label = None
-    if raw.get("plant_file"):  # plant=PATH: a plant YAML outside conf/plant (issue 11)
-        pf = str(raw["plant_file"])
-        if not Path(pf).is_file():
-            raise ConfigError("plant_file", pf, "no such file")
-        plant = load_plant(pf)
-        plant_label = Path(pf).stem
-    else:
-        plant = plant_from_config(raw["plant"])
+def _scenarios(raw: dict, plant: PlantParams):
+    """(scenario with the fault, healthy scenario, calibration scenario, fault dict, leaks)."""
     sc = dict(raw["scenario"])
     for k in sc:
-        if k not in ("duration_s", "sample_rate_hz", "substep_s", "x0_m"):
+        if k not in SCENARIO_KEYS:
             raise ConfigError(f"scenario.{k}", sc[k], "unknown scenario key")
     signal = dict(raw["signal"])
     kind = signal.pop("kind", "sine")
@@ -153,21 +175,32 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
     fault = dict(raw["fault"])
     leaks = leaks_from_config(fault, plant)
     conditions = _conditions(raw, fault)
-    healthy = Scenario(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()),
-                       noise=noise, variability=var, conditions=conditions.without_confounder(), **sc)
-    from datasets.signals import make_input
-    import numpy as np
+    common = dict(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()), noise=noise,
+                  variability=var, **sc)
+    healthy = Scenario(conditions=conditions.without_confounder(), **common)
     make_input(kind, signal, np.arange(4) * healthy.dt_s, np.random.default_rng(0))  # validates keys
-    scenario = Scenario(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()),
-                        noise=noise, variability=var, leaks=leaks, conditions=conditions, **sc)
-    # issue 10: robustness judges a detector on conditions it was not tuned on
+    scenario = Scenario(leaks=leaks, conditions=conditions, **common)
+    # calibration_conditions: nominal judges a detector on conditions it was not tuned on
     cal_cond = raw.get("calibration_conditions", "same")
     if cal_cond not in ("same", "nominal"):
         raise ConfigError("calibration_conditions", cal_cond, "must be same or nominal")
     calibration = healthy if cal_cond == "same" else dataclasses.replace(healthy, conditions=Conditions())
-    trials = _int("trials", raw.get("trials"), 1)
-    cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
-    seed = _int("seed", raw.get("seed"), 0)
+    return scenario, healthy, calibration, fault, leaks
+
+
+def _writable_dir(out: Path) -> None:
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError("out", str(out), f"directory {parent} does not exist")
+    try:  # root passes os.access everywhere: try the real thing
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError:
+        raise ConfigError("out", str(out), f"directory {parent} is not writable") from None
+
+
+def _output(task: str, raw: dict) -> Path | None:
+    """The task's `out` (and, for monitor, its detector and followed file) checked."""
     out = raw.get("out")
     if task == "export":
         if not out:
@@ -175,16 +208,9 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
         out = Path(out)
         if out.suffix not in (".parquet", ".csv"):
             raise ConfigError("out", str(out), "must end in .parquet or .csv")
-        parent = out.parent if str(out.parent) else Path(".")
-        if not parent.is_dir():
-            raise ConfigError("out", str(out), f"directory {parent} does not exist")
-        import tempfile
-        try:  # root passes os.access everywhere: try the real thing
-            with tempfile.TemporaryFile(dir=parent):
-                pass
-        except OSError:
-            raise ConfigError("out", str(out), f"directory {parent} is not writable") from None
-    elif task == "identify":  # issue 11: a healthy recording in, a plant YAML out
+        _writable_dir(out)
+        return out
+    if task == "identify":  # a healthy recording in, a plant YAML out
         if not raw.get("data"):
             raise ConfigError("data", raw.get("data"), "identify needs data=PATH (a healthy recording)")
         if not out or Path(out).suffix not in (".yaml", ".yml"):
@@ -193,55 +219,76 @@ def build_job(cfg: DictConfig, choices: dict | None = None) -> Job:
         parent = out.parent if str(out.parent) else Path(".")
         if not parent.is_dir():
             raise ConfigError("out", str(out), f"directory {parent} does not exist")
-    elif task == "monitor":  # issue 11: a fitted detector on a stream
-        det_path = raw.get("detector")
-        if not det_path or not Path(str(det_path)).is_file() or Path(str(det_path)).suffix != ".npz":
-            raise ConfigError("detector", det_path, "monitor needs detector=FITTED.npz (an existing file)")
-        if not Path(str(det_path)).with_suffix(".json").is_file():
-            raise ConfigError("detector", str(det_path), "needs the detector.json beside it (task=evaluate writes both)")
+        return out
+    if task == "monitor":  # a fitted detector on a stream
+        det = raw.get("detector")
+        if not det or not Path(str(det)).is_file() or Path(str(det)).suffix != ".npz":
+            raise ConfigError("detector", det, "monitor needs detector=FITTED.npz (an existing file)")
+        if not Path(str(det)).with_suffix(".json").is_file():
+            raise ConfigError("detector", str(det), "needs the detector.json beside it (task=evaluate writes both)")
         if raw.get("follow") and not Path(str(raw["follow"])).is_file():
             raise ConfigError("follow", raw["follow"], "no such file")
-        out = Path(out) if out else None
-    else:
-        out = Path(out) if out else None
-    decision = raw.get("decision")
-    if decision is not None and task == "evaluate":
-        ref = decision.get("reference_s")
-        if ref is not None:
-            for lk in leaks:
-                if lk.onset_s < ref[1]:
-                    raise ConfigError("fault.onset_s", lk.onset_s,
-                                      f"must be >= the end of decision.reference_s={ref}")
-        for lk in leaks:
-            if lk.onset_s + raw["metrics"].get("settle_s", 4.0) >= scenario.duration_s:
-                raise ConfigError("fault.onset_s", lk.onset_s,
-                                  "leaves no after-window before scenario.duration_s")
-        cf = conditions.confounder
-        if cf.kind != "none":
-            if ref is not None and cf.onset_s < ref[1]:
-                raise ConfigError("confounder.onset_s", cf.onset_s,
-                                  f"must be >= the end of decision.reference_s={ref}")
-            if cf.onset_s + raw["metrics"].get("settle_s", 4.0) >= scenario.duration_s:
-                raise ConfigError("confounder.onset_s", cf.onset_s,
-                                  "leaves no after-window before scenario.duration_s")
+    return Path(out) if out else None
+
+
+def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: float) -> None:
+    """Every fault (and confounder) starts after the reference window and leaves an
+    after-window of metrics.settle_s before the end of the trial."""
+    ref = decision.get("reference_s")
+    settle = metrics.get("settle_s", 4.0)
+    onsets = [("fault.onset_s", lk.onset_s) for lk in leaks]
+    if conditions.confounder.kind != "none":
+        onsets.append(("confounder.onset_s", conditions.confounder.onset_s))
+    for key, onset in onsets:
+        if ref is not None and onset < ref[1]:
+            raise ConfigError(key, onset, f"must be >= the end of decision.reference_s={ref}")
+        if onset + settle >= duration_s:
+            raise ConfigError(key, onset, "leaves no after-window before scenario.duration_s")
+
+
+def _recordings(task: str, raw: dict, decision, plant, sample_rate_hz) -> tuple[tuple, tuple]:
+    """(data, calibration_data) paths; recordings are loaded here so that a bad file exits 2
+    before Hydra writes anything."""
     data = _paths("data", raw.get("data"))
     calibration_data = _paths("calibration_data", raw.get("calibration_data"))
     if calibration_data and not data and task == "evaluate":
         raise ConfigError("calibration_data", ",".join(map(str, calibration_data)),
                           "needs data=PATH (the recordings to evaluate)")
-    if data and task in ("evaluate", "identify"):  # bad recordings exit 2 before Hydra writes anything
-        from datasets.recordings import load_recordings
-
-        from benchmark.protocol import decision_windows
-
+    if data and task in ("evaluate", "identify"):
         min_s = decision_windows(decision)[3]
         for key, paths in (("data", data), ("calibration_data", calibration_data)):
             if paths:
-                load_recordings(list(paths), plant, healthy.sample_rate_hz, min_s, key=key)
-    var_name = (choices or {}).get("variability", "custom")
-    return Job(task=task, plant=plant, scenario=scenario, healthy=healthy, fault=fault,
-               level=level_name(fault), seed=seed, trials=trials, calibration_trials=cal,
-               out=out, cache_dir=raw.get("cache_dir"), progress=bool(raw.get("progress", True)),
-               method=raw.get("method"), decision=decision, metrics=raw["metrics"],
-               variability_name=var_name, raw=raw, data=data,
-               calibration_data=calibration_data, plant_label=plant_label, calibration=calibration)
+                load_recordings(list(paths), plant, sample_rate_hz, min_s, key=key)
+    return data, calibration_data
+
+
+def _params(group: dict | None) -> dict | None:
+    return None if group is None else {k: v for k, v in group.items() if k not in REGISTRY_KEYS}
+
+
+def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
+    """The `Job` of a composed config (without or with its `hydra` node; `choices` are Hydra's
+    runtime choices, for the group names). Raises `ConfigError` naming the key and value."""
+    raw = _top_level(cfg)
+    task = (raw.get("task") or {}).get("name")
+    if task not in TASKS:
+        raise ConfigError("task", task, f"must be one of {', '.join(TASKS)}")
+    plant, plant_label = _plant(raw)
+    scenario, healthy, calibration, fault, leaks = _scenarios(raw, plant)
+    trials = _int("trials", raw.get("trials"), 1)
+    cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
+    seed = _int("seed", raw.get("seed"), 0)
+    out = _output(task, raw)
+    decision = _params(raw.get("decision"))
+    if decision is not None and task == "evaluate":
+        _check_onsets(decision, raw["metrics"], leaks, scenario.conditions, scenario.duration_s)
+    data, calibration_data = _recordings(task, raw, decision, plant, healthy.sample_rate_hz)
+    job = Job(task=task, plant=plant, scenario=scenario, healthy=healthy, fault=fault,
+              level=level_name(fault), seed=seed, trials=trials, calibration_trials=cal,
+              out=out, cache_dir=raw.get("cache_dir"), progress=bool(raw.get("progress", True)),
+              method=_params(raw.get("method")), decision=decision, metrics=raw["metrics"],
+              variability_name=(choices or {}).get("variability", "custom"), raw=raw, data=data,
+              calibration_data=calibration_data, plant_label=plant_label, calibration=calibration)
+    if task == "evaluate" and job.method is not None:
+        check_detector(job, cfg, (choices or {}).get("method"), (choices or {}).get("decision"))
+    return job

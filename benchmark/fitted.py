@@ -45,7 +45,8 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
         cause = e.__cause__ if e.__cause__ is not None else e
         if isinstance(cause, ConfigError):
             raise cause from None
-        raise ConfigError("method", method_cfg.get("name", target), str(cause).splitlines()[0]) from None
+        # chained: the boundary (benchmark.detector_config) names the parameter from the cause
+        raise ConfigError("method", method_cfg.get("name", target), str(cause).splitlines()[0]) from cause
 
 
 NOT_KEYED = ("verbose", "progress")  # presentation only: never changes a fit

@@ -2,10 +2,12 @@
 
 Two sweepers are used: Hydra's basic sweeper (`hydra.sweeper.params`, a product of axes) and
 hydra-list-sweeper (`grid_params` crossed, `list_params` zipped, `ablative_params` the whole
-grid repeated with one change each), for grids that are not a product. `sweep_axes` gives the
-axes of either; `sweep_jobs` expands them in the list sweeper's order (the zipped list
-innermost, the ablative copies outermost), so code that runs a sweep's jobs in-process
-(`benchmark.curve`) runs the same jobs as Hydra does.
+grid repeated with one change each), for grids that are not a product. A sweep's method list
+and its (method, rule) pairs are the registry's (`benchmark.registry` resolvers), so the sweep
+is composed with Hydra to read its grid. `sweep_axes` gives the axes of either sweeper;
+`sweep_jobs` expands them in the sweeper's order (the zipped list innermost, the ablative
+copies outermost), so code that runs a sweep's jobs in-process (`benchmark.reports.curve`)
+runs the same jobs as Hydra does.
 """
 from __future__ import annotations
 
@@ -15,8 +17,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
+
+from benchmark.compose import compose_config
+from datasets.errors import ConfigError
+
+__all__ = ["ROOT", "run_named_sweep", "sweep_axes", "sweep_jobs", "sweep_values", "sweeper_config"]
+
 ROOT = Path(__file__).resolve().parent.parent
-CONF_DIR = ROOT / "conf"
+
 
 def sweep_values(parsed):
     """Each override as a list of concrete `key=value` strings (one per sweep value)."""
@@ -40,10 +50,6 @@ def sweep_axes(sweeper: dict, given: dict | None = None, sweep_name=None) -> lis
     alternative is no change): a key the command line also sets would give a job two values,
     so it is an error.
     """
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    from datasets.errors import ConfigError
-
     given = given or {}
     parser = OverridesParser.create()
 
@@ -70,18 +76,19 @@ def sweep_axes(sweeper: dict, given: dict | None = None, sweep_name=None) -> lis
         axes.append([[]] + [[f"{k}={v}" for k, v in ab.items()] for ab in sweeper["ablative_params"]])
     return axes
 
-def sweeper_config(name: str) -> dict:
-    """conf/sweep/<name>.yaml's `hydra.sweeper` node as a dict."""
-    from omegaconf import OmegaConf
+def sweeper_config(name: str, overrides=()) -> dict:
+    """The resolved `hydra.sweeper` node of `python -m benchmark sweep=<name> <overrides>`
+    (e.g. `include_plugins=true`)."""
+    cfg = compose_config([f"sweep={name}", *overrides])
+    return OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
 
-    cfg = OmegaConf.load(CONF_DIR / "sweep" / f"{name}.yaml")
-    return OmegaConf.to_container(cfg.hydra.sweeper)
 
-def sweep_jobs(name: str) -> list[list[str]]:
-    """Every job of named sweep `name` as its list of overrides, in the order Hydra runs them
-    (the basic sweeper: the product, last axis fastest; the list sweeper: grid then zipped list
-    fastest, each ablative change a repeat of the whole grid)."""
-    sw = sweeper_config(name)
+def sweep_jobs(name: str, overrides=()) -> list[list[str]]:
+    """Every job of named sweep `name` (composed with `overrides`, e.g. `include_plugins=true`)
+    as its list of overrides, in the order Hydra runs them (the basic sweeper: the product, last
+    axis fastest; the list sweeper: grid then zipped list fastest, each ablative change a repeat
+    of the whole grid)."""
+    sw = sweeper_config(name, overrides)
     axes = sweep_axes(sw, {}, name)
     ablative = sw.get("ablative_params") and axes.pop()
     jobs = [[o for alt in combo for o in alt] for combo in itertools.product(*axes)]

@@ -27,7 +27,9 @@ out: null               # export: the output file (.parquet or .csv)
 cache_dir: null         # null: $LEAKBENCH_CACHE or ~/.cache/leakbench
 progress: true          # progress lines on stderr during long work
 figures: true           # evaluate: paper-style PNGs in the job's figures/ (named sweeps turn them off)
-# issue 11: your own rig (datasets/recordings.py documents the recording format)
+include_plugins: false  # named sweeps: also the methods installed packages register (entry points
+                        # `leakbench.methods`); read when a sweep expands, never by a job
+# your own rig: recordings instead of simulated trials (datasets/recordings.py documents the format)
 data: null              # evaluate/identify on these recordings (.csv/.parquet; a list [a.csv,b.csv] for several)
 calibration_data: null  # healthy recordings to calibrate on (null: simulated healthy trials of the plant)
 plant_file: null        # a plant YAML outside conf/plant (Hydra's plant= group takes names only)
@@ -40,7 +42,7 @@ hydra:
     config:
       override_dirname:
         # paths would nest the run directory; the job's config records them
-        exclude_keys: [data, calibration_data, plant_file, detector, follow, out, cache_dir]
+        exclude_keys: [data, calibration_data, plant_file, detector, follow, out, cache_dir, include_plugins]
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
   sweep:

@@ -14,3 +14,4 @@ isolation_ratio: 3.0     # ratio rule only: external i when chamber i's change >
 mean_window_s: 4.0       # window (s) of the channel means that size the leak (and the ratio rule)
 hold_s: ${metrics.hold_s}
 tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
+tags: {needs: []}

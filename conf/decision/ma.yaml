@@ -10,3 +10,4 @@ isolation_ratio: 3.0     # default rule: external i when chamber i's change > ra
 hold_s: ${metrics.hold_s}
 two_sided: true
 tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
+tags: {needs: []}

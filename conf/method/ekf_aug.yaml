@@ -22,3 +22,10 @@ reference_s: ${decision.reference_s}   # only sets the monitored time (the filte
 target_fa_per_h: ${decision.target_fa_per_h}
 hold_s: ${metrics.hold_s}
 tail: gumbel                           # calibrate_threshold's tail (gumbel: conservative; gev)
+tags:
+  kind: scorer
+  channels: [z_el1, z_el2, z_i]
+  context: []
+  streams: true
+  supervised: false
+  estimates_leak: true

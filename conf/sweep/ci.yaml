@@ -1,6 +1,7 @@
 # @package _global_
-# The CI sweep: every method (tests/benchmark/test_sweeps.py checks the list against
-# conf/method/), two short trials per case, two fault cases, tiny calibration.
+# The CI sweep: every registered method (the registry's list, benchmark/registry.py), two
+# short trials per case, two fault cases, tiny calibration; `include_plugins=true` adds the
+# methods installed packages register.
 # `python -m benchmark sweep=ci` (no -m needed); the leaderboard is printed at the end and the
 # process exits with status 1 if any job errored.
 defaults:
@@ -14,10 +15,10 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [sweep]
+        exclude_keys: [sweep, include_plugins]
   sweeper:
     params:
-      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      method: ${leakbench.methods:${include_plugins}}  # every registered method (benchmark/registry.py)
       fault: external_1,internal
       fault.level: low
 trials: 2                # faulty and healthy trials per case

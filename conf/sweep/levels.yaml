@@ -1,5 +1,5 @@
 # @package _global_
-# Leak size: every method x every leak kind x 11 coefficients (m^3/(s Pa)), 1-2-3-5 series from
+# Leak size: every registered method x every leak kind x 11 coefficients (m^3/(s Pa)), 1-2-3-5 series from
 # 1e-13 to 3e-11, one grid applied to every kind (there is no per-kind scale key). Table 2's low
 # levels are 1.589e-12 (external_1), 1.676e-12 (external_2) and 8.854e-12 (internal); within
 # 0.1x-3x of them the grid has 6, 7 and 6 levels. 20 faulty trials per level, matched by seed
@@ -16,10 +16,10 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [sweep]
+        exclude_keys: [sweep, include_plugins]
   sweeper:
     params:
-      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      method: ${leakbench.methods:${include_plugins}}  # every registered method (benchmark/registry.py)
       fault: external_1,external_2,internal
       fault.coefficient: 1e-13,2e-13,3e-13,5e-13,1e-12,2e-12,3e-12,5e-12,1e-11,2e-11,3e-11
 trials: 20

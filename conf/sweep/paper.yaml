@@ -1,7 +1,7 @@
 # @package _global_
-# The paper's grid: every method (tests/benchmark/test_sweeps.py checks this list against
-# conf/method/) x the three leaks x Table 2's two levels, 20 faulty + 20 healthy trials per
-# case (the healthy trials are the same in every case, shared by seed). One job per
+# The paper's grid: every registered method (the registry's list, benchmark/registry.py;
+# `include_plugins=true` adds the methods installed packages register) x the three leaks x
+# Table 2's two levels, 20 faulty + 20 healthy trials per case (the healthy trials are the same in every case, shared by seed). One job per
 # (method, fault, level); `python -m benchmark sweep=paper` (no -m needed) writes
 # multirun/paper/<overrides>/ and multirun/paper/leaderboard.{csv,md}.
 defaults:
@@ -15,10 +15,10 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [sweep]
+        exclude_keys: [sweep, include_plugins]
   sweeper:
     params:
-      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      method: ${leakbench.methods:${include_plugins}}  # every registered method (benchmark/registry.py)
       fault: external_1,external_2,internal
       fault.level: low,high
 trials: 20

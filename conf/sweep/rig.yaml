@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's grid (conf/sweep/paper.yaml) under rig-to-rig variability (conf/variability/rig.yaml:
+# The paper's grid (conf/sweep/paper.yaml: every registered method) under rig-to-rig variability (conf/variability/rig.yaml:
 # wider spreads of start position, bulk modulus, friction and supply pressure). Calibration and
 # evaluation trials are both drawn under it.
 defaults:
@@ -13,10 +13,10 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [sweep]
+        exclude_keys: [sweep, include_plugins]
   sweeper:
     params:
-      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      method: ${leakbench.methods:${include_plugins}}  # every registered method (benchmark/registry.py)
       fault: external_1,external_2,internal
       fault.level: low,high
       variability: rig

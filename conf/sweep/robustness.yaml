@@ -1,8 +1,8 @@
 # @package _global_
-# Robustness (issue 10): every method x every leak at Table 2's low level and each confounder
+# Robustness: every registered method x every leak at Table 2's low level and each confounder
 # (with fault=none), 20 faulty + 20 healthy trials per case, under the default scenario and
 # under each operating condition in turn. `python -m benchmark sweep=robustness` runs it all
-# (multirun/robustness/), `python -m benchmark.robustness` runs it and writes
+# (multirun/robustness/), `python -m benchmark.reports.robustness` runs it and writes
 # results/ROBUSTNESS.md/.csv. The detectors are calibrated (and the MLP trained) under the
 # default conditions (`calibration_conditions: nominal`): they are judged on a load, a loop and
 # a drift they were neither tuned on nor modelled with, as a detector in the field is; their
@@ -22,17 +22,17 @@ hydra:
   callbacks:
     tables:  # after the leaderboard: this sweep's own tables in its directory
       _target_: benchmark.callbacks.SweepTablesCallback
-      writer: benchmark.robustness.write_sweep_tables
+      writer: benchmark.reports.robustness.write_sweep_tables
   sweep:
     dir: multirun/robustness
     subdir: ${hydra.job.override_dirname}  # includes the condition: one directory per job
   job:
     config:
       override_dirname:
-        exclude_keys: [sweep]
+        exclude_keys: [sweep, include_plugins]
   sweeper:
     grid_params:
-      method: arx,ekf,ekf_aug,ekf_paper,linear_kf,mlp,observer
+      method: ${leakbench.methods:${include_plugins}}  # every registered method (benchmark/registry.py)
     list_params:  # zipped: the three leaks (each YAML's default level, low), then the confounders
       fault: external_1,external_2,internal,none,none
       confounder: none,none,none,sensor_bias,supply_drop
