@@ -27,9 +27,13 @@ from typing import Any
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
+from hydra.utils import get_method
 from omegaconf import DictConfig, OmegaConf
 
-JOB_ERROR_FILE = "job_error.txt"
+from benchmark import leaderboard
+from benchmark.sweep_dir import JOB_ERROR_FILE
+
+__all__ = ["LeaderboardCallback", "SweepTablesCallback"]
 
 
 def _job_dir(config: DictConfig) -> Path | None:
@@ -51,6 +55,7 @@ class LeaderboardCallback(Callback):
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
         if job_return.status != JobStatus.FAILED:
             return
+        # JobReturn.return_value re-raises a failed job's exception; read the stored one
         exc = job_return._return_value
         msg = str(exc).strip().splitlines()
         head = f"{type(exc).__name__}: {msg[0] if msg else ''}".strip()
@@ -68,8 +73,6 @@ class LeaderboardCallback(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         try:
-            from benchmark import leaderboard
-
             sweep_dir = Path(str(config.hydra.sweep.dir))
             board = leaderboard.build(sweep_dir, multirun_cfg=config)
             if board is None:  # not an evaluation sweep (e.g. task=export)
@@ -93,8 +96,6 @@ class SweepTablesCallback(Callback):
         self.writer = writer
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from hydra.utils import get_method
-
         sweep_dir = Path(str(config.hydra.sweep.dir))
         try:
             get_method(self.writer)(sweep_dir)

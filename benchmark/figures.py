@@ -6,8 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["paper_style", "pyplot"]
 
-def _plt():
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (imported here, not at the top: matplotlib costs a
+    second of start-up that a job without figures does not pay)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,7 +22,7 @@ def _plt():
 
 def paper_style(batch, det, out_dir: Path, rule: dict, metrics_cfg: dict, max_trials: int = 1) -> list:
     """One PNG per shown trial (the first faulty and the first healthy trial)."""
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t = batch.t_s

@@ -2,7 +2,6 @@
 method's parameters and of the data it was fitted on, as `.npz` of `state()` (no pickle)."""
 from __future__ import annotations
 
-import functools
 import hashlib
 import inspect
 import json
@@ -15,9 +14,15 @@ from pathlib import Path
 import numpy as np
 from hydra.utils import get_class, instantiate
 
-from benchmark.protocol import ROLE_CALIBRATION, ROLE_TRAINING, ROLE_VALIDATION
+from benchmark.digests import methods_digest
+from benchmark.protocol import ROLE_CALIBRATION
+from benchmark.training import table2_low_levels
+from benchmark.training import training_specs as default_training_specs
 from datasets.errors import ConfigError
 from datasets.simulator import simulate
+
+__all__ = ["FIT_VERSION", "NOT_KEYED", "build_detector", "fitted_detector", "load_state",
+           "save_state", "takes_decision"]
 
 FIT_VERSION = "1"
 
@@ -52,30 +57,16 @@ def build_detector(method_cfg: dict, decision_cfg: dict | None):
 NOT_KEYED = ("verbose", "progress")  # presentation only: never changes a fit
 
 
-@functools.lru_cache(maxsize=1)
-def _code_digest() -> str:
-    """sha256 of every module under methods/: a change to any detector's code refits it. Read
-    once per process: the code a process runs is what it imported, whatever is edited later."""
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parent.parent / "methods"
-    for f in sorted(root.glob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 def _fit_key(job, detector) -> str:
     h = hashlib.sha256()
     h.update(FIT_VERSION.encode())
-    h.update(_code_digest().encode())
+    h.update(methods_digest().encode())
     method = {k: v for k, v in job.method.items() if k not in NOT_KEYED}
     # job.method holds a supervised method's `training:` keys, so they key its fit too
     h.update(json.dumps({"method": method, "decision": job.decision if takes_decision(detector) else None},
                         sort_keys=True, default=repr).encode())
     h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
     if detector.supervised:
-        from benchmark.training import table2_low_levels
-
         h.update(json.dumps(table2_low_levels(), sort_keys=True, default=repr).encode())
     return h.hexdigest()
 
@@ -84,7 +75,9 @@ def takes_decision(detector) -> bool:
     return "decision" in inspect.signature(type(detector).__init__).parameters
 
 
-def _save_state(path: Path, state: dict) -> None:
+def save_state(path: Path, state: dict) -> None:
+    """Write `state` (arrays and scalars) to `path` as `.npz`, atomically (a temporary file,
+    then a rename), never with pickle."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     try:
@@ -97,6 +90,7 @@ def _save_state(path: Path, state: dict) -> None:
 
 
 def load_state(path) -> dict:
+    """The arrays of a `.npz` written by `save_state` (loaded without pickle)."""
     with np.load(path, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
 
@@ -116,9 +110,8 @@ def fitted_detector(job, cache, training_specs=None):
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if job.progress else (lambda m: None)
     training = validation = None
     if detector.supervised:  # first: a bad `training:` key fails before any calibration work
-        if training_specs is None:  # the default: the method YAML's `training:` keys
-            from benchmark.training import training_specs
-        training, validation = training_specs(job, cache)
+        # the default: the method YAML's `training:` keys
+        training, validation = (training_specs or default_training_specs)(job, cache)
     log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
         f"({job.calibration_trials * job.calibration.duration_s / 3600:.2f} h)")
     cal = simulate(job.calibration, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
@@ -127,5 +120,5 @@ def fitted_detector(job, cache, training_specs=None):
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0
     del cal
-    _save_state(path, detector.state())
+    save_state(path, detector.state())
     return detector, fit_s, False, path

@@ -1,8 +1,8 @@
 """The leaderboard of a sweep: every job's `trials.csv` and `summary.json` into tables.
 
-`python -m benchmark.leaderboard DIR` recomputes it from a sweep directory (the multirun
-callback, `benchmark.callbacks.LeaderboardCallback`, calls the same `build` and `write`). It
-writes, in DIR:
+`python -m benchmark.reports.leaderboard DIR` recomputes it from a sweep directory (the
+multirun callback, `benchmark.callbacks.LeaderboardCallback`, calls the same `build` and
+`write`). It writes, in DIR:
 
 - `leaderboard.csv`: one row per method (and plant, variability, decision, conditions, when a
   sweep varies them): status, detection rate, false-alarm rate, median detection delay,
@@ -15,11 +15,10 @@ writes, in DIR:
 - `leaderboard_jobs.csv`: every job of the sweep, its directory, status and why;
 - `leaderboard.md`: the same as Markdown tables.
 
-Every job of the sweep is listed: the jobs are the sweep's grid (re-expanded from the sweep's
-config, `multirun.yaml`, as Hydra's basic sweeper expands it), so a job that never wrote its
-directory, raised (`job_error.txt`), or left no `summary.json`/`trials.csv` is `status=error`;
-a job whose trials include `diverged` or `error` rows carries the worst of them. Other
-directories in DIR (an earlier grid's) are not part of the sweep and are ignored (counted).
+Every job of the sweep is listed (`benchmark.sweep_dir`): a job that never wrote its
+directory, raised, or left no `summary.json`/`trials.csv` is `status=error`; a job whose trials
+include `diverged` or `error` rows carries the worst of them. Other directories in DIR (an
+earlier grid's) are not part of the sweep and are ignored (counted).
 
 Pooling: a method's headline figures pool every leak trial (external_1, external_2, internal)
 of its jobs (a non-leak kind only gets its per-kind table); its healthy trials are the same N
@@ -29,204 +28,24 @@ command: 1 if any job has status error, else 0.
 """
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from benchmark import metrics as M
+from benchmark.protocol import decision_windows
 from benchmark.rows import COLUMNS
+from benchmark.sweep_dir import GROUP, STATUS_ORDER, load_multirun_cfg, override_map, sweep_jobs
 from datasets.faults import KINDS
 
-GROUP = ["method", "plant", "variability", "decision", "conditions"]
+__all__ = ["LEAK_KINDS", "Leaderboard", "build", "to_markdown", "write"]
+
 LEAK_KINDS = ("external_1", "external_2", "internal")
-STATUS_ORDER = {"ok": 0, "diverged": 1, "error": 2}
-JOB_ERROR_FILE = "job_error.txt"
 N_BOOT = 1000
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-
-
-# --------------------------------------------------------------------------------------------
-# The jobs of a sweep
-# --------------------------------------------------------------------------------------------
-@dataclass
-class JobRecord:
-    num: int
-    name: str                 # the job's subdirectory of the sweep dir
-    overrides: list
-    path: Path
-    status: str = "ok"        # ok | diverged | error
-    detail: str = ""
-    labels: dict = field(default_factory=dict)
-    summary: dict | None = None
-    rows: pd.DataFrame | None = None
-
-
-def _load_multirun_cfg(sweep_dir: Path):
-    from omegaconf import OmegaConf
-
-    p = sweep_dir / "multirun.yaml"
-    return OmegaConf.load(p) if p.exists() else None
-
-
-def _grid(mcfg) -> list[list[str]]:
-    """Each job's overrides, in job-number order, as Hydra's basic sweeper makes them: the
-    sweep config's `hydra.sweeper.params` first, then the command line's task overrides (a key
-    given on both takes the command line's values)."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from omegaconf import OmegaConf
-
-    params = OmegaConf.select(mcfg, "hydra.sweeper.params") or {}
-    lines = [f"{k}={v}" for k, v in params.items()]
-    lines += list(OmegaConf.select(mcfg, "hydra.overrides.task") or [])
-    parsed = OverridesParser.create().parse_overrides(lines)
-    batches = BasicSweeper.split_arguments(parsed, None)
-    return [job for batch in batches for job in batch]
-
-
-def _subdir(mcfg, num: int, overrides: list[str]) -> str:
-    """The job's subdirectory: `hydra.sweep.subdir` resolved with its num and override_dirname."""
-    from hydra._internal.config_loader_impl import get_overrides_dirname
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.core.utils import setup_globals
-    from omegaconf import OmegaConf, open_dict
-
-    setup_globals()  # the ${now:} resolver, for a subdir that uses it
-    od = mcfg.hydra.job.config.override_dirname
-    parsed = OverridesParser.create().parse_overrides(list(overrides))
-    dirname = get_overrides_dirname(overrides=parsed, exclude_keys=list(od.exclude_keys),
-                                    item_sep=od.item_sep, kv_sep=od.kv_sep)
-    hydra_node = OmegaConf.create({"hydra": OmegaConf.to_container(mcfg.hydra, resolve=False)})
-    with open_dict(hydra_node):
-        hydra_node.hydra.job.num = num
-        hydra_node.hydra.job.override_dirname = dirname
-    return str(OmegaConf.select(hydra_node, "hydra.sweep.subdir"))
-
-
-def _is_basic_sweeper(mcfg) -> bool:
-    from omegaconf import OmegaConf
-
-    target = OmegaConf.select(mcfg, "hydra.sweeper._target_") or ""
-    return target.endswith("BasicSweeper")
-
-
-def _override_map(overrides) -> dict:
-    out = {}
-    for o in overrides:
-        k, _, v = o.lstrip("+~").partition("=")
-        out[k] = v
-    return out
-
-
-def _job_labels(mcfg, overrides) -> dict:
-    """method, fault_kind, level of a job from its overrides (for jobs that wrote nothing)."""
-    from omegaconf import OmegaConf
-
-    ov = _override_map(overrides)
-    choices = (OmegaConf.select(mcfg, "hydra.runtime.choices") if mcfg is not None else None) or {}
-    fault = ov.get("fault", choices.get("fault", "none"))
-    if "fault.coefficient" in ov and ov["fault.coefficient"] not in ("null", "None"):
-        level = "custom"
-    else:
-        level = ov.get("fault.level") or (OmegaConf.select(mcfg, "fault.level") if mcfg is not None else None) or "low"
-    coefficient = ov.get("fault.coefficient")
-    try:
-        coefficient = float(coefficient) if coefficient not in (None, "null", "None") else np.nan
-    except ValueError:
-        coefficient = np.nan
-    if coefficient != coefficient and level in ("low", "high"):  # Table 2's, from conf/fault/
-        table = CONF_DIR / "fault" / f"{fault}.yaml"
-        if table.exists():
-            coefficient = float((OmegaConf.load(table).get("levels") or {}).get(level, np.nan))
-    return {"method": ov.get("method", choices.get("method", "?")),
-            "plant": ov.get("plant", choices.get("plant", "")),
-            "variability": ov.get("variability", choices.get("variability", "")),
-            "decision": ov.get("decision", choices.get("decision", "")),
-            "conditions": "default", "fault_kind": fault,
-            "level": "none" if fault == "none" else level, "coefficient_m3pspa": coefficient}
-
-
-def sweep_jobs(sweep_dir, multirun_cfg=None) -> tuple[list[JobRecord], list[str]]:
-    """(every job of the sweep, the other directories of sweep_dir that are not its jobs)."""
-    from omegaconf import OmegaConf
-
-    sweep_dir = Path(sweep_dir)
-    mcfg = multirun_cfg if multirun_cfg is not None else _load_multirun_cfg(sweep_dir)
-    jobs = []
-    if mcfg is not None and _is_basic_sweeper(mcfg):
-        for num, ovs in enumerate(_grid(mcfg)):
-            name = _subdir(mcfg, num, ovs)
-            jobs.append(JobRecord(num, name, list(ovs), sweep_dir / name))
-    else:  # another sweeper (or no multirun.yaml): the job directories that exist
-        subdirs = sorted(p.parent.parent for p in sweep_dir.glob("*/.hydra/overrides.yaml"))
-        for num, d in enumerate(subdirs):
-            ovs = [str(o) for o in OmegaConf.load(d / ".hydra" / "overrides.yaml")]
-            jobs.append(JobRecord(num, d.name, ovs, d))
-    names = {j.name for j in jobs}
-    others = sorted(p.name for p in sweep_dir.iterdir() if p.is_dir() and p.name not in names
-                    and ((p / "summary.json").exists() or (p / ".hydra").exists())) \
-        if sweep_dir.is_dir() else []
-    for j in jobs:
-        _load_job(j, mcfg)
-    # a job that wrote no rows takes the labels (plant, variability, decision, conditions) of a
-    # job that did and differs from it only in the fault, so it is grouped with its method
-    def rest(job):
-        return sorted(o for o in job.overrides if not o.lstrip("+~").startswith("fault"))
-    done = {}
-    for j in jobs:
-        if j.rows is not None and len(j.rows):
-            done.setdefault((j.labels.get("method"), tuple(rest(j))), j.labels)
-    for j in jobs:
-        if j.rows is None:
-            like = done.get((j.labels.get("method"), tuple(rest(j))))
-            if like is not None:
-                j.labels.update({k: like[k] for k in GROUP})
-    return jobs, others
-
-
-def _load_job(j: JobRecord, mcfg) -> None:
-    j.labels = _job_labels(mcfg, j.overrides)
-    if not j.path.is_dir():
-        j.status, j.detail = "error", "not run (no job directory)"
-        return
-    err = j.path / JOB_ERROR_FILE
-    if err.exists():
-        lines = [ln for ln in err.read_text().strip().splitlines() if ln.strip()]
-        j.status, j.detail = "error", (lines[0].strip() if lines else "job failed")
-        return
-    sp, tp = j.path / "summary.json", j.path / "trials.csv"
-    if not sp.exists():
-        j.status, j.detail = "error", "no summary.json"
-        return
-    if not tp.exists():
-        j.status, j.detail = "error", "no trials.csv"
-        return
-    try:
-        j.summary = json.loads(sp.read_text())
-        j.rows = pd.read_csv(tp, keep_default_na=False, na_values=[""])
-    except Exception as e:  # noqa: BLE001
-        j.status, j.detail = "error", f"unreadable output: {type(e).__name__}: {e}"
-        j.summary = j.rows = None
-        return
-    faulty = j.rows[j.rows["fault_kind"] != "none"]
-    if len(faulty):
-        first = faulty.iloc[0]
-        j.labels.update(fault_kind=first["fault_kind"], level=first["level"],
-                        coefficient_m3pspa=float(first["coefficient_m3pspa"]))
-    if len(j.rows):
-        j.labels.update({k: j.rows[k].iloc[0] for k in GROUP})
-    st = j.rows["status"].astype(str)
-    bad = st[st != "ok"]
-    if len(bad):
-        j.status = max(bad.unique(), key=lambda s: STATUS_ORDER.get(s, 2))
-        if j.status not in STATUS_ORDER:
-            j.status = "error"
-        j.detail = ", ".join(f"{n}/{len(st)} trials {s}" for s, n in bad.value_counts().items())
 
 
 # --------------------------------------------------------------------------------------------
@@ -251,14 +70,10 @@ def _nan(v):
 def _monitored_h(summary: dict | None, duration_s: float) -> float:
     """Healthy monitored hours per trial: after max(warm-up, reference end), as summary.json."""
     cfg = (summary or {}).get("config") or {}
-    from benchmark.protocol import decision_windows
-
     return (float(duration_s) - decision_windows(cfg.get("decision"))[3]) / 3600.0
 
 
 def _metrics_cfg(jobs, mcfg) -> dict:
-    from omegaconf import OmegaConf
-
     for j in jobs:
         m = ((j.summary or {}).get("config") or {}).get("metrics")
         if m:
@@ -320,13 +135,11 @@ class Leaderboard:
 
 def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
     """The leaderboard of the sweep in `sweep_dir`; None for a sweep of non-evaluate jobs."""
-    from omegaconf import OmegaConf
-
     sweep_dir = Path(sweep_dir)
-    mcfg = multirun_cfg if multirun_cfg is not None else _load_multirun_cfg(sweep_dir)
+    mcfg = multirun_cfg if multirun_cfg is not None else load_multirun_cfg(sweep_dir)
     jobs, ignored = sweep_jobs(sweep_dir, mcfg)
     task = OmegaConf.select(mcfg, "task.name") if mcfg is not None else "evaluate"
-    if jobs and all(_override_map(j.overrides).get("task", task) == "export" for j in jobs):
+    if jobs and all(override_map(j.overrides).get("task", task) == "export" for j in jobs):
         return None
     mcfg_metrics = _metrics_cfg(jobs, mcfg)
     within = float(mcfg_metrics.get("mdl_within_s", 5.0))
@@ -580,32 +393,3 @@ def to_markdown(board: Leaderboard, title: str | None = None, heading: str = "##
 
 def _short(kind: str) -> str:
     return {"external_1": "ext1", "external_2": "ext2", "internal": "int"}.get(kind, kind)
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmark.leaderboard",
-                                 description="Recompute leaderboard.csv/.md of a sweep directory.")
-    ap.add_argument("sweep_dir", help="a sweep directory (holding multirun.yaml and the job directories)")
-    ap.add_argument("--quiet", action="store_true", help="do not print the Markdown")
-    args = ap.parse_args(argv)
-    d = Path(args.sweep_dir)
-    if not d.is_dir():
-        print(f"error: sweep_dir={d}: not a directory", file=sys.stderr)
-        return 2
-    board = build(d)
-    if board is None:
-        print(f"error: sweep_dir={d}: not a sweep of evaluate jobs", file=sys.stderr)
-        return 2
-    write(board)
-    if not args.quiet:
-        print(to_markdown(board))
-    bad = board.failed_jobs()
-    if bad:
-        print(f"error: {len(bad)} of {len(board.jobs)} jobs failed: "
-              + ", ".join(f"{j} ({s})" for j, s in bad), file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -4,7 +4,7 @@ Arrays are over a batch of k trials of n samples: ``alarm (k, n) bool`` (a detec
 ``isolated (k, n) int8`` (-1 = no decision, else a label code), ``t_s (n,)`` uniform sample
 times (s). ``onset_s (k,)`` is NaN on healthy trials.
 
-Counting convention (DESIGN.md, "Metric definitions"): an alarm counts when it holds for
+Counting convention: an alarm counts when it holds for
 ``hold_s``, i.e. for m = max(1, round(hold_s / dt)) consecutive samples, and it is counted at
 the START of that run (the first sample of a raw-alarm run that then holds m samples). The
 same m is what `methods.decision` calibrates its thresholds against.

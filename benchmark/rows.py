@@ -101,7 +101,7 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
         "mean_change_p1_pa": float(np.nanmean(rows["change_p1_pa"][faulty])) if faulty.any() else None,
         "mean_change_p2_pa": float(np.nanmean(rows["change_p2_pa"][faulty])) if faulty.any() else None,
     }
-    if confounded.any():  # issue 10
+    if confounded.any():  # a non-leak fault: its alarms are never detections
         out["n_confounded"] = int(confounded.sum())
         out["confounder_alarm_rate"] = float(det[confounded].mean())
         out["false_isolation_rate"] = float((iso_code[confounded] >= 1).mean())

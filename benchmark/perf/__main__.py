@@ -1,10 +1,14 @@
 """`python -m benchmark.perf`: the benchmark script of every issue — speed, memory and accuracy
 figures printed in one run, each beside its reference and the ratio.
 
-Sections (each a module with `measure() -> dict`): the simulator (`perf_sim`), the EKF against
-filterpy (`perf_ekf`), the baseline detectors (`perf_baselines`), the MLP (`perf_mlp`), and a warm
-`python -m benchmark method=ekf fault=internal` (wall time of the second of two runs). Tests never
-time code; this script reports, it does not assert.
+    python -m benchmark.perf [--only SECTION ...] [--json FILE]
+
+Sections (each a module of `benchmark.perf` with `measure() -> dict`): the simulator
+(`perf_sim`: `benchmark.perf.sim`), the EKF against filterpy (`perf_ekf`), the baseline
+detectors (`perf_baselines`), the MLP (`perf_mlp`), the decision rules (`perf_rules`), the
+streaming monitor (`perf_monitor`), and a warm `python -m benchmark method=ekf fault=internal`
+(`evaluate`: wall time of the second of two runs). Tests never time code; this script
+reports, it does not assert.
 """
 from __future__ import annotations
 
@@ -17,7 +21,9 @@ import sys
 import tempfile
 import time
 
-SECTIONS = ("perf_sim", "perf_ekf", "perf_baselines", "perf_mlp", "perf_rules", "perf_monitor")
+# section name (as --only takes it) -> its module under benchmark.perf
+SECTIONS = {"perf_sim": "sim", "perf_ekf": "ekf", "perf_baselines": "baselines", "perf_mlp": "mlp",
+            "perf_rules": "rules", "perf_monitor": "monitor"}
 
 
 def warm_evaluate() -> dict:
@@ -52,7 +58,10 @@ def main(argv=None):
             if name == "evaluate":
                 res = warm_evaluate()
             else:
-                mod = importlib.import_module(f"benchmark.{name}")
+                if name not in SECTIONS:
+                    raise SystemExit(f"error: --only {name}: unknown section "
+                                     f"(one of {', '.join([*SECTIONS, 'evaluate'])})")
+                mod = importlib.import_module(f"benchmark.perf.{SECTIONS[name]}")
                 res = mod.measure()
         except ModuleNotFoundError as e:
             print(f"  (not available: {e})")

@@ -21,10 +21,11 @@ import time
 
 import numpy as np
 
+from benchmark.perf.timing import best_of
+
+__all__ = ["METHODS", "measure"]
+
 METHODS = ("linear_kf", "arx", "observer", "ekf")
-
-
-from benchmark.perf_ekf import _best_of  # noqa: E402  (one timing helper)
 
 
 def _filterpy_seconds(det, data, n_steps):
@@ -83,7 +84,7 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
             out["arx_fit_s"] = time.perf_counter() - t0
         det.residuals(data.select([0, 1]))  # compile / load the numba cache, build the gains
         det.residuals(data.select([0]))
-        t = _best_of(lambda: det.residuals(data), repeats)
+        t = best_of(lambda: det.residuals(data), repeats)
         out[f"{name}_us_per_sample_per_trial"] = t / (k * n) * 1e6
         det.fit(data, mjob.plant)
         t0 = time.perf_counter()

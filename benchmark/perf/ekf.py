@@ -1,6 +1,7 @@
-"""Speed of the batch EKF kernel against filterpy's ExtendedKalmanFilter (PAPER_NOTES finding 14).
+"""Speed of the batch EKF kernel against filterpy's ExtendedKalmanFilter (the reference
+implementation, whose residuals the kernel matches; it is some 60-75x slower per step).
 
-`measure()` returns microseconds per step per trial; `python -m benchmark.perf_ekf` prints them.
+`measure()` returns microseconds per step per trial; `python -m benchmark.perf.ekf` prints them.
 The data are the filter's own model run open loop (`methods.ekf_kernel.simulate_euler`) plus
 sensor noise, so the figures do not depend on the benchmark's simulator.
 """
@@ -11,10 +12,17 @@ import warnings
 
 import numpy as np
 
+from benchmark.perf.timing import best_of
+
+__all__ = ["DT_S", "ekf_data", "measure"]
+
 DT_S = 1e-3
 
 
-def _data(plant, prm, n_trials, n_steps, seed=0):
+def ekf_data(plant, prm, n_trials, n_steps, seed=0):
+    """(u_v, x_m, p1_pa, p2_pa) measurements, each (n_trials, n_steps): the filter's own model
+    driven by the 3 V / 0.5 Hz sine from slightly different start positions, plus the sensors'
+    noise (1e-5 m, 2e4 Pa), at DT_S."""
     from methods import ekf_kernel as ek
 
     t = np.arange(n_steps) * DT_S
@@ -27,15 +35,6 @@ def _data(plant, prm, n_trials, n_steps, seed=0):
     zp1 = truth[:, :, 1] + 2e4 * rng.standard_normal((n_trials, n_steps))
     zp2 = truth[:, :, 2] + 2e4 * rng.standard_normal((n_trials, n_steps))
     return u, zx, zp1, zp2
-
-
-def _best_of(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _filterpy_seconds(plant, prm, u, zx, zp1, zp2):
@@ -83,15 +82,15 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
 
     plant = load_plant("paper_stable")
     prm = ek.pack_plant(plant)
-    u, zx, zp1, zp2 = _data(plant, prm, n_trials, n_steps)
+    u, zx, zp1, zp2 = ekf_data(plant, prm, n_trials, n_steps)
     tuning = (DT_S, ek.TUNING_B_Q, ek.WORKING_R, ek.WORKING_P0, ek.working_x0(plant))
 
     def run(sl):
         return ek.ekf_batch(plant, u[sl], zx[sl], zp1[sl], zp2[sl], *tuning)
 
     run(slice(0, 2))  # compile (or load the cache) outside the timing
-    t_batch = _best_of(lambda: run(slice(0, n_trials)), repeats)
-    t_single = _best_of(lambda: run(slice(0, 1)), repeats)
+    t_batch = best_of(lambda: run(slice(0, n_trials)), repeats)
+    t_single = best_of(lambda: run(slice(0, 1)), repeats)
     m = min(n_filterpy_steps, n_steps)
     t_fp = _filterpy_seconds(plant, prm, u[0, :m], zx[0, :m], zp1[0, :m], zp2[0, :m])
 

@@ -1,11 +1,11 @@
-"""Speed of the supervised MLP (methods/mlp.py): training of the default configuration, and
+"""Speed of the supervised MLP (`conf/method/mlp.yaml`): training of the default configuration, and
 inference per sample per trial.
 
-`measure()` returns a dict; `python -m benchmark.perf_mlp` prints it. The training figure is the
+`measure()` returns a dict; `python -m benchmark.perf.mlp` prints it. The training figure is the
 whole `fit` of the default configuration (`conf/method/mlp.yaml`: features of the training and
 validation trials, the epochs with early stopping, and the threshold calibration on the default
 `calibration_trials` healthy trials); simulating those trials is not counted (it is cached, and is
-the simulator's figure). Goals (issue 6): fit at most 60 s on 2 cores, inference at most 5 us per
+the simulator's figure). Goals: fit at most 60 s on 2 cores, inference at most 5 us per
 sample per trial.
 """
 from __future__ import annotations
@@ -13,17 +13,12 @@ from __future__ import annotations
 import os
 import time
 
+from benchmark.perf.timing import best_of
+
+__all__ = ["FIT_GOAL_S", "INFERENCE_GOAL_US", "measure"]
+
 FIT_GOAL_S = 60.0
 INFERENCE_GOAL_US = 5.0
-
-
-def _best_of(fn, repeats):
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def measure(n_trials: int = 64, repeats: int = 3, overrides=(), cache_dir=None) -> dict:
@@ -59,9 +54,9 @@ def measure(n_trials: int = 64, repeats: int = 3, overrides=(), cache_dir=None) 
 
     data = simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(n_trials), cache=cache).measurements()
     det.run(data.select([0]))  # warm-up
-    batch_s = _best_of(lambda: det.run(data), repeats)
+    batch_s = best_of(lambda: det.run(data), repeats)
     single = data.select([0])
-    single_s = _best_of(lambda: det.run(single), repeats)
+    single_s = best_of(lambda: det.run(single), repeats)
     n = data.n_samples
     us_batch = batch_s / (n_trials * n) * 1e6
     us_single = single_s / n * 1e6

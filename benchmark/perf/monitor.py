@@ -1,18 +1,19 @@
-"""Issue 11's figures: on-line monitoring cost, loading a one-hour recording, identification.
+"""Figures of the rig-facing tasks: on-line monitoring cost, loading a one-hour recording,
+identification.
 
 `measure()` returns
 - ``stream_step_us``: `methods.streaming` EKF + moving average, one `step` per sample (goal <= 5)
-- ``stream_us.<method>.<rule>``: the same for every residual method (every `conf/method/*.yaml`
-  whose class is a `ResidualDetector`) with every rule it supports (us per sample of
-  `stream.step` from Python, over one 20 s trial, best of 5), and ``stream_bytes.<method>.<rule>``
-  the stream's state size; ``stream_us.ekf_aug.own`` the leak-augmented EKF (its own rule)
+- ``stream_us.<method>.<rule>``: the same for every registered method whose tags say it
+  streams, with every rule it can use (us per sample of `stream.step` from Python, over one
+  20 s trial, best of 5), and ``stream_bytes.<method>.<rule>`` the stream's state size; a
+  method that decides on its own score (ekf_aug) has rule ``own``
 - ``monitor_us_per_sample``: task=monitor's loop (CSV line parse + step + event JSON), per sample
 - ``load_1h_csv_s``, ``load_1h_parquet_s``: `datasets.recordings.load_recording` of 3.6 M
   samples (goal < 5 s)
 - ``identify_*``: task=identify on one 10 s healthy trial drawn with variability=rig: relative
   errors (%) of the bulk modulus and the break-away friction f_st against the drawn values,
   and the largest error of the friction force over the trial's velocities.
-`python -m benchmark.perf_monitor` (or `python -m benchmark.perf --only perf_monitor`) prints them.
+`python -m benchmark.perf.monitor` (or `python -m benchmark.perf --only perf_monitor`) prints them.
 """
 from __future__ import annotations
 
@@ -78,27 +79,18 @@ def _time_stream(det, rows, repeats=5) -> float:
     return best / len(rows) * 1e6
 
 
-def residual_pairs():
-    """(method, rule) for every residual method of conf/method and every rule it can use."""
-    import yaml
-    from hydra.utils import get_class
+def stream_pairs():
+    """(method, rule) for every registered method that streams (its tags) with every rule it can
+    use; a method that decides on its own score is paired with `own`."""
+    from benchmark import registry
 
-    from methods.base import ResidualDetector
-    from methods.decision import RULES
-
-    conf = Path(__file__).resolve().parents[1] / "conf" / "method"
-    out = []
-    for p in sorted(conf.glob("*.yaml")):
-        cls = get_class((yaml.safe_load(p.read_text()) or {})["_target_"])
-        if not issubclass(cls, ResidualDetector):
-            continue
-        out += [(p.stem, r) for r, rc in RULES.items()
-                if all(k in cls.context_provided for k in getattr(rc, "needs", ()))]
-    return out
+    entries = registry.methods()
+    return [(m, r if entries[m].kind == "residual" else "own") for m, r in registry.valid_pairs()
+            if entries[m].streams]
 
 
 def _matrix_figures(cache_dir) -> dict:
-    """us per sample of stream.step for every residual method x rule (fitted on 4 short
+    """us per sample of stream.step for every streaming method x rule (fitted on 4 short
     calibration trials: the cost does not depend on the fit)."""
     from benchmark.compose import compose_job
     from benchmark.fitted import fitted_detector
@@ -109,8 +101,9 @@ def _matrix_figures(cache_dir) -> dict:
     cache = TrialCache(cache_dir)
     out = {}
     rows = None
-    for method, rule in residual_pairs():
-        job, _ = compose_job([f"method={method}", f"decision={rule}", "fault=internal",
+    for method, rule in stream_pairs():
+        decision = [f"decision={rule}"] if rule != "own" else []
+        job, _ = compose_job([f"method={method}", *decision, "fault=internal",
                               "fault.level=high", "scenario.duration_s=20", "fault.onset_s=12",
                               "calibration_trials=4", "progress=false"])
         det, *_ = fitted_detector(job, cache)
@@ -118,13 +111,6 @@ def _matrix_figures(cache_dir) -> dict:
             rows = _rows(simulate(job.scenario, 0, 2, range(1), cache=cache))
         out[f"stream_us.{method}.{rule}"] = _time_stream(det, rows)
         out[f"stream_bytes.{method}.{rule}"] = start(det).memory_bytes
-    # the leak-augmented EKF, its own rule (not a residual method)
-    job, _ = compose_job(["method=ekf_aug", "fault=internal", "fault.level=high",
-                          "scenario.duration_s=20", "fault.onset_s=12", "calibration_trials=4",
-                          "progress=false"])
-    det, *_ = fitted_detector(job, cache)
-    out["stream_us.ekf_aug.own"] = _time_stream(det, rows)
-    out["stream_bytes.ekf_aug.own"] = start(det).memory_bytes
     return out
 
 

@@ -13,14 +13,15 @@
   the target (``<rule>_fa_pvalue``). Short trials (3 s at 100 Hz, reference [0.5, 1) s), so
   that thousands of calibration trials cost a second; the target is set high enough (p = 0.05
   per trial) that the empirical quantile is used, i.e. this checks the shared calibration
-  machinery, not the extreme-value extrapolation (PAPER_NOTES finding 19).
+  machinery, not the extreme-value extrapolation (at 1 false alarm per hour an observed rate on a
+  few hundred fresh simulated trials passes a correct calibration only about 95% of the time).
 
 The EKF's NIS output (context ``nis`` for chi2) is timed too: ``ekf_nis_extra_us_per_step``
 is the EKF kernel with ``return_nis=True`` minus without, per step per trial; and beside the
 EKF (``ekf_us_per_step``, end stops on) the leak-augmented EKF of `methods.ekf_aug`
-(``ekf_aug_us_per_step``), on the same 64 x 40000 batch (the data of `benchmark.perf_ekf`), and
+(``ekf_aug_us_per_step``), on the same 64 x 40000 batch (the data of `benchmark.perf.ekf`), and
 each on one trial alone (``*_single``, one thread: less sensitive to a loaded machine).
-`python -m benchmark.perf_rules` prints the figures. Tests never time code.
+`python -m benchmark.perf.rules` prints the figures. Tests never time code.
 """
 from __future__ import annotations
 
@@ -28,10 +29,12 @@ import time
 
 import numpy as np
 
+from benchmark.perf.ekf import DT_S, ekf_data
+from benchmark.perf.timing import best_of
+
+__all__ = ["RULES", "false_alarms", "make_rule", "measure", "synthetic"]
+
 RULES = ("ma", "cusum", "glr", "chi2")
-
-
-from benchmark.perf_ekf import _best_of  # noqa: E402  (one timing helper)
 
 
 def synthetic(k, n, dt_s, seed, rho=0.5, sigma_pa=1e5, sign_period_s=2.0):
@@ -79,7 +82,7 @@ def _cost(name, n_trials, n_samples, repeats):
     t0 = time.perf_counter()
     _fit(rule, residual, t_s, context)
     fit_s = time.perf_counter() - t0
-    t_apply = _best_of(lambda: _apply(rule, residual, t_s, context), repeats)
+    t_apply = best_of(lambda: _apply(rule, residual, t_s, context), repeats)
     return t_apply / (n_trials * n_samples) * 1e6, fit_s
 
 
@@ -118,13 +121,12 @@ def false_alarms(name, n_cal=10000, n_fresh=4000, p=0.05, seed=10):
 
 def _filter_costs(n_trials, n_steps, repeats) -> dict:
     """us per step per trial of the EKF (with and without NIS) and of the augmented EKF."""
-    from benchmark.perf_ekf import DT_S, _data
     from datasets.plant import load_plant
     from methods import ekf_aug_kernel as ak
     from methods import ekf_kernel as ek
 
     plant = load_plant("paper_stable")
-    u, zx, zp1, zp2 = _data(plant, ek.pack_plant(plant), n_trials, n_steps)
+    u, zx, zp1, zp2 = ekf_data(plant, ek.pack_plant(plant), n_trials, n_steps)
     tuning = (DT_S, ek.TUNING_B_Q, ek.WORKING_R, ek.WORKING_P0, ek.working_x0(plant))
 
     def ekf(sl, nis=False):
@@ -139,12 +141,12 @@ def _filter_costs(n_trials, n_steps, repeats) -> dict:
     ekf(small, True), ekf(small), aug(small)  # compile (or load the cache) outside the timing
     every, one = slice(0, n_trials), slice(0, 1)
     per = 1e6 / (n_trials * n_steps)
-    out = {"ekf_us_per_step": _best_of(lambda: ekf(every), repeats) * per}
-    out["ekf_nis_extra_us_per_step"] = (_best_of(lambda: ekf(every, True), repeats) * per
+    out = {"ekf_us_per_step": best_of(lambda: ekf(every), repeats) * per}
+    out["ekf_nis_extra_us_per_step"] = (best_of(lambda: ekf(every, True), repeats) * per
                                         - out["ekf_us_per_step"])
-    out["ekf_aug_us_per_step"] = _best_of(lambda: aug(every), repeats) * per
-    out["ekf_us_per_step_single"] = _best_of(lambda: ekf(one), repeats) * 1e6 / n_steps
-    out["ekf_aug_us_per_step_single"] = _best_of(lambda: aug(one), repeats) * 1e6 / n_steps
+    out["ekf_aug_us_per_step"] = best_of(lambda: aug(every), repeats) * per
+    out["ekf_us_per_step_single"] = best_of(lambda: ekf(one), repeats) * 1e6 / n_steps
+    out["ekf_aug_us_per_step_single"] = best_of(lambda: aug(one), repeats) * 1e6 / n_steps
     out["ratio_ekf_aug_to_ekf"] = out["ekf_aug_us_per_step"] / out["ekf_us_per_step"]
     return out
 

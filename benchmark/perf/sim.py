@@ -26,7 +26,7 @@
   limit-cycle plant: reported, not gated); `ref_cpu_s_*` the reference's cost; the gate:
   `gate_rms_p_pa` (5e3) and `gate_max_x_m` (1e-5).
 
-`measure_conditions()` (issue 10): `cpu_ms_per_trial_default` and, for each operating-condition
+`measure_conditions()` (the operating conditions): `cpu_ms_per_trial_default` and, for each operating-condition
 axis on (one at a time, the conf/ defaults of its group), `cpu_ms_per_trial_<axis>=<kind>` and
 its ratio to the default `ratio_<axis>=<kind>` (target `target_condition_ratio`, 1.2); the same
 best-of-n protocol as `cpu_ms_per_trial`.

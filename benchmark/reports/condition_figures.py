@@ -1,7 +1,7 @@
 """One figure per operating condition, in the paper's style (its Figs. 4-5: position and chamber
 pressures against time), with the leak flow below.
 
-    python -m benchmark.condition_figures          # writes results/conditions/*.png
+    python -m benchmark.reports.condition_figures          # writes results/conditions/*.png
 
 Each figure is trial 0 of the evaluation role (seed 0, `variability=paper`, noise on) with an
 external leak from chamber 1 at Table 2's high level from 18 s, under one condition of
@@ -23,9 +23,9 @@ from benchmark.compose import compose_job
 from benchmark.protocol import ROLE_EVAL_FAULTY
 from datasets.simulator import simulate
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "conditions"
-COMMAND = "python -m benchmark.condition_figures"
+COMMAND = "python -m benchmark.reports.condition_figures"
 LEAK = ["fault=external_1", "fault.level=high"]
 # file stem -> overrides (the conditions of conf/sweep/robustness.yaml, then the confounders)
 FIGURES = {
@@ -93,7 +93,7 @@ def main(argv=None) -> None:
         print(f"wrote {p} ({p.stat().st_size // 1024} KiB)", file=sys.stderr)
     (out / "README.md").write_text(
         f"# Operating conditions, one trial each\n\nRegenerate: `{COMMAND}` "
-        "(benchmark/condition_figures.py says what each figure shows).\n")
+        "(benchmark/reports/condition_figures.py says what each figure shows).\n")
 
 
 if __name__ == "__main__":

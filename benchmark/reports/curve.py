@@ -1,7 +1,7 @@
 """The detection curve: probability of detection, delay and isolation against leak size in L/min.
 
-    python -m benchmark.curve                 # runs sweep=curve, writes results/detection_curve.*
-    python -m benchmark.curve --table-only    # the tables again from multirun/curve
+    python -m benchmark.reports.curve                 # runs sweep=curve, writes results/detection_curve.*
+    python -m benchmark.reports.curve --table-only    # the tables again from multirun/curve
 
 `python -m benchmark sweep=curve` (conf/sweep/curve.yaml) is the run: for each leak kind nine
 coefficients on one log grid (eight of each kind's nominal mean flows in 0.01-2 L/min; the
@@ -32,8 +32,8 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep, sweep_jobs
 from benchmark.tasks.evaluate import evaluate
 
-ROOT = Path(__file__).resolve().parent.parent
-COMMAND = "python -m benchmark.curve"
+ROOT = Path(__file__).resolve().parents[2]
+COMMAND = "python -m benchmark.reports.curve"
 SWEEP_DIR = ROOT / "multirun" / "curve"
 LITERATURE = ("internal about 0.12 L/min offline and 0.2-0.25 L/min online, external 0.3 L/min "
               "(wavelet and Hilbert-Huang methods; no false-alarm rate or delay stated)")
@@ -318,7 +318,7 @@ def write_sweep_tables(sweep_dir, out: Path | None = None, command: str | None =
     `detection_curve.*`; this is the sweep's Hydra callback)."""
     sweep_dir = Path(sweep_dir)
     write_tables(from_sweep(sweep_dir), ramp_lags(sweep_dir), Path(out or sweep_dir / "detection_curve"),
-                 command or f"python -m benchmark.curve --table-only --sweep-dir {sweep_dir}")
+                 command or f"python -m benchmark.reports.curve --table-only --sweep-dir {sweep_dir}")
 
 
 def main(argv=None):

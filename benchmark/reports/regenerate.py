@@ -1,4 +1,4 @@
-"""Regenerate committed tables: `python -m benchmark.regenerate leaderboard`.
+"""Regenerate committed tables: `python -m benchmark.reports.regenerate leaderboard`.
 
 `leaderboard` runs the named sweeps (default: paper, levels, rig) with `python -m benchmark
 sweep=<name> hydra.sweep.dir=multirun/<name>` from the repository root, so a job already done
@@ -28,7 +28,7 @@ import pandas as pd
 from benchmark import leaderboard as LB
 from benchmark.provenance import stamp
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 DEFAULT_SWEEPS = ("paper", "levels", "rig", "rules")
 TITLES = {
@@ -84,7 +84,7 @@ def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, ru
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m benchmark.regenerate")
+    ap = argparse.ArgumentParser(prog="python -m benchmark.reports.regenerate")
     ap.add_argument("what", choices=["leaderboard"])
     ap.add_argument("--sweeps", default=",".join(DEFAULT_SWEEPS),
                     help="comma-separated named sweeps (default: %(default)s)")
@@ -101,7 +101,7 @@ def main(argv=None) -> int:
         for name in sweeps:
             shutil.rmtree(Path(args.sweep_root) / name, ignore_errors=True)
     # the stamp names the command that regenerates from scratch (--no-run gives the same tables)
-    command = "python -m benchmark.regenerate " + " ".join(a for a in argv if a not in ("--no-run", "--fresh"))
+    command = "python -m benchmark.reports.regenerate " + " ".join(a for a in argv if a not in ("--no-run", "--fresh"))
     return leaderboard(sweeps, extra, Path(args.sweep_root), Path(args.out), command.strip(),
                        run=not args.no_run)
 

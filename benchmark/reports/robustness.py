@@ -1,7 +1,7 @@
-"""The robustness table (issue 10): every method under each operating condition.
+"""The robustness table: every registered method under each operating condition.
 
-    python -m benchmark.robustness                 # run sweep=robustness, then write the table
-    python -m benchmark.robustness --table-only    # rebuild the table from multirun/robustness
+    python -m benchmark.reports.robustness                 # run sweep=robustness, then write the table
+    python -m benchmark.reports.robustness --table-only    # rebuild the table from multirun/robustness
 
 runs `python -m benchmark sweep=robustness` (conf/sweep/robustness.yaml: every method x every
 leak at the low level and each confounder with fault=none, under the default scenario and each
@@ -37,7 +37,7 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import CONFOUNDER_KINDS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SWEEP_DIR = ROOT / "multirun" / "robustness"
 RESULTS = ROOT / "results"
 # the conditions of conf/sweep/robustness.yaml, as the trials' `conditions` column names them
@@ -148,7 +148,7 @@ def markdown(t: pd.DataFrame, command: str) -> str:
 
 
 def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
-          command: str = "python -m benchmark.robustness") -> pd.DataFrame:
+          command: str = "python -m benchmark.reports.robustness") -> pd.DataFrame:
     t = table(collect(sweep_dir))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -161,7 +161,7 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
 
 def write_sweep_tables(sweep_dir) -> None:
     """ROBUSTNESS.md/.csv of a finished `sweep=robustness` in its own directory (its Hydra callback)."""
-    write(Path(sweep_dir), Path(sweep_dir), command=f"python -m benchmark.robustness --table-only --sweep-dir {sweep_dir}")
+    write(Path(sweep_dir), Path(sweep_dir), command=f"python -m benchmark.reports.robustness --table-only --sweep-dir {sweep_dir}")
 
 
 def main(argv=None) -> None:

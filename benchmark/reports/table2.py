@@ -1,6 +1,6 @@
 """Our reproduction of the paper's Table 2, cell by cell beside the paper's.
 
-    python -m benchmark.table2            # writes results/paper_table2.md and .csv
+    python -m benchmark.reports.table2            # writes results/paper_table2.md and .csv
 
 For each method (`ekf`, `ekf_paper`), plant (`paper_stable`, `paper`) and variability (`paper`,
 `rig`): both levels of all three kinds on `trials` evaluation trials (each its own seed),
@@ -21,16 +21,16 @@ import pandas as pd
 
 from benchmark import metrics as M
 from benchmark.compose import compose_job
-from benchmark.paper import FLOW_LPM, TABLE2
+from benchmark.reports.paper import FLOW_LPM, TABLE2
 from benchmark.provenance import stamp
 from benchmark.tasks.evaluate import evaluate
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CASES = list(TABLE2)
 SETTINGS = [("ekf", "paper_stable", "paper"), ("ekf_paper", "paper_stable", "paper"),
             ("ekf", "paper", "paper"), ("ekf_paper", "paper", "paper"),
             ("ekf", "paper_stable", "rig"), ("ekf", "paper", "rig")]
-COMMAND = "python -m benchmark.table2"
+COMMAND = "python -m benchmark.reports.table2"
 
 
 def one_case(method, plant, variability, kind, level, trials, extra=()):

@@ -2,95 +2,38 @@
 evaluation trials, and write `trials.csv`, `summary.json`, `detector.npz` and `figures/`."""
 from __future__ import annotations
 
-import functools
-import hashlib
 import json
 import shutil
 import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from benchmark import figures
-from benchmark.fitted import takes_decision, fitted_detector
-from benchmark.paper import TABLE2
-from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
-from benchmark.rows import summarize, trial_rows
+from benchmark.digests import config_hash
+from benchmark.evaluation import Evaluation, timed_run
+from benchmark.fitted import fitted_detector, takes_decision
 from benchmark.metrics import us_per_sample_per_trial
+from benchmark.protocol import ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
+from benchmark.reports.paper import TABLE2
+from benchmark.rows import summarize, trial_rows
+from benchmark.tasks.recorded import evaluate_recordings, write_timelines
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
 
-
-@functools.lru_cache(maxsize=1)
-def code_digest() -> str:
-    """sha256 of the project's Python sources (benchmark/, datasets/, methods/), read once per
-    process (the code a process runs is what it imported)."""
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parents[2]
-    for pkg in ("benchmark", "datasets", "methods"):
-        for f in sorted((root / pkg).rglob("*.py")):
-            h.update(str(f.relative_to(root)).encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
-
-
-def config_hash(raw: dict) -> str:
-    """The job's identity: its resolved config and the code that runs it, so a finished job is
-    skipped on a re-run only when neither changed."""
-    h = hashlib.sha256(json.dumps(raw, sort_keys=True, default=repr).encode())
-    h.update(code_digest().encode())
-    return h.hexdigest()[:16]
-
-
-def timed_run(detector, data):
-    """(Detections, run_s): run the detector and time it; a method that raises marks every
-    trial `error` (never a crash)."""
-    t0 = time.perf_counter()
-    det = _safe_run(detector, data)
-    return det, time.perf_counter() - t0
-
-
-def _safe_run(detector, data):
-    from methods.base import Detections
-
-    try:
-        return detector.run(data)
-    except Exception as e:  # noqa: BLE001
-        print(f"warning: {detector.name}.run failed: {type(e).__name__}: {e}", file=sys.stderr)
-        k, n = data.n_trials, data.n_samples
-        return Detections(residual=np.full((k, n, 2), np.nan), statistic=np.full((k, n, 2), np.nan),
-                          alarm=np.zeros((k, n), bool), isolated=np.full((k, n), -1, np.int8),
-                          fault_size_indicator=np.full(k, np.nan),
-                          status=np.array(["error"] * k, dtype=object), score=np.full(k, np.nan))
-
-
-@dataclass
-class Evaluation:
-    """What one evaluation produced: the rows of trials.csv, the summary, and for figures the
-    evaluated batch and the detections."""
-
-    rows: pd.DataFrame
-    summary: dict
-    batch: TrialBatch
-    detections: object
-    state_path: Path
+__all__ = ["evaluate", "print_summary", "run_evaluate", "write_detector_json"]
 
 
 def evaluate(job, choices: dict, cache=None) -> Evaluation:
     """Calibrate (or load) the job's detector, run it on N faulty (role 2) and N healthy (role 5)
     evaluation trials, and score every trial."""
     cache = cache if cache is not None else TrialCache(job.cache_dir)
-    if getattr(job, "data", ()):  # issue 11: the user's recordings
-        from benchmark.tasks.recorded import evaluate_recordings
-
+    if getattr(job, "data", ()):  # the user's recordings
         return evaluate_recordings(job, choices, cache)
     detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
     fault_kind = job.fault.get("kind", "none")
-    confounder = job.scenario.conditions.confounder  # issue 10: a non-leak fault (fault=none)
+    confounder = job.scenario.conditions.confounder  # a non-leak fault (with fault=none)
     if confounder.kind != "none":
         fault_kind = confounder.kind
     parts = []
@@ -141,8 +84,6 @@ def run_evaluate(job, choices: dict, hydra_cfg):
     shutil.copyfile(ev.state_path, out_dir / "detector.npz")
     write_detector_json(job, out_dir / "detector.json")
     if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
-        from benchmark.tasks.recorded import write_timelines
-
         write_timelines(ev, out_dir)
     if job.raw.get("figures", True):
         figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {}, job.metrics)

@@ -1,4 +1,4 @@
-"""task=identify: a plant's uncertain parameters from a healthy recording (issue 11).
+"""task=identify: a plant's uncertain parameters from a healthy recording.
 
 `python -m benchmark task=identify data=PATH plant=NAME (or plant_file=PATH) out=PLANT.yaml`
 
@@ -32,7 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import least_squares
 
+from benchmark.tasks.recorded import load_job_recordings
 from datasets import kernel as K
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
@@ -130,8 +132,6 @@ def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
         out = np.concatenate([p.ravel() for p in parts])
         return np.where(np.isfinite(out), out, 1e6)
 
-    from scipy.optimize import least_squares
-
     r0 = residual(theta0)
     fit = least_squares(residual, theta0, method="trf", x_scale=1.0, diff_step=1e-4,
                         max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
@@ -190,8 +190,6 @@ def plant_yaml(result: Identification, source: str) -> str:
 
 
 def run_identify(job):
-    from benchmark.tasks.recorded import load_job_recordings
-
     batch = load_job_recordings(job, job.data)
     healthy = ~batch.trials["labelled"].to_numpy(bool) | (batch.trials["fault_kind"] == "none").to_numpy()
     if not healthy.all():

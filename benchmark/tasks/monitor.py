@@ -1,4 +1,4 @@
-"""task=monitor: a fitted detector on a live stream (issue 11).
+"""task=monitor: a fitted detector on a live stream.
 
     python -m benchmark task=monitor detector=outputs/.../detector.npz < samples.csv
     python -m benchmark task=monitor detector=.../detector.npz follow=rig.csv
@@ -16,11 +16,11 @@ two chambers' moving averages of |e| (Pa); for cusum, glr and chi2 the four chan
 of [e1, e2, s1, s2] and then the combined alarm statistic (null where not yet defined).
 
 The detector is rebuilt from `detector.npz` (its fitted state) and `detector.json` beside it
-(method and decision config, written by task=evaluate); any residual method (ekf, ekf_paper,
-linear_kf, arx, observer) with any rule it supports, and the leak-augmented EKF (ekf_aug, its
-own rule: statistic z_el1, z_el2, z_i, max), streams sample by sample with the same alarms and
-isolated kinds as its batch `run` on the recorded trial. A method without a streaming form
-(mlp) is a config error (exit 2). Reading stdin stops at its end;
+(method and decision config, written by task=evaluate); every method whose registry tags say
+it streams (`streams: true` in its YAML), with any rule it can use, streams sample by sample
+with the same alarms and isolated kinds as its batch `run` on the recorded trial (the
+leak-augmented EKF, ekf_aug, decides on its own: statistic z_el1, z_el2, z_i, max). A method
+without a streaming form (mlp) is a config error (exit 2). Reading stdin stops at its end;
 `follow=PATH` reads a growing file from its start and waits for more lines until interrupted.
 An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes to stderr. A malformed
 line or a sample off the sample grid prints `error: ...` on stderr and exits with status 2.
@@ -34,16 +34,18 @@ import sys
 import time
 from pathlib import Path
 
+from benchmark import registry
+from benchmark.fitted import build_detector, load_state
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
+
+__all__ = ["COLUMNS", "Monitor", "load_fitted", "run_monitor"]
 
 COLUMNS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
 
 
 def load_fitted(npz_path):
     """The fitted detector of `detector.npz` and the `detector.json` beside it."""
-    from benchmark.fitted import build_detector, load_state
-
     npz = Path(npz_path)
     side = npz.with_suffix(".json")
     if not npz.is_file():
@@ -133,9 +135,14 @@ def _follow(path: Path, stop):
 
 
 def run_monitor(job):
+    # here, not at the top: the numba steps of every stream, which only this task needs
     from methods.streaming import start
 
-    detector, _ = load_fitted(job.raw.get("detector"))
+    detector, meta = load_fitted(job.raw.get("detector"))
+    entry = registry.methods(include_plugins=True).get((meta.get("method") or {}).get("name"))
+    if entry is not None and not entry.streams:
+        raise ConfigError("detector", str(job.raw.get("detector")),
+                          f"method {entry.name} has no streaming form (tags.streams: false)")
     try:
         stream = start(detector)
     except NotImplementedError as e:

@@ -1,4 +1,4 @@
-"""task=evaluate data=PATH: a method on recordings from the user's rig (issue 11).
+"""task=evaluate data=PATH: a method on recordings from the user's rig.
 
 Calibration: on the healthy recordings of `calibration_data=` when given (fitted state cached
 by the files' contents, the method and decision config and the methods' code), else on the
@@ -18,10 +18,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmark.digests import config_hash, methods_digest
+from benchmark.evaluation import Evaluation, timed_run
+from benchmark.figures import pyplot
+from benchmark.fitted import build_detector, fitted_detector, load_state, save_state, takes_decision
+from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import decision_windows
+from benchmark.rows import summarize, trial_rows
+from benchmark.training import training_specs
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 from datasets.recordings import load_recordings
+
+__all__ = ["LABEL_DEPENDENT", "evaluate_recordings", "fitted_on_recordings", "load_job_recordings",
+           "min_duration_s", "timeline", "write_timelines"]
 
 LABEL_DEPENDENT = ("fault_kind", "level", "coefficient_m3pspa", "mean_leak_lpm", "onset_s",
                    "detected", "detection_delay_s", "time_to_isolate_s", "false_alarm",
@@ -47,12 +57,10 @@ def _files_digest(paths) -> str:
 
 def fitted_on_recordings(job, cache):
     """(detector, fit_s, from_cache, state_path) fitted on `job.calibration_data`."""
-    from benchmark.fitted import _code_digest, _save_state, build_detector, load_state, takes_decision
-
     detector = build_detector(job.method, job.decision)
     h = hashlib.sha256()
     h.update(b"recorded-1")
-    h.update(_code_digest().encode())
+    h.update(methods_digest().encode())
     h.update(json.dumps({"method": job.method, "plant": job.plant.to_dict(),
                          "decision": job.decision if takes_decision(detector) else None},
                         sort_keys=True, default=repr).encode())
@@ -72,8 +80,6 @@ def fitted_on_recordings(job, cache):
                           "calibration recordings must be healthy")
     training = validation = None
     if detector.supervised:
-        from benchmark.training import training_specs
-
         training, validation = training_specs(job, cache)
     if job.progress:
         print(f"calibrating {detector.name} on {cal.n_trials} healthy recordings "
@@ -81,17 +87,12 @@ def fitted_on_recordings(job, cache):
     t0 = time.perf_counter()
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0
-    _save_state(path, detector.state())
+    save_state(path, detector.state())
     return detector, fit_s, False, path
 
 
 def evaluate_recordings(job, choices: dict, cache):
     """The `Evaluation` of job.method on the recordings `job.data` (see the module doc)."""
-    from benchmark.fitted import fitted_detector, takes_decision
-    from benchmark.metrics import us_per_sample_per_trial
-    from benchmark.rows import summarize, trial_rows
-    from benchmark.tasks.evaluate import Evaluation, config_hash, timed_run
-
     batch = load_job_recordings(job, job.data)  # bad recordings fail before any calibration
     if job.calibration_data:
         detector, fit_s, from_cache, state_path = fitted_on_recordings(job, cache)
@@ -165,8 +166,6 @@ def timeline(det, t_s, i: int) -> pd.DataFrame:
 
 def write_timelines(ev, out_dir: Path) -> list:
     """timeline_<trial>.csv and figures/timeline_<trial>.png for every unlabelled trial."""
-    from benchmark.figures import _plt
-
     tr = ev.batch.trials
     det = ev.detections
     t = ev.batch.t_s
@@ -175,7 +174,7 @@ def write_timelines(ev, out_dir: Path) -> list:
         name = str(tr["trial"].iloc[i]).replace("/", "_")
         csv = out_dir / f"timeline_{name}.csv"
         timeline(det, t, i).to_csv(csv, index=False, float_format="%.10g")
-        plt = _plt()
+        plt = pyplot()
         step = max(1, t.size // 20000)
         fig, ax = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
         for c in range(min(2, det.statistic.shape[2])):

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark import curve as C
+from benchmark.reports import curve as C
 from benchmark.compose import compose_job
 from benchmark.sweep_grid import sweep_jobs
 

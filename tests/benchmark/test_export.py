@@ -1,4 +1,4 @@
-"""The export command of issue 2, exactly as given, writes the long table and a PNG."""
+"""The README's export command, exactly as given, writes the long table and a PNG."""
 import subprocess
 import sys
 

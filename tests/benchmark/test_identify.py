@@ -1,4 +1,4 @@
-"""task=identify (issue 11): on a simulated healthy trial whose plant was drawn with
+"""task=identify: on a simulated healthy trial whose plant was drawn with
 variability=rig, the identified plant recovers the drawn bulk modulus (2%) and friction forces
 (5%), and the EKF with it has lower healthy residuals than with the nominal plant."""
 import json

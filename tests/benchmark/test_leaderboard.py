@@ -211,11 +211,11 @@ def test_regenerate_writes_stamped_tables_from_sweep_dirs(sweep, tmp_path):
     from benchmark import regenerate
 
     d, _, base = sweep
-    rc = regenerate.leaderboard(["ci"], [], base, tmp_path, "python -m benchmark.regenerate leaderboard",
+    rc = regenerate.leaderboard(["ci"], [], base, tmp_path, "python -m benchmark.reports.regenerate leaderboard",
                                 run=False)
     assert rc == 0
     md = (tmp_path / "LEADERBOARD.md").read_text()
-    assert "Regenerate with `python -m benchmark.regenerate leaderboard`" in md and "Commit " in md
+    assert "Regenerate with `python -m benchmark.reports.regenerate leaderboard`" in md and "Commit " in md
     assert "## ci" in md and "### Methods" in md
     table = pd.read_csv(tmp_path / "LEADERBOARD.csv")
     assert list(table["sweep"].unique()) == ["ci"]

@@ -1,4 +1,4 @@
-"""task=monitor (issue 11): on a piped CSV it prints the alarm/isolation changes of `run` on the
+"""task=monitor: on a piped CSV it prints the alarm/isolation changes of `run` on the
 same trial (the EKF with the moving average, and other methods and rules); follow=PATH reads a
 growing file and stops cleanly on an interrupt; bad input exits 2."""
 import json

@@ -12,5 +12,5 @@ def test_regenerating_keeps_the_hand_written_head(tmp_path):
 
 
 def test_stamp_names_the_command_and_the_commit():
-    s = stamp("python -m benchmark.table2")
-    assert "`python -m benchmark.table2`" in s and "Commit " in s and "numpy" in s
+    s = stamp("python -m benchmark.reports.table2")
+    assert "`python -m benchmark.reports.table2`" in s and "Commit " in s and "numpy" in s

@@ -1,4 +1,4 @@
-"""task=evaluate data=PATH (issue 11): the round trip through an export, unlabelled recordings,
+"""task=evaluate data=PATH (recordings from the user's rig): the round trip through an export, unlabelled recordings,
 calibration on recordings, plant_file=PATH and bad recordings on the command line."""
 import json
 import os

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark import robustness as R
+from benchmark.reports import robustness as R
 
 
 def _rows():

@@ -1,36 +1,45 @@
-"""Contract tests of every registered method (every `conf/method/*.yaml`), in the spirit of
-scikit-learn's check_estimator: a method added as one module and one YAML is tested here the
-moment it exists.
+"""Contract checks of every registered method, yielded by its tags, in the manner of
+scikit-learn's `parametrize_with_checks`: a method added as one module and one YAML (or
+registered by an installed package) is checked here the moment it exists, and only for what its
+tags say it can do (a method that does not stream gets no stream check, a method that is not
+supervised no training check).
 
-Each method is composed with Hydra exactly as `python -m benchmark method=<name>` would, on a
-short default scenario (14 s; reference window [4, 8) s; internal leak at 9 s), calibrated on 8
+Each method is composed with Hydra as `python -m benchmark method=<name>` would, on a short
+default scenario (14 s; reference window [4, 8) s; internal leak at 9 s), calibrated on 8
 healthy trials (a supervised method also gets 8 training and 4 validation trials through
-`benchmark.training`), and checked for: explicit constructor keywords stored unchanged; `fit`
-returning self without touching them; the `Detections` shapes and dtypes; no NaN in rows with
-status ok; determinism; per-trial independence (a trial's output does not depend on the other
-trials of the batch); fitting only on calibration/training/validation roles, with measurements
-only; and `state()` as arrays and scalars that survive the fit cache's `.npz` (no pickle) and
-give back identical `run()` output through `from_state`.
+`benchmark.training`).
+
+Every method: explicit constructor keywords stored unchanged; its tags agree with its class;
+`fit` returns self without touching them; the `Detections` shapes and dtypes; no NaN in rows
+with status ok; determinism; per-trial independence (a trial's output does not depend on the
+other trials of the batch); fitting on calibration (and, if supervised, training and
+validation) roles only, with measurements only; `state()` as arrays and scalars that survive
+the fit cache's `.npz` (no pickle) and give back identical `run()` output through `from_state`.
+Then by tag: a residual method's channels, the rules it can and cannot take, the context it
+provides; a streaming method's stream equal to its batch; a non-streaming method's refusal to
+stream; the leak estimate of a method that estimates it (and its absence otherwise).
 """
 from __future__ import annotations
 
 import inspect
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from benchmark import metrics as M
+from benchmark import registry
 from benchmark.compose import compose_job
-from benchmark.fitted import _save_state, build_detector, fitted_detector, load_state
+from benchmark.fitted import build_detector, fitted_detector, load_state, save_state, takes_decision
 from benchmark.protocol import ROLE_CALIBRATION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY
+from benchmark.training import training_specs
 from datasets import simulator
 from datasets.batch import Measurements, TrialBatch
 from datasets.cache import TrialCache
+from datasets.errors import ConfigError
 from methods.base import Detections
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
-METHODS = sorted(p.stem for p in (CONF / "method").glob("*.yaml"))
+ENTRIES = registry.methods(include_plugins=True)  # the repository's and installed packages'
 N_CAL, N_EVAL = 8, 3
 OVERRIDES = ["scenario.duration_s=14", "decision.reference_s=[4.0,8.0]", "fault=internal",
              "fault.onset_s=9.0", f"calibration_trials={N_CAL}", f"trials={N_EVAL}",
@@ -40,14 +49,12 @@ TRAINING_OVERRIDES = ["method.training.trials=8", "method.training.validation_tr
                       "method.training.onset_range_s=[8.5,10.0]"]
 FIT_ROLES = {1, 3, 4}  # calibration, training, validation (benchmark/protocol.py)
 STATUS = {"ok", "diverged", "error"}
+ARRAYS = ("residual", "statistic", "alarm", "isolated", "fault_size_indicator", "status", "score")
 
 
-def compose(name, cache_dir=None):
-    import yaml
-
-    raw = yaml.safe_load((CONF / "method" / f"{name}.yaml").read_text()) or {}
-    overrides = [f"method={name}", *OVERRIDES]
-    if "training" in raw:
+def compose(name, cache_dir=None, rule=None):
+    overrides = [f"method={name}", *OVERRIDES] + ([f"decision={rule}"] if rule else [])
+    if ENTRIES[name].supervised:
         overrides += TRAINING_OVERRIDES
     if cache_dir is not None:
         overrides.append(f"cache_dir={cache_dir}")
@@ -70,14 +77,11 @@ def fit(job, detector, cache_root):
     cal = simulated(job.healthy, ROLE_CALIBRATION, N_CAL).measurements()
     training = validation = None
     if detector.supervised:
-        from benchmark.training import training_specs
-
         training, validation = training_specs(job, TrialCache(cache_root))
     try:
-        out = detector.fit(cal, job.plant, training=training, validation=validation)
+        return detector.fit(cal, job.plant, training=training, validation=validation)
     except ImportError as e:  # e.g. torch absent from this environment
         pytest.skip(f"{detector.name}: cannot fit here ({e})")
-    return out
 
 
 def evaluation_data(job) -> Measurements:
@@ -91,18 +95,21 @@ class Fitted:
         self.job, self.detector, self.returned, self.data, self.out = job, detector, returned, data, det_out
 
 
-@pytest.fixture(scope="module", params=METHODS)
-def fitted(request, tmp_path_factory):
-    name = request.param
-    root = tmp_path_factory.mktemp(f"fit_{name}")
-    job = compose(name, root)
-    detector = build_detector(job.method, job.decision)
-    returned = fit(job, detector, root)
-    data = evaluation_data(job)
-    return Fitted(job, detector, returned, data, detector.run(data))
+@pytest.fixture(scope="module")
+def fitted_methods(tmp_path_factory):
+    """name -> Fitted, each method fitted once per module, when a check first needs it."""
+    done = {}
 
-
-ARRAYS = ("residual", "statistic", "alarm", "isolated", "fault_size_indicator", "status", "score")
+    def get(name):
+        if name not in done:
+            root = tmp_path_factory.mktemp(f"fit_{name}")
+            job = compose(name, root)
+            detector = build_detector(job.method, job.decision)
+            returned = fit(job, detector, root)
+            data = evaluation_data(job)
+            done[name] = Fitted(job, detector, returned, data, detector.run(data))
+        return done[name]
+    return get
 
 
 def assert_same_detections(a: Detections, b: Detections, rows=None):
@@ -115,10 +122,9 @@ def assert_same_detections(a: Detections, b: Detections, rows=None):
         np.testing.assert_array_equal(x, np.asarray(y), err_msg=name)
 
 
-# ------------------------------------------------------------------------------ construction
+# ------------------------------------------------------------------------------ every method
 
-@pytest.mark.parametrize("name", METHODS)
-def test_constructor_keywords_are_explicit_and_stored_unchanged(name):
+def check_constructor_keywords_are_explicit_and_stored_unchanged(name, ctx):
     job = compose(name)
     det = build_detector(job.method, job.decision)
     cls = type(det)
@@ -136,33 +142,39 @@ def test_constructor_keywords_are_explicit_and_stored_unchanged(name):
     if "decision" in params and job.decision is not None:
         assert type(params["decision"]).__name__ == job.decision["_target_"].rsplit(".", 1)[-1]
     assert isinstance(det.name, str) and det.name
-    assert isinstance(det.supervised, bool)
-    # cloning from get_params gives the same keywords (scikit-learn's clone)
-    clone = cls(**params)
+    clone = cls(**params)  # cloning from get_params gives the same keywords (scikit-learn's clone)
     assert clone.get_params().keys() == params.keys()
 
 
-def test_fit_returns_self_and_leaves_keywords(fitted):
-    assert fitted.returned is fitted.detector
-    job = fitted.job
-    params = fitted.detector.get_params()
-    for key, value in job.method.items():
+def check_tags_agree_with_the_class(name, ctx):
+    entry = ENTRIES[name]
+    job = compose(name)
+    det = build_detector(job.method, job.decision)
+    assert det.name == name, f"name {det.name!r} in tables, registered as {name!r}"
+    assert det.supervised is entry.supervised, "tags.supervised"
+    assert takes_decision(det) == (entry.kind == "residual"), \
+        "tags.kind: a residual method takes the decision rule, a scorer does not"
+
+
+def check_fit_returns_self_and_leaves_keywords(name, ctx):
+    f = ctx(name)
+    assert f.returned is f.detector
+    params = f.detector.get_params()
+    for key, value in f.job.method.items():
         if key not in ("_target_", "training"):
             assert params[key] == value, key
 
 
-# ------------------------------------------------------------------------------ output
-
-def test_detections_shapes_and_dtypes(fitted):
-    out, data = fitted.out, fitted.data
+def check_detections_shapes_and_dtypes(name, ctx):
+    f = ctx(name)
+    out, data = f.out, f.data
     k, n = data.n_trials, data.n_samples
     assert isinstance(out, Detections)
     assert out.residual.ndim == 3 and out.residual.shape[:2] == (k, n)
-    c = out.residual.shape[2]
-    assert c >= 1
+    assert out.residual.shape[2] >= 1
     assert out.statistic.shape == (k, n, out.statistic.shape[2]) and out.statistic.shape[2] >= 1
-    for name in ("residual", "statistic"):
-        assert np.issubdtype(getattr(out, name).dtype, np.floating), name
+    for arr in ("residual", "statistic"):
+        assert np.issubdtype(getattr(out, arr).dtype, np.floating), arr
     assert out.alarm.shape == (k, n) and out.alarm.dtype == np.bool_
     assert out.isolated.shape == (k, n) and out.isolated.dtype == np.int8
     assert set(np.unique(out.isolated)) <= {-1, 0, 1, 2, 3}
@@ -175,8 +187,8 @@ def test_detections_shapes_and_dtypes(fitted):
         assert isinstance(key, str) and np.shape(value) == (k, n), key
 
 
-def test_no_nan_in_rows_with_status_ok(fitted):
-    out = fitted.out
+def check_no_nan_in_rows_with_status_ok(name, ctx):
+    out = ctx(name).out
     ok = np.asarray(out.status) == "ok"
     assert ok.any(), "no trial with status ok on the default scenario"
     assert np.isfinite(out.residual[ok]).all()
@@ -184,73 +196,71 @@ def test_no_nan_in_rows_with_status_ok(fitted):
     assert np.isfinite(np.asarray(out.fault_size_indicator, dtype=float)[ok]).all()
 
 
-def test_same_seed_same_output(fitted, tmp_path):
-    job = fitted.job
-    other = build_detector(job.method, job.decision)
-    fit(job, other, tmp_path)
-    assert_same_detections(other.run(fitted.data), fitted.out)
-    assert_same_detections(fitted.detector.run(fitted.data), fitted.out)  # run is pure
+def check_same_seed_same_output(name, ctx, tmp_path):
+    f = ctx(name)
+    other = build_detector(f.job.method, f.job.decision)
+    fit(f.job, other, tmp_path)
+    assert_same_detections(other.run(f.data), f.out)
+    assert_same_detections(f.detector.run(f.data), f.out)  # run is pure
 
 
-def test_trials_are_independent(fitted):
+def check_trials_are_independent(name, ctx):
     """A trial's output does not depend on the other trials in the batch (order or subset)."""
-    data = fitted.data
+    f = ctx(name)
+    data = f.data
     perm = np.random.default_rng(0).permutation(data.n_trials)
-    assert_same_detections(fitted.out, fitted.detector.run(data.select(perm)), rows=perm)
+    assert_same_detections(f.out, f.detector.run(data.select(perm)), rows=perm)
     sub = np.array([data.n_trials - 1, 0])
-    assert_same_detections(fitted.out, fitted.detector.run(data.select(sub)), rows=sub)
+    assert_same_detections(f.out, f.detector.run(data.select(sub)), rows=sub)
 
 
-# ------------------------------------------------------------------------------ what fit sees
-
-def test_fit_sees_only_calibration_and_training_roles(monkeypatch, tmp_path):
+def check_fit_sees_only_its_roles(name, ctx, tmp_path, monkeypatch):
     """Spy on the simulator during `fitted_detector`: every batch simulated while fitting comes
-    from role 1 (calibration) or 3/4 (a supervised method's training/validation), and `fit`
-    gets `Measurements` (no labels, truth or trial table) as its calibration argument."""
-    for name in METHODS:
-        job = compose(name, tmp_path / name)
-        roles, calls = [], []
-        real = simulator.simulate
+    from role 1 (calibration) or, for a supervised method, 3/4 (training, validation), and
+    `fit` gets `Measurements` (no labels, truth or trial table) as its calibration argument and
+    training splits exactly when the method is supervised."""
+    job = compose(name, tmp_path)
+    roles, calls = [], []
+    real = simulator.simulate
 
-        def spy(scenario, seed, role, indices, *args, **kwargs):
-            roles.append(int(role))
-            return real(scenario, seed, role, indices, *args, **kwargs)
+    def spy(scenario, seed, role, indices, *args, **kwargs):
+        roles.append(int(role))
+        return real(scenario, seed, role, indices, *args, **kwargs)
 
-        with monkeypatch.context() as m:
-            for mod in list(sys.modules.values()):
-                if getattr(mod, "__name__", "").split(".")[0] in ("benchmark", "datasets", "methods") \
-                        and getattr(mod, "simulate", None) is real:
-                    m.setattr(mod, "simulate", spy)
-            cls = type(build_detector(job.method, job.decision))
-            real_fit = cls.fit
+    for mod in list(sys.modules.values()):
+        if getattr(mod, "__name__", "").split(".")[0] in ("benchmark", "datasets", "methods") \
+                and getattr(mod, "simulate", None) is real:
+            monkeypatch.setattr(mod, "simulate", spy)
+    cls = type(build_detector(job.method, job.decision))
+    real_fit = cls.fit
 
-            def fit_spy(self, calibration, plant, training=None, validation=None):
-                calls.append((calibration, training, validation))
-                return real_fit(self, calibration, plant, training=training, validation=validation)
+    def fit_spy(self, calibration, plant, training=None, validation=None):
+        calls.append((calibration, training, validation))
+        return real_fit(self, calibration, plant, training=training, validation=validation)
 
-            m.setattr(cls, "fit", fit_spy)
-            try:
-                det, _, from_cache, _ = fitted_detector(job, TrialCache(tmp_path / name))
-            except ImportError as e:
-                pytest.skip(f"{name}: cannot fit here ({e})")
-        assert not from_cache and len(calls) == 1, name
-        assert roles and set(roles) <= FIT_ROLES, f"{name} fit simulated roles {sorted(set(roles))}"
-        assert ROLE_CALIBRATION in roles
-        calibration, training, validation = calls[0]
-        assert type(calibration) is Measurements, name
-        for attr in ("label", "truth", "trials", "onset_s"):
-            assert not hasattr(calibration, attr), f"{name}: calibration exposes {attr}"
-        if not det.supervised:
-            assert training is None and validation is None, name
-        else:
-            for split, role in ((training, 3), (validation, 4)):
-                assert split is not None and set(split.trials["role"]) == {role}, name
+    monkeypatch.setattr(cls, "fit", fit_spy)
+    try:
+        _, _, from_cache, _ = fitted_detector(job, TrialCache(tmp_path))
+    except ImportError as e:
+        pytest.skip(f"{name}: cannot fit here ({e})")
+    assert not from_cache and len(calls) == 1
+    allowed = FIT_ROLES if ENTRIES[name].supervised else {ROLE_CALIBRATION}
+    assert roles and set(roles) <= allowed, f"fit simulated roles {sorted(set(roles))}"
+    assert ROLE_CALIBRATION in roles
+    calibration, training, validation = calls[0]
+    assert type(calibration) is Measurements
+    for attr in ("label", "truth", "trials", "onset_s"):
+        assert not hasattr(calibration, attr), f"calibration exposes {attr}"
+    if not ENTRIES[name].supervised:
+        assert training is None and validation is None
+    else:
+        for split, role in ((training, 3), (validation, 4)):
+            assert split is not None and set(split.trials["role"]) == {role}
 
 
-# ------------------------------------------------------------------------------ state
-
-def test_state_is_arrays_and_scalars_and_round_trips(fitted, tmp_path):
-    det = fitted.detector
+def check_state_is_arrays_and_scalars_and_round_trips(name, ctx, tmp_path):
+    f = ctx(name)
+    det = f.detector
     state = det.state()
     assert isinstance(state, dict) and state
     for key, value in state.items():
@@ -259,6 +269,136 @@ def test_state_is_arrays_and_scalars_and_round_trips(fitted, tmp_path):
             f"state[{key!r}] is a {type(value).__name__}"
         assert np.asarray(value).dtype != object, f"state[{key!r}] needs pickle"
     path = tmp_path / "state.npz"
-    _save_state(path, state)  # what the fit cache stores (np.savez, loaded without pickle)
+    save_state(path, state)  # what the fit cache stores (np.savez, loaded without pickle)
     restored = type(det).from_state(det.get_params(), load_state(path))
-    assert_same_detections(restored.run(fitted.data), fitted.out)
+    assert_same_detections(restored.run(f.data), f.out)
+
+
+# ------------------------------------------------------------------------------ by tag
+
+def check_residual_has_one_channel_per_tag(name, ctx):
+    assert ctx(name).out.residual.shape[2] == len(ENTRIES[name].channels)
+
+
+def check_takes_each_rule_it_can_use_and_refuses_the_others(name, ctx):
+    """A residual method builds with every rule whose needs are within its context; a rule
+    that needs more is refused at the boundary with one error naming the decision group."""
+    usable = {r for m, r in registry.valid_pairs(include_plugins=True) if m == name}
+    for rule in registry.rules():
+        if rule in usable:
+            job = compose(name, rule=rule)
+            det = build_detector(job.method, job.decision)
+            assert type(det.get_params()["decision"]).__name__ == job.decision["_target_"].rsplit(".", 1)[-1]
+        else:
+            with pytest.raises(ConfigError, match=f"^decision={rule}: needs"):
+                compose(name, rule=rule)
+
+
+def check_context_feeds_the_rules_that_need_it(name, ctx, tmp_path):
+    """Each context key the method declares beyond dp_sign reaches a rule that needs it: the
+    method fits and runs with that rule."""
+    rules = registry.rules()
+    extra = [k for k in ENTRIES[name].context if k != "dp_sign"]
+    needing = [r for r in rules if set(rules[r].needs) & set(extra)]
+    if not needing:
+        pytest.skip(f"no registered rule needs {', '.join(extra)}")
+    for rule in needing:
+        job = compose(name, tmp_path, rule=rule)
+        det = build_detector(job.method, job.decision)
+        fit(job, det, tmp_path)
+        out = det.run(ctx(name).data)
+        assert (np.asarray(out.status) == "ok").any(), rule
+
+
+def check_stream_gives_the_batch_alarms(name, ctx):
+    """The stream of the fitted detector, fed one faulty and one healthy trial sample by
+    sample, gives the batch run's alarms and isolated kinds on them, bit for bit."""
+    from methods.streaming import start  # the numba steps of every stream: only here
+
+    f = ctx(name)
+    if getattr(type(f.detector), "stream_step", None) is not None:
+        try:
+            start(f.detector)
+        except NotImplementedError as e:  # a generator's own step, before generic streaming
+            pytest.skip(f"methods.streaming here composes only its own generators ({e})")
+    compared = 0
+    for i in (0, N_EVAL):  # the first faulty and the first healthy trial
+        if f.out.status[i] != "ok":
+            continue
+        s = start(f.detector)
+        t = np.asarray(f.data.t_s, np.float64).tolist()
+        cols = [np.asarray(a[i], np.float64).tolist()
+                for a in (f.data.u_v, f.data.x_m, f.data.p1_pa, f.data.p2_pa)]
+        alarm = np.zeros(len(t), bool)
+        iso = np.zeros(len(t), np.int8)
+        for j, (u, x, p1, p2) in enumerate(zip(*cols)):
+            alarm[j], iso[j], _ = s.step(t[j], u, x, p1, p2)
+        np.testing.assert_array_equal(alarm, f.out.alarm[i])
+        np.testing.assert_array_equal(iso, f.out.isolated[i])
+        compared += 1
+    assert compared, "no trial with status ok to compare"
+
+
+def check_does_not_stream(name, ctx):
+    from methods.streaming import start  # the numba steps of every stream: only here
+
+    with pytest.raises(NotImplementedError):
+        start(ctx(name).detector)
+
+
+def check_estimates_the_leak_where_it_alarms(name, ctx):
+    """Every ok trial with a counted alarm (one that holds metrics.hold_s) has a leak estimate
+    (L/min, >= 0), and some trial of the leaking ones has one."""
+    f = ctx(name)
+    lpm = np.asarray(f.out.estimated_leak_lpm, dtype=float)
+    assert lpm.shape == (f.data.n_trials,)
+    counted = np.isfinite(M.first_alarm_time(f.out.alarm, f.data.t_s, f.job.metrics["hold_s"]))
+    alarmed = counted & (np.asarray(f.out.status) == "ok")
+    assert alarmed[:N_EVAL].any(), "no leaking trial alarmed: the check would be vacuous"
+    assert np.all(np.isfinite(lpm[alarmed]) & (lpm[alarmed] >= 0))
+
+
+def check_estimates_no_leak(name, ctx):
+    lpm = ctx(name).out.estimated_leak_lpm
+    assert lpm is None or np.isnan(np.asarray(lpm, dtype=float)).all()
+
+
+EVERY_METHOD = (check_constructor_keywords_are_explicit_and_stored_unchanged,
+                check_tags_agree_with_the_class, check_fit_returns_self_and_leaves_keywords,
+                check_detections_shapes_and_dtypes, check_no_nan_in_rows_with_status_ok,
+                check_same_seed_same_output, check_trials_are_independent,
+                check_fit_sees_only_its_roles, check_state_is_arrays_and_scalars_and_round_trips)
+
+
+def checks(entry):
+    """The checks of a method, by its tags."""
+    yield from EVERY_METHOD
+    if entry.kind == "residual":
+        yield check_residual_has_one_channel_per_tag
+        yield check_takes_each_rule_it_can_use_and_refuses_the_others
+        if any(k != "dp_sign" for k in entry.context):
+            yield check_context_feeds_the_rules_that_need_it
+    yield check_stream_gives_the_batch_alarms if entry.streams else check_does_not_stream
+    yield check_estimates_the_leak_where_it_alarms if entry.estimates_leak else check_estimates_no_leak
+
+
+CASES = [(name, check) for name, entry in ENTRIES.items() for check in checks(entry)]
+
+
+@pytest.mark.parametrize("name,check", CASES,
+                         ids=[f"{n}-{c.__name__.removeprefix('check_')}" for n, c in CASES])
+def test_method_contract(name, check, fitted_methods, request):
+    wanted = inspect.signature(check).parameters
+    extra = {k: request.getfixturevalue(k) for k in ("tmp_path", "monkeypatch") if k in wanted}
+    check(name, fitted_methods, **extra)
+
+
+def test_checks_follow_the_tags():
+    """A method is enrolled in a capability's checks exactly when its tags say it has it."""
+    for name, entry in ENTRIES.items():
+        got = {c.__name__ for n, c in CASES if n == name}
+        assert ("check_stream_gives_the_batch_alarms" in got) == entry.streams, name
+        assert ("check_does_not_stream" in got) == (not entry.streams), name
+        assert ("check_takes_each_rule_it_can_use_and_refuses_the_others" in got) == \
+            (entry.kind == "residual"), name
+        assert {c.__name__ for c in EVERY_METHOD} <= got, name

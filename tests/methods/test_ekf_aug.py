@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from benchmark import metrics
-from benchmark.paper import TABLE2
+from benchmark.reports.paper import TABLE2
 from datasets.errors import ConfigError
 from datasets.faults import CODES, Leak
 from datasets.plant import load_plant

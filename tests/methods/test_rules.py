@@ -440,7 +440,7 @@ def test_ekf_nis_matches_filterpy_and_changes_nothing_else():
     """The kernel's NIS is filterpy's y^T S^-1 y; asking for it leaves the residuals unchanged."""
     from filterpy.kalman import ExtendedKalmanFilter
 
-    from benchmark.perf_ekf import _data
+    from benchmark.perf.ekf import ekf_data as _data
     from datasets.plant import load_plant
     from methods import ekf_kernel as ek
 
