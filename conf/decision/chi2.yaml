@@ -8,9 +8,12 @@ relative: true           # subtract each trial's own reference level of the wind
 warmup_s: 4.0            # no alarm before
 reference_s: [4.0, 10.0] # each trial's reference level and channel means/stds are taken here
 target_fa_per_h: 1.0     # false alarms per hour of healthy operation
-isolation: signed        # signed (finding 11, on the channel means over mean_window_s) | ratio
+isolation: signed        # signed (on the channel means over mean_window_s) | ratio
 isolation_ratio: 3.0     # ratio rule only: external i when chamber i's change > ratio x the other's
 mean_window_s: 4.0       # window (s) of the channel means that isolate and size the leak
 hold_s: ${metrics.hold_s}
 tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
-tags: {needs: [nis]}
+# what the rule needs from a method beyond its residuals (methods.decision.CONTEXT); the
+# registry's method x rule pairs are the methods whose tags.context provides it
+tags:
+  needs: [dp_sign, nis]

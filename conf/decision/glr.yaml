@@ -10,9 +10,12 @@ covariance: per_length   # per_length: each window length its own healthy covari
 warmup_s: 4.0            # no alarm before
 reference_s: [4.0, 10.0] # each trial's mean and std of every channel are taken here
 target_fa_per_h: 1.0     # false alarms per hour of healthy operation
-isolation: signed        # signed (finding 11, on the estimated mean change) | ratio (as ma's default)
+isolation: signed        # signed (on the estimated mean change) | ratio (as ma's default)
 isolation_ratio: 3.0     # ratio rule only: external i when chamber i's change > ratio x the other's
 mean_window_s: 4.0       # window (s) of the channel means that size the leak (and the ratio rule)
 hold_s: ${metrics.hold_s}
 tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
-tags: {needs: []}
+# what the rule needs from a method beyond its residuals (methods.decision.CONTEXT); the
+# registry's method x rule pairs are the methods whose tags.context provides it
+tags:
+  needs: [dp_sign]

@@ -10,4 +10,7 @@ isolation_ratio: 3.0     # default rule: external i when chamber i's change > ra
 hold_s: ${metrics.hold_s}
 two_sided: true
 tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
-tags: {needs: []}
+# what the rule needs from a method beyond its residuals (methods.decision.CONTEXT); the
+# registry's method x rule pairs are the methods whose tags.context provides it
+tags:
+  needs: []

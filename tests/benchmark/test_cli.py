@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from benchmark.cli import validate
+from benchmark.cli import check_command_line
 from datasets.errors import ConfigError
 
 
@@ -45,7 +45,7 @@ def test_bad_value_inside_a_named_sweep_names_the_key(tmp_path):
 
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local", "submitit_slurm"])
 def test_launcher_overrides_are_accepted(launcher):
-    validate(["sweep=ci", f"hydra/launcher={launcher}", "hydra.launcher.timeout_min=5"])
+    check_command_line(["sweep=ci", f"hydra/launcher={launcher}", "hydra.launcher.timeout_min=5"])
 
 
 @pytest.mark.parametrize("args", [
@@ -54,13 +54,13 @@ def test_launcher_overrides_are_accepted(launcher):
     ["sweep=levels", "fault=internal", "fault.coefficient=1e-12,2e-12"],
     ["-m", "method=ekf,ekf_paper", "fault=internal", "trials=2"],
 ])
-def test_sweep_restrictions_validate(args):
-    validate(args)
+def test_sweep_restrictions_check_command_line(args):
+    check_command_line(args)
 
 
 def test_command_line_axis_is_validated_not_the_replaced_grid():
     with pytest.raises(ConfigError, match="fault.coefficient=-1"):
-        validate(["sweep=levels", "fault.coefficient=-1"])
+        check_command_line(["sweep=levels", "fault.coefficient=-1"])
 
 
 @pytest.mark.parametrize("args", [
@@ -71,8 +71,8 @@ def test_command_line_axis_is_validated_not_the_replaced_grid():
 def test_a_key_a_list_sweep_varies_is_refused_on_the_command_line(args):
     name, key = args[0].split("=")[1], args[1].split("=")[0]
     with pytest.raises(ConfigError, match=f"sweep={name} varies {key} itself"):
-        validate(args)
+        check_command_line(args)
 
 
 def test_a_key_a_list_sweep_does_not_vary_is_accepted():
-    validate(["sweep=rules", "load=spring", "trials=2"])
+    check_command_line(["sweep=rules", "load=spring", "trials=2"])

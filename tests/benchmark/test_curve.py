@@ -1,17 +1,13 @@
-"""The detection curve (benchmark/curve.py): its grid is sweep=curve's, and its tables."""
+"""The detection curve (benchmark/reports/curve.py): its grid is sweep=curve's, and its tables."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-import pandas as pd
 import pytest
 
+from benchmark import registry
 from benchmark.reports import curve as C
-from benchmark.compose import compose_job
 from benchmark.sweep_grid import sweep_jobs
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
 KINDS = ("external_1", "external_2", "internal")
 # nominal mean flow per unit coefficient on the default scenario (L/min per m^3/(s Pa)), from
 # Table 2's low levels (results/paper_table2.csv): the mean |dp| across each leak's path
@@ -32,32 +28,14 @@ def test_grid_has_eight_sizes_per_kind_between_0p01_and_2_lpm(kind):
     assert inside.min() < 0.012 and inside.max() > 1.8  # "about 0.01 to 2 L/min"
 
 
-def test_every_method_runs_with_each_rule_it_can_use():
-    from datasets.errors import ConfigError
-    from benchmark.fitted import build_detector, takes_decision
-
-    jobs = [j for j in _jobs() if j["variability"] == "paper" and j["fault.law"] == "laminar"
-            and j["fault.profile"] == "step"]
-    rules = sorted(p.stem for p in (CONF / "decision").glob("*.yaml"))
-    for m in sorted(p.stem for p in (CONF / "method").glob("*.yaml")):
-        usable = []
-        for r in rules:
-            job, _ = compose_job([f"method={m}", f"decision={r}"])
-            try:
-                det = build_detector(job.method, job.decision)
-            except ConfigError:
-                continue
-            usable.append(r if takes_decision(det) else "own")
-        got = sorted({j["decision"] if "own" not in usable else "own" for j in jobs if j["method"] == m})
-        assert got == sorted(set(usable)), m
-
-
-def test_orifice_and_ramp_curves_are_ekf_aug_only_and_every_curve_is_labelled():
+def test_orifice_and_ramp_curves_are_the_leak_estimators_only_and_every_curve_is_labelled():
     labels = {}
     for j in sweep_jobs("curve"):
         labels.setdefault(C.condition_label(j), set()).add(dict(o.split("=", 1) for o in j)["method"])
     assert set(labels) == {"variability=paper", "variability=rig", "law=orifice", "profile=ramp"}
-    assert labels["law=orifice"] == labels["profile=ramp"] == {"ekf_aug"}
+    estimators = {m for m, e in registry.methods().items() if e.estimates_leak}
+    assert estimators and labels["law=orifice"] == labels["profile=ramp"] == estimators
+    assert labels["variability=paper"] == labels["variability=rig"] == set(registry.methods())
 
 
 SMOKE = ["trials=1", "calibration_trials=8", "scenario.duration_s=32.0"]

@@ -15,6 +15,8 @@ import pytest
 from scipy import stats
 
 from benchmark import leaderboard as LB
+from benchmark.reports import leaderboard as LB_CLI
+from benchmark.reports import regenerate
 
 
 
@@ -84,7 +86,7 @@ def test_cases_agree_with_each_jobs_summary(sweep):
 def test_recomputed_from_the_directory_equals_the_callbacks(sweep, tmp_path):
     d, r, base = sweep
     before = {n: (d / n).read_text() for n in ("leaderboard.csv", "leaderboard_cases.csv", "leaderboard.md")}
-    again = run([str(d), "--quiet"], base, base / "cache", module="benchmark.leaderboard")
+    again = run([str(d), "--quiet"], base, base / "cache", module="benchmark.reports.leaderboard")
     assert again.returncode == 0, again.stderr
     for n, text in before.items():
         assert (d / n).read_text() == text, n
@@ -112,7 +114,7 @@ def test_missing_summary_or_job_dir_is_status_error(sweep, tmp_path, capsys):
     assert cases.loc[no_summary, "status"] == "error"
     md = LB.to_markdown(board)
     assert no_summary in md and no_dir in md
-    assert LB.main([str(copy), "--quiet"]) == 1
+    assert LB_CLI.main([str(copy), "--quiet"]) == 1
     assert "error: 2 of 4 jobs failed" in capsys.readouterr().err
 
 
@@ -208,8 +210,6 @@ def test_level_monotonicity_and_minimum_detectable_leak(tmp_path):
 
 
 def test_regenerate_writes_stamped_tables_from_sweep_dirs(sweep, tmp_path):
-    from benchmark import regenerate
-
     d, _, base = sweep
     rc = regenerate.leaderboard(["ci"], [], base, tmp_path, "python -m benchmark.reports.regenerate leaderboard",
                                 run=False)

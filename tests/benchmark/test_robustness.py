@@ -1,11 +1,14 @@
-"""The robustness table (benchmark/robustness.py) on synthetic rows, and its sweep commands."""
+"""The robustness table (benchmark/reports/robustness.py) on synthetic rows, and its sweep commands."""
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from benchmark import registry
 from benchmark.reports import robustness as R
+from benchmark.compose import compose_job
+from benchmark.sweep_grid import sweep_axes, sweeper_config
 
 
 def _rows():
@@ -58,14 +61,12 @@ def test_collect_counts_shared_healthy_trials_once_and_writes(tmp_path):
 
 
 def _axes():
-    from benchmark.sweep_grid import sweep_axes, sweeper_config
-
     return sweep_axes(sweeper_config("robustness"), {}, "robustness")
 
 
 def test_sweep_crosses_every_method_with_each_case_under_each_condition():
     methods, cases, conditions = _axes()
-    assert len(methods) == len(list((R.ROOT / "conf" / "method").glob("*.yaml")))
+    assert [m for (m,) in methods] == [f"method={name}" for name in registry.methods()]
     # the three leaks with no confounder, then each confounder with fault=none
     assert [c for c in cases if "confounder=none" in c] == [
         ["fault=external_1", "confounder=none"], ["fault=external_2", "confounder=none"],
@@ -77,8 +78,6 @@ def test_sweep_crosses_every_method_with_each_case_under_each_condition():
 
 
 def test_robustness_calibrates_under_the_default_conditions():
-    from benchmark.compose import compose_job
-
     job, _ = compose_job(["sweep=robustness", "load=spring", "method=ekf", "fault=internal",
                           "confounder=none"])
     assert job.scenario.conditions.label == "load=spring"

@@ -1,8 +1,9 @@
-"""Named sweeps (conf/sweep/): their grids, their validation, and short runs of them.
+"""Named sweeps (conf/sweep/): their grids come from the registry, their validation, and short
+runs of them.
 
 The smoke runs use the `ci` sweep's settings (32 s trials, 8 calibration trials) with one fault
-case and one trial, over every method that exists in conf/method/ when the test runs, and a
-private trial cache. The launcher tests run two jobs on joblib and one on submitit_local.
+case and one trial, over the methods the ci sweep derives from the registry, and a private
+trial cache. The launcher tests run two jobs on joblib and one on submitit_local.
 """
 from __future__ import annotations
 
@@ -15,19 +16,22 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from benchmark.cli import validate
+from benchmark import registry
+from benchmark.cli import check_command_line
+from benchmark.compose import compose_config
+from benchmark.sweep_grid import sweep_jobs, sweeper_config
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = ROOT / "conf"
 SWEEPS = sorted(p.stem for p in (CONF / "sweep").glob("*.yaml"))
-METHODS = sorted(p.stem for p in (CONF / "method").glob("*.yaml"))
+METHODS = sorted(registry.methods())
 KINDS = ("external_1", "external_2", "internal")
 
 
 def params(name):
-    """The swept keys of a named sweep: the basic sweeper's `params`, or the list sweeper's
-    crossed `grid_params` and zipped `list_params` together."""
-    sw = OmegaConf.to_container(OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper)
+    """The swept keys of a named sweep, resolved: the basic sweeper's `params`, or the list
+    sweeper's crossed `grid_params` and zipped `list_params` together."""
+    sw = sweeper_config(name)
     return sw.get("params") or {**sw.get("grid_params", {}), **sw.get("list_params", {})}
 
 
@@ -45,28 +49,54 @@ def test_the_named_sweeps_exist():
     assert {"paper", "levels", "rig", "ci"} <= set(SWEEPS)
 
 
-def residual_methods():
-    """The methods whose class takes a `decision` rule (the residual methods)."""
-    import inspect
-
-    from hydra.utils import get_class
-
-    out = []
-    for m in METHODS:
-        cls = get_class(OmegaConf.load(CONF / "method" / f"{m}.yaml")["_target_"])
-        if "decision" in inspect.signature(cls.__init__).parameters:
-            out.append(m)
-    return out
-
-
 @pytest.mark.parametrize("name", SWEEPS)
-def test_sweep_lists_every_method_of_conf_method(name):
-    # a new conf/method/<name>.yaml must be added to every named sweep; a sweep over the
-    # sequential rules only lists every residual method (the others take no rule)
-    rules_only = "decision" in params(name) and "ma" not in values(name, "decision")
-    expected = residual_methods() if rules_only else METHODS
-    got = sorted(set(values(name, "method")))
-    assert got == expected, f"conf/sweep/{name}.yaml lists {got}, expected {expected}"
+def test_no_sweep_yaml_lists_methods(name):
+    """A sweep names no method: its method list, or its (method, rule) pairs, are the
+    registry's (a new method joins every sweep that fits it without an edit here)."""
+    text = (CONF / "sweep" / f"{name}.yaml").read_text()
+    body = "\n".join(line.split("#")[0] for line in text.splitlines())
+    for m in registry.methods():
+        assert f"method: {m}" not in body and f"{m}," not in body and f",{m}" not in body, m
+    raw = OmegaConf.to_container(OmegaConf.load(CONF / "sweep" / f"{name}.yaml").hydra.sweeper)
+    method_axis = (raw.get("params") or raw.get("grid_params") or {}).get("method")
+    assert (method_axis is not None and "${leakbench.methods:" in method_axis) \
+        or "${leakbench.cases:" in str(raw.get("list_params"))
+
+
+@pytest.mark.parametrize("name", ["ci", "paper", "levels", "rig", "robustness"])
+def test_product_sweeps_run_every_registered_method(name):
+    assert sorted({o.split("=", 1)[1] for j in sweep_jobs(name) for o in j
+                   if o.startswith("method=")}) == METHODS
+
+
+@pytest.mark.parametrize("name", ["rules", "curve"])
+def test_pair_sweeps_run_exactly_the_valid_method_rule_pairs(name):
+    """rules: the sequential rules (cusum, glr, chi2) each residual method can use; curve:
+    every rule each method can use (a scorer once, with the default rule), under each
+    variability."""
+    rules = ["cusum", "glr", "chi2"] if name == "rules" else list(registry.rules())
+    want = set(registry.valid_pairs(rules))
+    jobs = [dict(o.split("=", 1) for o in j) for j in sweep_jobs(name)]
+    got = {(j["method"], j["decision"]) for j in jobs
+           if j.get("fault.law", "laminar") == "laminar" and j.get("fault.profile", "step") == "step"}
+    assert got == want
+    if name == "rules":
+        assert all(registry.methods()[j["method"]].kind == "residual" for j in jobs)
+    # one method's rules are adjacent in the zipped axis, so they share one residual run
+    order = [j["method"] for j in jobs[:len(want)]]
+    assert order == sorted(order, key=order.index) and len(set(order)) == len({m for m, _ in want})
+
+
+def test_include_plugins_is_not_part_of_a_job():
+    """include_plugins shapes a sweep's grid; a job's config (its identity) does not carry it,
+    nor does its directory name."""
+    from benchmark.compose import compose_job
+
+    job, _ = compose_job(["include_plugins=true", "method=ekf", "fault=internal"])
+    assert "include_plugins" not in job.raw
+    for name in SWEEPS:
+        cfg = compose_config([f"sweep={name}"])
+        assert "include_plugins" in cfg.hydra.job.config.override_dirname.exclude_keys, name
 
 
 @pytest.mark.parametrize("name", SWEEPS)
@@ -82,16 +112,11 @@ def test_sweep_is_a_global_multirun_into_its_own_dir(name):
 
 @pytest.mark.parametrize("name", SWEEPS)
 def test_every_value_of_every_sweep_validates(name):
-    validate([f"sweep={name}"])  # composes and validates each value of each axis
+    check_command_line([f"sweep={name}"])  # composes and validates each value of each axis
 
 
 def compose(overrides):
-    from hydra import compose as hcompose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF), version_base=None):
-        return hcompose("config", overrides=overrides, return_hydra_config=True)
+    return compose_config(overrides)
 
 
 def test_paper_grid():
@@ -129,18 +154,17 @@ def test_ci_sweep_is_short():
 # --------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """sweep=ci over every method in conf/method/ (read now), one fault case, one trial."""
+    """sweep=ci over the methods it derives from the registry, one fault case, one trial."""
     base = tmp_path_factory.mktemp("smoke")
     cache = base / "cache"
     sweep_dir = base / "ci"
-    args = ["sweep=ci", f"method={','.join(METHODS)}", "fault=internal", "trials=1",
-            f"hydra.sweep.dir={sweep_dir}"]
+    args = ["sweep=ci", "fault=internal", "trials=1", f"hydra.sweep.dir={sweep_dir}"]
     first = run(args, base, cache)
     again = run(args, base, cache)
     return sweep_dir, first, again
 
 
-def test_smoke_sweep_over_every_method(smoke):
+def test_smoke_sweep_over_every_registered_method(smoke):
     sweep_dir, r, _ = smoke
     assert r.returncode == 0, r.stderr[-3000:]
     board = pd.read_csv(sweep_dir / "leaderboard.csv")
