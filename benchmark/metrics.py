@@ -20,6 +20,13 @@ import numpy as np
 from scipy import stats
 from sklearn.metrics import confusion_matrix, roc_auc_score
 
+__all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "detected_within", "detection_delay",
+           "detection_rate", "false_alarm", "false_alarm_rate", "false_alarms_per_h",
+           "final_isolated_kind", "first_alarm_time", "held_alarm", "isolated_kind_at_detection",
+           "isolation_accuracy", "LABELS", "LEAK_CODES", "level_monotonicity", "LevelTrend",
+           "majority_isolated_kind", "minimum_detectable_leak", "missed_detection_rate",
+           "time_to_isolate", "us_per_sample_per_trial", "window_change"]
+
 LEAK_CODES = (1, 2, 3)
 LABELS = (0, 1, 2, 3)
 

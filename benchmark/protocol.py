@@ -8,6 +8,10 @@ trials; the healthy ones are the same for every fault case and method of a sweep
 Thresholds and every fitted quantity come from calibration (role 1) or training/validation
 (roles 3, 4) trials only.
 """
+
+__all__ = ["decision_windows", "ROLE_CALIBRATION", "ROLE_EVAL_FAULTY", "ROLE_EVAL_HEALTHY",
+           "ROLE_NAMES", "ROLE_TRAINING", "ROLE_VALIDATION"]
+
 ROLE_CALIBRATION = 1
 ROLE_EVAL_FAULTY = 2
 ROLE_TRAINING = 3

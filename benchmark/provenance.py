@@ -7,6 +7,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+__all__ = ["commit", "MARKER", "PACKAGES", "ROOT", "stamp", "versions", "write_below_head"]
+
 PACKAGES = ("numpy", "scipy", "numba", "pandas", "control", "filterpy", "torch", "scikit-learn",
             "hydra-core")
 ROOT = Path(__file__).resolve().parent.parent

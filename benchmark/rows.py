@@ -10,6 +10,8 @@ import pandas as pd
 from benchmark import metrics as M
 from datasets.faults import ALL_KINDS, CONFOUNDER_KINDS, KINDS
 
+__all__ = ["COLUMNS", "summarize", "trial_rows"]
+
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
            "coefficient_m3pspa", "mean_leak_lpm", "seed", "role", "index", "onset_s",
            "duration_s", "status", "detected", "first_alarm_s", "detection_delay_s",

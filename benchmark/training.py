@@ -36,12 +36,16 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from benchmark.protocol import ROLE_NAMES, ROLE_TRAINING, ROLE_VALIDATION
 from datasets.batch import TrialBatch
 from datasets.errors import ConfigError
 from datasets.faults import KINDS, Leak
 from datasets.simulator import simulate
+
+__all__ = ["CONF_DIR", "DRAW_STREAM", "split", "table2_low_levels", "training_config",
+           "TRAINING_KEYS", "training_specs", "trial_draw", "trial_scenario"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 TRAINING_KEYS = ("trials", "validation_trials", "coefficient_range", "onset_range_s")
@@ -51,8 +55,6 @@ DRAW_STREAM = 99  # the fourth SeedSequence word of a trial's coefficient/onset 
 @lru_cache(maxsize=None)
 def table2_low_levels() -> dict:
     """{kind: Table 2 low coefficient (m^3/(s Pa))} read from conf/fault/<kind>.yaml."""
-    from omegaconf import OmegaConf
-
     out = {}
     for kind in KINDS[1:]:
         path = CONF_DIR / "fault" / f"{kind}.yaml"

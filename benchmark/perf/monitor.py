@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+__all__ = ["measure", "stream_pairs"]
+
 
 def _fitted(cache_dir):
     from benchmark.compose import compose_job

@@ -20,8 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from benchmark.compose import compose_job
+from benchmark.figures import pyplot
 from benchmark.protocol import ROLE_EVAL_FAULTY
 from datasets.simulator import simulate
+
+__all__ = ["COMMAND", "figure", "FIGURES", "LEAK", "LPM", "main", "OUT", "ROOT"]
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "conditions"
@@ -43,11 +46,7 @@ LPM = 6e4  # (L/min) per (m^3/s)
 
 def figure(stem: str, overrides, out_dir: Path) -> Path:
     """Simulate trial 0 under `overrides` and write `out_dir/<stem>.png`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     job, _ = compose_job(list(overrides))
     b = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, [0], truth=True)
     t, tr = b.t_s, b.truth

@@ -5,14 +5,15 @@
 
 `python -m benchmark sweep=curve` (conf/sweep/curve.yaml) is the run: for each leak kind nine
 coefficients on one log grid (eight of each kind's nominal mean flows in 0.01-2 L/min; the
-x-axis is each trial's measured `mean_leak_lpm`), every method with each decision rule that
-applies to it, under `variability=paper` and `variability=rig`, and `ekf_aug` also under
-`fault.law=orifice` and `fault.profile=ramp`. Thresholds are calibrated on the healthy
+x-axis is each trial's measured `mean_leak_lpm`), every registered method with each decision
+rule that applies to it, under `variability=paper` and `variability=rig`, and each method that
+estimates the leak itself (tag `estimates_leak`: ekf_aug) also under `fault.law=orifice` and
+`fault.profile=ramp`. Thresholds are calibrated on the healthy
 calibration trials only, at `decision.target_fa_per_h` (1 per hour), so every rule and method
 is compared at an equal false-alarm rate. At its end the sweep's callback
 (`write_sweep_tables`) writes the tables into the sweep directory; this module runs the sweep
-and writes the same tables into results/. The lag of ekf_aug's estimate behind a ramp leak
-needs its per-sample estimates, which a job does not write: the ramp jobs are evaluated once
+and writes the same tables into results/. The lag of such a method's estimate behind a ramp
+leak needs its per-sample estimates (`k_el1_hat`, `k_el2_hat`, `k_i_hat`), which a job does not write: the ramp jobs are evaluated once
 more in-process (trials and fits come from the caches) and the lags kept in the sweep
 directory's `ramp_lags.csv`.
 """
@@ -24,13 +25,23 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 from scipy import stats
 
 from benchmark import metrics as M
+from benchmark import registry
 from benchmark.compose import compose_job
+from benchmark.figures import pyplot
 from benchmark.provenance import stamp, write_below_head
+from benchmark.protocol import decision_windows
 from benchmark.sweep_grid import run_named_sweep, sweep_jobs
 from benchmark.tasks.evaluate import evaluate
+from methods.decision import trial_alarm_probability
+
+__all__ = ["COMMAND", "condition_label", "CONDITION_ORDER", "curve_table", "fa_table", "from_sweep",
+           "job_overrides", "jobs", "LITERATURE", "main", "markdown", "mdl_table", "ordered",
+           "plot", "ramp_lag", "ramp_lags", "ROOT", "RULE_ORDER", "run_jobs", "SWEEP_DIR",
+           "target_per_trial", "write_sweep_tables", "write_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMAND = "python -m benchmark.reports.curve"
@@ -55,7 +66,8 @@ def jobs(extra=()) -> list[list[str]]:
 
 
 def run_jobs(job_list) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(rows of every evaluated trial, ramp lags of ekf_aug) of `job_list`, in this process."""
+    """(rows of every evaluated trial, lags behind the ramp leaks of the methods that give a
+    per-sample leak estimate) of `job_list`, in this process."""
     frames, lags = [], []
     for ovs in job_list:
         job, choices = compose_job(ovs)
@@ -73,8 +85,6 @@ def run_jobs(job_list) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 def job_overrides(job_dir: Path) -> list[str]:
     """A finished Hydra job's command-line overrides (its .hydra/overrides.yaml)."""
-    from omegaconf import OmegaConf
-
     return [str(o) for o in OmegaConf.load(Path(job_dir) / ".hydra" / "overrides.yaml")]
 
 
@@ -93,24 +103,28 @@ def from_sweep(sweep_dir: Path) -> pd.DataFrame:
 
 
 def ramp_lags(sweep_dir: Path) -> pd.DataFrame:
-    """ekf_aug's lags behind the ramp leaks of a finished sweep=curve: its ramp jobs evaluated
-    again in this process (`run_jobs`), kept in `sweep_dir/ramp_lags.csv`; read from there when
-    it is newer than every job."""
+    """The lags behind the ramp leaks of a finished sweep=curve of each method that estimates
+    the leak: its ramp jobs evaluated again in this process (`run_jobs`), kept in
+    `sweep_dir/ramp_lags.csv`; read from there when it is newer than every job."""
     sweep_dir = Path(sweep_dir)
     path = sweep_dir / "ramp_lags.csv"
     dirs = [p.parent for p in sorted(sweep_dir.glob("*/trials.csv"))]
     newest = max((p.stat().st_mtime for d in dirs for p in [d / "trials.csv"]), default=0.0)
     if path.exists() and path.stat().st_mtime >= newest:
-        return pd.read_csv(path)
+        lags = pd.read_csv(path)
+        if "method" in lags:  # else written before lags named their method: made again
+            return lags
+    estimators = {f"method={m}" for m, e in registry.methods(include_plugins=True).items()
+                  if e.estimates_leak}
     ramp = [o for o in (job_overrides(d) for d in dirs)
-            if "fault.profile=ramp" in o and "method=ekf_aug" in o]
-    lags = run_jobs(ramp)[1] if ramp else pd.DataFrame(columns=["kind", "coefficient_m3pspa", "lag_s"])
+            if "fault.profile=ramp" in o and estimators & set(o)]
+    lags = run_jobs(ramp)[1] if ramp else pd.DataFrame(columns=["method", "kind", "coefficient_m3pspa", "lag_s"])
     lags.to_csv(path, index=False)
     return lags
 
 
 def ramp_lag(job, ev, kind) -> pd.DataFrame:
-    """Lag (s) of ekf_aug's coefficient estimate behind a ramp leak: the time its estimate first
+    """Lag (s) of a method's coefficient estimate behind a ramp leak: the time its estimate first
     reaches half the final coefficient minus the time the true coefficient does (onset + ramp/2)."""
     name = {"external_1": "k_el1_hat", "external_2": "k_el2_hat", "internal": "k_i_hat"}[kind]
     est = ev.detections.estimates.get(name)
@@ -122,7 +136,7 @@ def ramp_lag(job, ev, kind) -> pd.DataFrame:
     out = []
     for i in np.flatnonzero(faulty):
         reach = np.flatnonzero((t >= onset) & (est[i] >= coef / 2)) if est is not None else []
-        out.append({"kind": kind, "coefficient_m3pspa": coef,
+        out.append({"method": ev.summary["method"], "kind": kind, "coefficient_m3pspa": coef,
                     "lag_s": (t[reach[0]] - half_true) if len(reach) else np.nan})
     return pd.DataFrame(out)
 
@@ -173,9 +187,6 @@ def target_per_trial(rule: str, duration_s: float) -> float:
     monitored hours), monitored from max(warm-up, reference end) to the end, for `rule` as
     sweep=curve configures it (`own`: the default decision group, which ekf_aug and mlp
     calibrate their own statistics to)."""
-    from benchmark.protocol import decision_windows
-    from methods.decision import trial_alarm_probability
-
     job, _ = compose_job(["sweep=curve"] + ([f"decision={rule}"] if rule != "own" else []))
     t_mon = decision_windows(job.decision)[3]
     return trial_alarm_probability(float(job.decision["target_fa_per_h"]), (duration_s - t_mon) / 3600.0)
@@ -202,11 +213,7 @@ def fa_table(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot(curve: pd.DataFrame, path: Path, condition: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     c = curve[curve.condition == condition]
     kinds = ("external_1", "external_2", "internal")
     fig, ax = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
@@ -255,24 +262,27 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
     for r in fa.itertuples():
         lines.append(f"| {r.condition} | {r.method}/{r.rule} | {r.n_healthy} | {r.false_alarms} | "
                      f"{r.target_per_trial:.4f} | [{r.fa_lo:.3f}, {r.fa_hi:.3f}] |")
-    aug = curve[curve.method == "ekf_aug"]
-    lines += ["", "## ekf_aug: estimation accuracy of the leak coefficient", "",
-              "Bias = mean estimated / injected - 1, rms = rms of (estimated / injected - 1), over the "
-              "trials of each level (the estimate is the coefficient of the isolated kind at the end "
-              "of the trial).", "",
-              "| condition | kind | injected (m^3/(s Pa)) | flow (L/min) | bias | rms | est. flow (L/min) |",
-              "|---|---|---|---|---|---|---|"]
-    for r in aug.itertuples():
-        lines.append(f"| {r.condition} | {r.kind} | {r.coefficient_m3pspa:.3g} | {r.mean_leak_lpm:.3g} | "
-                     f"{r.fault_size_indicator / r.coefficient_m3pspa - 1:+.3f} | {r.fsi_rms_rel:.3f} | {_f(r.estimated_leak_lpm)} |")
-    if len(lags):
-        lines += ["", "## ekf_aug: lag behind a ramp leak (10 s ramp)", "",
+    estimators = [m for m, e in registry.methods(include_plugins=True).items()
+                  if e.estimates_leak and (curve.method == m).any()]
+    for m in estimators:
+        est = curve[curve.method == m]
+        lines += ["", f"## {m}: estimation accuracy of the leak coefficient", "",
+                  "Bias = mean estimated / injected - 1, rms = rms of (estimated / injected - 1), over the "
+                  "trials of each level (the estimate is the coefficient of the isolated kind at the end "
+                  "of the trial).", "",
+                  "| condition | kind | injected (m^3/(s Pa)) | flow (L/min) | bias | rms | est. flow (L/min) |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in est.itertuples():
+            lines.append(f"| {r.condition} | {r.kind} | {r.coefficient_m3pspa:.3g} | {r.mean_leak_lpm:.3g} | "
+                         f"{r.fault_size_indicator / r.coefficient_m3pspa - 1:+.3f} | {r.fsi_rms_rel:.3f} | {_f(r.estimated_leak_lpm)} |")
+    for m, ml in (lags.groupby("method", sort=True) if len(lags) else []):
+        lines += ["", f"## {m}: lag behind a ramp leak (10 s ramp)", "",
                   "Time the estimate first reaches half the final coefficient minus the time the true "
                   "coefficient does (onset + 5 s), median over trials. A negative lag means the estimate's "
                   "own noise crossed half of a small coefficient before the leak had grown (below "
                   "about 0.05 L/min): there the lag is not defined by the leak.", "",
                   "| kind | injected | median lag (s) |", "|---|---|---|"]
-        for (kind, c), g in lags.groupby(["kind", "coefficient_m3pspa"], sort=True):
+        for (kind, c), g in ml.groupby(["kind", "coefficient_m3pspa"], sort=True):
             lines.append(f"| {kind} | {c:.3g} | {_f(float(np.nanmedian(g['lag_s'])))} |")
     lines += ["", "## The curves", "", "![variability=paper](detection_curve_paper.png)", "",
               "![variability=rig](detection_curve_rig.png)", "",

@@ -2,6 +2,9 @@
 
 Literature data, not configuration: the benchmark never uses these to decide anything.
 """
+
+__all__ = ["FLOW_LPM", "HEALTHY_LEVEL_PA", "TABLE2"]
+
 # (kind, level) -> coefficient (m^3/(s Pa)), its std, change of the p1 and p2 moving averages (Pa)
 TABLE2 = {
     ("external_1", "low"): (1.589e-12, 3.787e-13, 1.251e5, 0.121e5),

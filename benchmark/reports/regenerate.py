@@ -1,13 +1,15 @@
 """Regenerate committed tables: `python -m benchmark.reports.regenerate leaderboard`.
 
-`leaderboard` runs the named sweeps (default: paper, levels, rig) with `python -m benchmark
+`leaderboard` runs the named sweeps (default: paper, levels, rig, rules) with `python -m benchmark
 sweep=<name> hydra.sweep.dir=multirun/<name>` from the repository root, so a job already done
 there is skipped (its summary.json carries the same config hash) and simulated trials and
 fitted detectors come from the cache; then it writes `results/LEADERBOARD.md` (one section per
 sweep: the leaderboard's tables, stamped with the command, commit, date and package versions)
 and `results/LEADERBOARD.csv` (the method rows of every sweep, with a `sweep` column). Extra
-arguments are passed to every sweep, e.g. `hydra/launcher=joblib`. Exit status 1 if a sweep had
-a failed job (the tables are still written, with the job's status=error).
+arguments are passed to every sweep, e.g. `hydra/launcher=joblib`, or `include_plugins=true` to
+add the methods installed packages register (the sweeps run the repository's own methods
+otherwise). Exit status 1 if a sweep had a failed job (the tables are still written, with the
+job's status=error).
 
 `--fresh` deletes the sweep directories first: a finished job is skipped on its config hash
 alone, which does not change when code does, so final tables should be made with `--fresh`
@@ -27,6 +29,8 @@ import pandas as pd
 
 from benchmark import leaderboard as LB
 from benchmark.provenance import stamp
+
+__all__ = ["DEFAULT_SWEEPS", "leaderboard", "main", "RESULTS", "ROOT", "run_sweep", "TITLES"]
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"

@@ -37,6 +37,10 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import CONFOUNDER_KINDS
 
+__all__ = ["collect", "CONDITIONS", "delta_ci", "LEAK_KINDS", "main", "markdown", "METRICS",
+           "N_BOOT", "RESULTS", "ROOT", "SWEEP_DIR", "table", "trial_values", "write",
+           "write_sweep_tables"]
+
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_DIR = ROOT / "multirun" / "robustness"
 RESULTS = ROOT / "results"

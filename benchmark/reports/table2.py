@@ -25,6 +25,8 @@ from benchmark.reports.paper import FLOW_LPM, TABLE2
 from benchmark.provenance import stamp
 from benchmark.tasks.evaluate import evaluate
 
+__all__ = ["CASES", "COMMAND", "main", "markdown", "one_case", "ROOT", "SETTINGS"]
+
 ROOT = Path(__file__).resolve().parents[2]
 CASES = list(TABLE2)
 SETTINGS = [("ekf", "paper_stable", "paper"), ("ekf_paper", "paper_stable", "paper"),

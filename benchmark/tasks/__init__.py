@@ -1,0 +1,1 @@
+"""The Hydra tasks: one module per `task=` (evaluate, export, identify, monitor)."""

@@ -8,6 +8,8 @@ from benchmark.protocol import ROLE_EVAL_FAULTY
 from datasets.export import plot_trial, to_frame, write_table
 from datasets.simulator import simulate
 
+__all__ = ["run_export"]
+
 
 def run_export(job):
     t0 = time.perf_counter()

@@ -40,6 +40,8 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from datasets.simulator import pack_params
 
+__all__ = ["DEFAULT_PARAMS", "Identification", "identify", "PARAMS", "plant_yaml", "run_identify"]
+
 # name in the result -> (PlantParams field, kernel index); Cd*w is a product that the kernel
 # sees as P_KV = Cd*w*sqrt(2/rho): the fit scales w_m and keeps cd.
 PARAMS = {
