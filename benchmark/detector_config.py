@@ -61,16 +61,11 @@ def _source(group_node, dotted: str) -> str | None:
     """The key a parameter is interpolated from (`${decision.warmup_s}` -> decision.warmup_s)."""
     if not isinstance(group_node, DictConfig):
         return None
-    *parents, last = dotted.split(".")
-    node = group_node
-    for p in parents:
-        node = node._get_node(p) if isinstance(node, DictConfig) else None
-        if node is None:
-            return None
-    child = node._get_node(last) if isinstance(node, DictConfig) else None
-    if child is None or not OmegaConf.is_interpolation(node, last):
+    try:
+        raw = _lookup(OmegaConf.to_container(group_node, resolve=False), dotted)
+    except KeyError:
         return None
-    m = _SOURCE.match(str(child._value()))
+    m = _SOURCE.match(raw) if isinstance(raw, str) else None
     return m.group(1) if m else None
 
 

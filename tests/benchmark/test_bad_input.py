@@ -44,3 +44,41 @@ def test_bad_out_is_one_line_exit_2(tmp_path, out, why):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "out=" in lines[0] and why in lines[0], r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+# A method's or a rule's own parameter, named by the group the user set: the method's
+# (method.KEY), the rule's (decision.KEY), or the group a method's YAML takes the value from
+# (ekf_aug's reference_s is ${decision.reference_s}); a rule a method cannot feed names the
+# decision group.
+PARAMETER_CASES = [
+    (["method=ekf_aug", "method.tail=foo"], "error: method.tail=foo: must be one of"),
+    (["method=ekf_aug", "decision.reference_s=[4,10,3]"], "error: decision.reference_s=[4, 10, 3]: must be a pair"),
+    (["method=ekf", "decision.tail=foo"], "error: decision.tail=foo: must be one of"),
+    (["method=ekf", "method.colour=red"], "error: method.colour=red: unknown key"),
+    (["method=arx", "decision=chi2"], "error: decision=chi2: needs nis, which method=arx does not provide"),
+    (["method=mlp", "method.training.trials=2"], "error: method.training.trials=2: must be an integer >= 4"),
+]
+
+
+@pytest.mark.parametrize("args,line", PARAMETER_CASES)
+def test_a_method_or_rule_parameter_names_the_group_the_user_set(tmp_path, args, line):
+    r = run(args, tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(line), r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_methods_value_error_becomes_its_key_and_the_users_value():
+    from benchmark.detector_config import param_error
+    from datasets.errors import ConfigError
+
+    params = {"q_diag": [1, 2], "warmup_s": 4.0}
+    e = param_error(ValueError("q_diag: must have 6 entries"), "method", "ekf_paper", params)
+    assert str(e) == "method.q_diag=[1, 2]: must have 6 entries"
+    # a key named after another method's prefix (ekf.q_diag raised for ekf_paper) is the parameter
+    e = param_error(ConfigError("ekf.q_diag", [1, 2], "must have 6 entries"), "method", "ekf_paper", params)
+    assert str(e) == "method.q_diag=[1, 2]: must have 6 entries"
+    # a message that names no parameter keeps the group and the method
+    e = param_error(ValueError("the filter diverged"), "method", "ekf_paper", params)
+    assert str(e) == "method=ekf_paper: the filter diverged"

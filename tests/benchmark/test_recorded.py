@@ -1,5 +1,6 @@
-"""task=evaluate data=PATH (recordings from the user's rig): the round trip through an export, unlabelled recordings,
-calibration on recordings, plant_file=PATH and bad recordings on the command line."""
+"""task=evaluate data=PATH (recordings from the user's rig): the round trip through an export
+(every residual method), unlabelled recordings, calibration on recordings, plant_file=PATH and
+bad recordings on the command line."""
 import json
 import os
 import subprocess
@@ -9,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from benchmark import registry
 from benchmark.compose import compose_job
 from benchmark.tasks.evaluate import evaluate
 from datasets.cache import TrialCache
@@ -34,7 +36,7 @@ def recording_frame(batch, labelled=True):
     return df
 
 
-@pytest.mark.parametrize("method", ["ekf", "ekf_paper", "linear_kf", "observer", "arx"])
+@pytest.mark.parametrize("method", [m for m, e in registry.methods().items() if e.kind == "residual"])
 def test_round_trip_same_decisions(tmp_path, method):
     cache = TrialCache(tmp_path / "c")
     job, choices = compose_job([f"method={method}", "fault=external_1", "fault.level=high"] + ONSET + SHORT)
