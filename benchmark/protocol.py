@@ -12,6 +12,9 @@ Thresholds and every fitted quantity come from calibration (role 1) or training/
 # together. Every summary.json and committed table carries it; CHANGELOG.md records each change.
 BENCHMARK_VERSION = "2"
 
+__all__ = ["BENCHMARK_VERSION", "decision_windows", "ROLE_CALIBRATION", "ROLE_EVAL_FAULTY", "ROLE_EVAL_HEALTHY",
+           "ROLE_NAMES", "ROLE_TRAINING", "ROLE_VALIDATION"]
+
 ROLE_CALIBRATION = 1
 ROLE_EVAL_FAULTY = 2
 ROLE_TRAINING = 3

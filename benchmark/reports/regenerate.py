@@ -1,13 +1,15 @@
-"""Regenerate committed tables: `python -m benchmark.regenerate leaderboard`.
+"""Regenerate committed tables: `python -m benchmark.reports.regenerate leaderboard`.
 
-`leaderboard` runs the named sweeps (default: paper, levels, rig) with `python -m benchmark
+`leaderboard` runs the named sweeps (default: paper, levels, rig, rules) with `python -m benchmark
 sweep=<name> hydra.sweep.dir=multirun/<name>` from the repository root, so a job already done
 there is skipped (its summary.json carries the same config hash) and simulated trials and
 fitted detectors come from the cache; then it writes `results/LEADERBOARD.md` (one section per
 sweep: the leaderboard's tables, stamped with the command, commit, date and package versions)
 and `results/LEADERBOARD.csv` (the method rows of every sweep, with a `sweep` column). Extra
-arguments are passed to every sweep, e.g. `hydra/launcher=joblib`. Exit status 1 if a sweep had
-a failed job (the tables are still written, with the job's status=error).
+arguments are passed to every sweep, e.g. `hydra/launcher=joblib`, or `include_plugins=true` to
+add the methods installed packages register (the sweeps run the repository's own methods
+otherwise). Exit status 1 if a sweep had a failed job (the tables are still written, with the
+job's status=error).
 
 `--fresh` deletes the sweep directories first: a finished job is skipped on its config hash
 alone, which does not change when code does, so final tables should be made with `--fresh`
@@ -28,7 +30,9 @@ import pandas as pd
 from benchmark import leaderboard as LB
 from benchmark.provenance import stamp
 
-ROOT = Path(__file__).resolve().parent.parent
+__all__ = ["DEFAULT_SWEEPS", "leaderboard", "main", "RESULTS", "ROOT", "run_sweep", "TITLES"]
+
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 DEFAULT_SWEEPS = ("paper", "levels", "rig", "rules")
 TITLES = {
@@ -84,7 +88,7 @@ def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, ru
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m benchmark.regenerate")
+    ap = argparse.ArgumentParser(prog="python -m benchmark.reports.regenerate")
     ap.add_argument("what", choices=["leaderboard"])
     ap.add_argument("--sweeps", default=",".join(DEFAULT_SWEEPS),
                     help="comma-separated named sweeps (default: %(default)s)")
@@ -101,7 +105,7 @@ def main(argv=None) -> int:
         for name in sweeps:
             shutil.rmtree(Path(args.sweep_root) / name, ignore_errors=True)
     # the stamp names the command that regenerates from scratch (--no-run gives the same tables)
-    command = "python -m benchmark.regenerate " + " ".join(a for a in argv if a not in ("--no-run", "--fresh"))
+    command = "python -m benchmark.reports.regenerate " + " ".join(a for a in argv if a not in ("--no-run", "--fresh"))
     return leaderboard(sweeps, extra, Path(args.sweep_root), Path(args.out), command.strip(),
                        run=not args.no_run)
 
