@@ -27,10 +27,3 @@ max_fit_trials: 64
 # best (on synthetic data of known order the larger models win by chance by ~0.002%; on the
 # benchmark's data the orders differ by >= 0.5%, so it changes nothing there).
 rmse_tolerance: 0.001
-tags:
-  kind: residual
-  channels: [e1, e2]
-  context: [dp_sign]
-  streams: true
-  supervised: false
-  estimates_leak: false

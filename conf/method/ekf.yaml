@@ -29,10 +29,3 @@ x0: [0.0, 6.895e+6, 6.895e+6, null, 0.0, 0.0]
 v0_mps: 1.0e-3
 dp_floor_pa: 1.0e+4
 end_stops: true
-tags:
-  kind: residual
-  channels: [e1, e2]
-  context: [dp_sign, nis]
-  streams: true
-  supervised: false
-  estimates_leak: false

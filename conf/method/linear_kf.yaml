@@ -37,10 +37,3 @@ u_op_v: 1.9099
 # v_smooth_mps: tanh(v/v_s) smooths the friction's sign in the nonlinear model; 1e-3 m/s is the
 # EKF's stick window v0. At v_op it is saturated, so the linearisation does not depend on it.
 v_smooth_mps: 1.0e-3
-tags:
-  kind: residual
-  channels: [e1, e2]
-  context: [dp_sign, nis]
-  streams: true
-  supervised: false
-  estimates_leak: false

@@ -34,10 +34,3 @@ training:            # benchmark/training.py: the labelled training and validati
   validation_trials: 40         # ROLE 4 seeds
   coefficient_range: [0.3, 3.0] # log-uniform factors of each kind's Table 2 low level
   onset_range_s: [12.0, 30.0]   # uniform onset (s), after the reference window
-tags:
-  kind: scorer
-  channels: [p_external_1, p_external_2, p_internal]
-  context: []
-  streams: false
-  supervised: true
-  estimates_leak: false

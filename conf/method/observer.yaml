@@ -33,10 +33,3 @@ v0_mps: 1.0e-3
 # end_stops: project predictions onto the stroke, as the EKF's (the high external leaks drive
 # the ram onto a stop).
 end_stops: true
-tags:
-  kind: residual
-  channels: [e1, e2]
-  context: [dp_sign]
-  streams: true
-  supervised: false
-  estimates_leak: false
