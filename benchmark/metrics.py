@@ -23,6 +23,8 @@ import numpy as np
 from scipy import stats
 from sklearn.metrics import confusion_matrix, roc_auc_score
 
+from methods.decision.windows import held_samples
+
 __all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "counted_runs", "CountedRuns",
            "detected_within", "detection_delay", "detection_rate", "detection_time",
            "false_alarm", "false_alarm_count", "false_alarm_rate", "false_alarms_per_h",
@@ -36,16 +38,13 @@ LABELS = (0, 1, 2, 3)
 
 
 def hold_samples(dt_s: float, hold_s: float) -> int:
-    """m: the samples after a run's first sample by which it is confirmed.
+    """m: the samples after a run's first sample i at which it is confirmed, j = i + m.
 
-    A run that begins at sample i is confirmed at the first sample j with t_j - t_i >= hold_s,
-    i.e. j = i + m with m = ceil(hold_s / dt_s) (to within a millionth of a sample, so that
-    0.5 s at 1 kHz is 500 samples, not 501 by rounding). A run confirmed at j has held m + 1
-    raw alarm samples. hold_s = 0 confirms a run at its first sample.
+    A run is confirmed at the first sample j with t_j - t_i >= hold_s, so a confirmed run has
+    held m + 1 raw alarm samples: `methods.decision.held_samples`, the one definition the
+    calibration of every rule shares. hold_s = 0 confirms a run at its first sample.
     """
-    if not hold_s > 0:
-        return 0
-    return max(0, int(np.ceil(float(hold_s) / float(dt_s) - 1e-6)))
+    return held_samples(hold_s, dt_s) - 1
 
 
 def _dt(t_s) -> float:

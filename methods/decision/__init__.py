@@ -38,7 +38,8 @@ from methods.decision.score import ScoreThreshold, ZScore
 from methods.decision.signed import (SIGNED_CHANNELS, SIGNED_ISOLATION_RULES, SignedRule,
                                          reference_normalise, signed_channels)
 from methods.decision.windows import (MonitorWindows, monitor_windows, moving_average,
-                                          reference_level, sample_period, samples_in)
+                                          reference_level, sample_period, samples_in,
+                                      held_samples)
 
 __all__ = ["CALIBRATION_METHODS", "CONTEXT", "Chi2", "Cusum", "DecisionOutput", "DecisionRule",
            "EXTERNAL_1", "EXTERNAL_2", "GLR", "HEALTHY", "INTERNAL", "ISOLATION_RULES",
@@ -48,7 +49,7 @@ __all__ = ["CALIBRATION_METHODS", "CONTEXT", "Chi2", "Cusum", "DecisionOutput", 
            "cusum_statistic", "glr_matrices", "glr_statistic", "held_minimum", "held_peak",
            "isolate_paper", "isolate_ratio", "isolate_signed", "monitor_windows",
            "moving_average", "reference_level", "reference_normalise", "sample_period",
-           "samples_in", "signed_channels", "signed_evidence", "threshold_at_rate",
+           "samples_in", "held_samples", "signed_channels", "signed_evidence", "threshold_at_rate",
            "trial_alarm_probability"]
 
 RULES = {cls.name: cls for cls in (MovingAverage, Cusum, GLR, Chi2)}

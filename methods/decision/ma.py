@@ -20,7 +20,7 @@ from methods.decision.calibration import held_peak
 from methods.decision.isolation import (NO_DECISION, isolate_paper, isolate_ratio, paper_code,
                                             ratio_code)
 from methods.decision.windows import (MonitorWindows, moving_mean_step, sample_period,
-                                          samples_in, trial_blocks)
+                                          held_samples, samples_in, trial_blocks)
 
 __all__ = ["ISOLATION_RULES", "MovingAverage", "ma_core_state", "ma_core_step",
            "ma_sample", "ma_stream_step", "moving_average_of_abs", "MC_REF", "MC_REFDONE"]
@@ -221,7 +221,7 @@ class MovingAverage(DecisionRule):
         return (np.abs(ratio) if self.two_sided else ratio).max(axis=-1)
 
     def _held_peak(self, z, win: MonitorWindows) -> np.ndarray:
-        return held_peak(z, win.monitored, samples_in(self.hold_s, win.dt_s))
+        return held_peak(z, win.monitored, held_samples(self.hold_s, win.dt_s))
 
     def _isolate(self, change) -> np.ndarray:
         if self.isolation == "paper":

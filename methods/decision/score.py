@@ -22,7 +22,7 @@ from numba import njit, prange
 
 from methods.decision.base import DecisionRule
 from methods.decision.calibration import held_peak
-from methods.decision.windows import MonitorWindows, samples_in
+from methods.decision.windows import MonitorWindows, held_samples, samples_in
 
 __all__ = ["ScoreThreshold", "ZScore", "zscore_sample", "zscore_stream_step"]
 
@@ -56,7 +56,7 @@ class ScoreThreshold(DecisionRule):
     def peaks(self, score, win: MonitorWindows, valid=None) -> np.ndarray:
         """M (k,): max over the monitored samples of the held ``score (k, n)`` (a trial alarms
         at lambda iff M > lambda), NaN where ``valid (k,)`` is False (left out of `calibrate`)."""
-        m = held_peak(score, win.monitored, samples_in(self.hold_s, win.dt_s))
+        m = held_peak(score, win.monitored, held_samples(self.hold_s, win.dt_s))
         return m if valid is None else np.where(valid, m, np.nan)
 
     def calibrate(self, maxima, win: MonitorWindows):

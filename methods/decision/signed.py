@@ -36,7 +36,7 @@ from methods.decision.calibration import held_peak
 from methods.decision.isolation import NO_DECISION, isolate_ratio, ratio_code, signed_evidence
 from methods.decision.ma import MC_REF, ma_core_state, ma_core_step
 from methods.decision.windows import (MonitorWindows, moving_average, reference_level,
-                                          samples_in, trial_blocks)
+                                          held_samples, samples_in, trial_blocks)
 
 __all__ = ["SIGNED_BUFFERING", "SIGNED_CHANNELS", "SIGNED_ISOLATION_RULES", "SIGNED_READY",
            "SIGNED_REFERENCE_DONE", "SG_IMON", "SG_J", "SG_R0", "SG_R1", "SG_SPEC", "SignedRule",
@@ -355,7 +355,7 @@ class SignedRule(DecisionRule):
         return comb, per, iso
 
     def _held_peak(self, comb, win: MonitorWindows) -> np.ndarray:
-        return held_peak(comb, win.monitored, samples_in(self.hold_s, win.dt_s))
+        return held_peak(comb, win.monitored, held_samples(self.hold_s, win.dt_s))
 
     def _learn(self, residual, context, blocks, win: MonitorWindows) -> None:
         """What the statistic needs from the calibration trials (nothing by default)."""

@@ -2,7 +2,7 @@
 
 Timing conventions shared with `benchmark.metrics`: a duration ``T`` in seconds is
 ``samples_in(T, dt) = max(1, round(T / dt))`` samples, and an alarm is counted once it has held
-for ``hold_s``, i.e. for ``samples_in(hold_s, dt)`` consecutive samples.
+for ``hold_s``, i.e. for ``held_samples(hold_s, dt)`` consecutive samples.
 
 The causal moving mean is computed the same way by a rule's batch kernel and by its stream:
 `moving_mean_step` is its one per-sample step (a running float64 total and a ring of the last
@@ -18,7 +18,7 @@ from numba import njit
 
 from datasets.errors import ConfigError
 
-__all__ = ["BLOCK_ELEMENTS", "MonitorWindows", "monitor_windows", "moving_average",
+__all__ = ["BLOCK_ELEMENTS", "held_samples", "MonitorWindows", "monitor_windows", "moving_average",
            "moving_mean_step", "reference_level", "sample_period", "samples_in", "trial_blocks"]
 
 # Elements per (trials, samples, channels) block processed at once: bounds the memory of the
@@ -29,6 +29,21 @@ BLOCK_ELEMENTS = 1 << 22
 def samples_in(duration_s: float, dt_s: float) -> int:
     """Number of samples that a duration (s) spans at period dt (s): max(1, round(T / dt))."""
     return max(1, int(round(float(duration_s) / float(dt_s))))
+
+
+def held_samples(hold_s: float, dt_s: float) -> int:
+    """The raw alarm samples a counted run has held when it is confirmed (>= 1).
+
+    A run that begins at sample i is confirmed at the first sample j with t_j - t_i >= hold_s,
+    so j = i + ceil(hold_s / dt) (to within a millionth of a sample: 0.5 s at 1 kHz is 500
+    samples after i, not 501 by rounding) and the run has held j - i + 1 samples. This is the
+    one definition the metrics (`benchmark.metrics.counted_runs`) and every calibration
+    (`calibration.held_peak`) share, so a calibrated rate is the rate the metrics count.
+    """
+    hold_s = float(hold_s)
+    if not hold_s > 0:
+        return 1
+    return int(np.ceil(hold_s / float(dt_s) - 1e-6)) + 1
 
 
 def sample_period(t_s) -> float:
@@ -94,7 +109,7 @@ def monitor_windows(t_s, reference_s, warmup_s: float, hold_s: float) -> Monitor
                           f"holds no sample of the trial ({t_s[0]:g} to {t_s[-1]:g} s)")
     t_mon = max(float(warmup_s), r1)
     monitored = t_s >= t_mon
-    if monitored.sum() < samples_in(hold_s, dt):
+    if monitored.sum() < held_samples(hold_s, dt):
         duration = float(t_s[-1] - t_s[0] + dt)
         raise ConfigError("scenario.duration_s", duration,
                           f"must be at least t_monitor + hold = {t_mon:g} + {float(hold_s):g} s "

@@ -71,7 +71,7 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
-from methods.decision import NO_DECISION, ZScore, held_minimum, samples_in
+from methods.decision import NO_DECISION, ZScore, held_minimum, held_samples, samples_in
 from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
@@ -218,7 +218,7 @@ class EKFAugDetector(BaseDetector):
         size = k_hat_si[rows, -1, size_kind]
 
         # mean estimated flow of the isolated kind from the first counted alarm on
-        m = samples_in(rule.hold_s, win.dt_s)
+        m = held_samples(rule.hold_s, win.dt_s)
         held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
         counted = held.any(axis=1)
         start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)

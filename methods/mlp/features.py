@@ -8,7 +8,7 @@ from scipy.special import logsumexp
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
-from methods.decision import sample_period, samples_in
+from methods.decision import held_samples, sample_period, samples_in
 
 __all__ = ["SIGNALS", "SERIES", "FEATURE_SETS", "feature_names", "window_layout",
            "window_features", "log_moving_mean"]
@@ -64,7 +64,7 @@ def window_layout(t_s, n_samples: int, window_s, hop_s, block_s, features, refer
     t = np.arange(n_samples) * dt
     monitored = t >= t_mon - 1e-9
     reference_samples = (t >= float(reference_s[0])) & (t < float(reference_s[1]))
-    if monitored.sum() < samples_in(hold_s, dt):
+    if monitored.sum() < held_samples(hold_s, dt):
         raise ConfigError("scenario.duration_s", n_samples * dt,
                           f"must be at least t_monitor + hold = {t_mon:g} + {float(hold_s):g} s")
     # per sample: the latest window complete at it (the first window before that)
