@@ -13,15 +13,18 @@ Thresholds and every fitted quantity come from calibration (role 1) or training/
 BENCHMARK_VERSION = "2"
 
 __all__ = ["BENCHMARK_VERSION", "decision_windows", "ROLE_CALIBRATION", "ROLE_EVAL_FAULTY", "ROLE_EVAL_HEALTHY",
-           "ROLE_NAMES", "ROLE_TRAINING", "ROLE_VALIDATION"]
+           "ROLE_NAMES", "ROLE_TRAINING", "ROLE_VALIDATION", "ROLE_VERIFICATION"]
 
 ROLE_CALIBRATION = 1
 ROLE_EVAL_FAULTY = 2
 ROLE_TRAINING = 3
 ROLE_VALIDATION = 4
 ROLE_EVAL_HEALTHY = 5
+# fresh healthy trials on which a threshold's false-alarm rate is verified: seeds that no
+# calibration, training or evaluation ever draws
+ROLE_VERIFICATION = 6
 ROLE_NAMES = {1: "calibration", 2: "evaluation_faulty", 3: "training", 4: "validation",
-              5: "evaluation_healthy"}
+              5: "evaluation_healthy", 6: "verification"}
 
 
 def decision_windows(rule: dict | None) -> tuple[float, float, float, float]:

@@ -13,7 +13,7 @@ isolation: signed        # signed (on the directional CUSUMs) | ratio (as ma's d
 isolation_ratio: 3.0     # ratio rule only: external i when chamber i's change > ratio x the other's
 mean_window_s: 4.0       # window (s) of the channel means that size the leak (and the ratio rule)
 hold_s: ${metrics.hold_s}
-tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
+tail: gev               # the extreme-value law fitted where the target lies beyond the calibration sample: gev (its shape fitted, so a heavy tail is followed) | gumbel (shape 0: anti-conservative on heavy tails)
 # what the rule needs from a method beyond its residuals (methods.decision.CONTEXT); the
 # registry's method x rule pairs are the methods whose tags.context provides it
 tags:

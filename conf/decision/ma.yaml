@@ -9,7 +9,7 @@ isolation: default       # default (ratio rule) | paper (as printed)
 isolation_ratio: 3.0     # default rule: external i when chamber i's change > ratio x the other's
 hold_s: ${metrics.hold_s}
 two_sided: true
-tail: gumbel             # extreme-value fit where the target lies beyond the calibration sample (gumbel: conservative; gev)
+tail: gev               # the extreme-value law fitted where the target lies beyond the calibration sample: gev (its shape fitted, so a heavy tail is followed) | gumbel (shape 0: anti-conservative on heavy tails)
 # what the rule needs from a method beyond its residuals (methods.decision.CONTEXT); the
 # registry's method x rule pairs are the methods whose tags.context provides it
 tags:

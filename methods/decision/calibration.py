@@ -60,7 +60,7 @@ def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float
     return float(-math.expm1(-float(target_fa_per_h) * float(monitored_h)))
 
 
-def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
+def calibrate_threshold(maxima, p: float, tail: str = "gev",
                         min_exceedances: float = MIN_EXCEEDANCES):
     """Threshold lambda that a fresh healthy trial's maximum exceeds with probability p.
 
@@ -73,12 +73,21 @@ def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
       probability (n + 1 - r) / (n + 1) <= p (for continuous M): conservative by at most 1/(n+1).
     - otherwise the target lies in or beyond the sample's last few points, where an order
       statistic is mostly luck: fit an extreme-value law to the M_j by maximum likelihood and
-      take its (1 - p) quantile. ``tail='gumbel'`` (`scipy.stats.gumbel_r`, the limit law of
-      maxima of many weakly dependent light-tailed samples) is stable but conservative when M's
-      tail is lighter than Gumbel's: on maxima of 150-sample moving averages of Gaussian noise
-      it gave 0.3-0.7x the target rate. ``tail='gev'`` (`scipy.stats.genextreme`, the shape
-      fitted too) was unbiased there (median 1.0-1.2x) with a wider spread (0.55-2.1x, 90%
-      range); if its fit fails the Gumbel law is used.
+      take its (1 - p) quantile. The tail model is chosen from the data: ``tail='gev'`` (the
+      default of every decision YAML; `scipy.stats.genextreme`, its shape fitted) follows a
+      heavy tail as well as a light one. ``tail='gumbel'`` (`scipy.stats.gumbel_r`, shape 0)
+      is conservative when M's tail is lighter than Gumbel's (0.3-0.7x the target rate on
+      maxima of moving averages of Gaussian noise) but anti-conservative when it is heavier:
+      the linear Kalman filter's GLR maxima have a fitted GEV shape of about +0.37, and its
+      Gumbel threshold gave 3.1 false alarms per hour where it claimed 1. If the GEV fit fails
+      the Gumbel law is used.
+
+    The threshold's own sampling spread: an empirical quantile resting on r = n * p expected
+    exceedances gives a realised rate that scatters by about 1/sqrt(r) (the exceedance
+    probability of the order statistic is Beta(r, n + 1 - r) distributed: 500 trials of 30
+    monitored seconds at 1 per hour give r = 4.2, a 90 % range of 0.35-1.9x the target); an
+    extrapolated tail scatters at least as much. `results/calibration.md` verifies every
+    threshold on fresh healthy hours.
 
     Returns (lambda, method) with method 'empirical', 'gumbel' or 'gev'. Non-finite maxima are
     dropped.

@@ -1,0 +1,182 @@
+"""Does each threshold give the false-alarm rate it claims? Verified on fresh healthy hours.
+
+    python -m benchmark.reports.calibration                  # every method x rule x variability
+    python -m benchmark.reports.calibration --hours 8 --variability paper rig
+
+For every registered method x rule pair (the registry's valid pairs, the reference baselines
+included) and each variability, the detector is fitted exactly as a job fits it (its YAML, the
+decision group, `calibration_trials` role-1 healthy trials of seed 0) and then run on fresh
+healthy trials of role 6 (`ROLE_VERIFICATION`: seeds that no calibration, training or
+evaluation draws), at least ``--hours`` of monitored operation. The observed rate is the number
+of counted alarm runs (`benchmark.metrics.false_alarm_count`, monitored from max(warm-up,
+reference end)) per monitored hour, with its exact Poisson 95 % interval
+(`benchmark.metrics.poisson_interval`).
+
+A cell **fails** when its rate lies above its target at a family-wise 5 % level: the one-sided
+Poisson p-value P(X >= count | rate = target) of every cell, Holm's step-down over the table.
+The table also gives the number of cells expected to lie above their 95 % interval's upper end
+by chance alone (2.5 % of the cells), and each threshold's own sampling spread, which the
+calibration sample leaves (the calibration's `n_calibration_` trials: an empirical quantile
+from r exceedances scatters by about 1/sqrt(r) in rate).
+
+Writes results/calibration.md (commentary above `<!-- generated -->` is kept) and
+results/calibration.csv.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from benchmark import metrics as M
+from benchmark.compose import compose_job
+from benchmark.fitted import fitted_detector
+from benchmark.protocol import ROLE_VERIFICATION, decision_windows
+from benchmark.provenance import stamp, write_below_head
+from benchmark.registry import valid_pairs
+from datasets.cache import TrialCache
+from datasets.simulator import simulate
+
+__all__ = ["holm", "main", "markdown", "verify"]
+
+RESULTS = Path(__file__).resolve().parents[2] / "results"
+CHUNK = 64  # verification trials simulated and scored at a time (bounded memory)
+HEAD = """# Calibration: false alarms per hour on fresh healthy hours
+
+Every threshold is calibrated to `decision.target_fa_per_h` on the healthy calibration trials
+alone. This table checks that claim on healthy trials no calibration ever saw (role 6 seeds),
+as a reviewer would: the observed counted alarm runs per monitored hour, the exact Poisson 95 %
+interval, and a Holm-corrected one-sided test of "rate above target" over the whole table.
+"""
+
+
+def holm(pvalues, alpha: float = 0.05) -> np.ndarray:
+    """(m,) bool: rejected by Holm's step-down at family-wise level alpha (p sorted ascending;
+    the i-th smallest is rejected while p_(i) <= alpha / (m - i), i = 0, 1, ...)."""
+    p = np.asarray(pvalues, dtype=np.float64)
+    order = np.argsort(p)
+    reject = np.zeros(p.size, bool)
+    for rank, i in enumerate(order):
+        if p[i] <= alpha / (p.size - rank):
+            reject[i] = True
+        else:
+            break
+    return reject
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
+           cache: TrialCache | None = None, pairs=None, extra=()) -> pd.DataFrame:
+    """One row per method x rule x variability: target, observed counted runs, monitored hours,
+    rate, its exact Poisson interval, the one-sided p-value of "rate > target", the threshold's
+    calibration method and trials. ``extra`` are further overrides for every job (tests)."""
+    cache = cache if cache is not None else TrialCache()
+    pairs = pairs if pairs is not None else valid_pairs()
+    rows = []
+    for variability in variabilities:
+        jobs = {}
+        for method, rule in pairs:
+            job, _ = compose_job([f"method={method}", f"decision={rule}",
+                                  f"variability={variability}", "progress=false", *extra])
+            t0 = time.perf_counter()
+            det, *_ = fitted_detector(job, cache)
+            jobs[(method, rule)] = (job, det)
+            _log(f"calibration: {variability} {method}/{rule} fitted in "
+                 f"{time.perf_counter() - t0:.1f} s")
+        job0 = next(iter(jobs.values()))[0]
+        duration = job0.scenario.duration_s
+        counts = {key: 0 for key in jobs}
+        monitored = {key: 0.0 for key in jobs}
+        t_mon = {key: decision_windows(j.decision)[3] for key, (j, _) in jobs.items()}
+        per_trial_h = (duration - min(t_mon.values())) / 3600.0
+        n_trials = int(np.ceil(hours / per_trial_h))
+        t0 = time.perf_counter()
+        for c in range(0, n_trials, CHUNK):
+            idx = range(c, min(c + CHUNK, n_trials))
+            batch = simulate(job0.healthy, seed, ROLE_VERIFICATION, idx, cache=None)
+            data = batch.measurements()
+            nan_onset = np.full(data.n_trials, np.nan)
+            for key, (job, det) in jobs.items():
+                out = det.run(data)
+                ok = np.asarray(out.status) == "ok"
+                n = M.false_alarm_count(out.alarm, data.t_s, job.metrics["hold_s"], t_mon[key],
+                                        nan_onset)
+                counts[key] += int(n[ok].sum())
+                monitored[key] += float(ok.sum()) * (duration - t_mon[key]) / 3600.0
+            done = min(c + CHUNK, n_trials)
+            el = time.perf_counter() - t0
+            _log(f"calibration: {variability} verification trials {done}/{n_trials} "
+                 f"({el:.0f} s, ETA {el / done * (n_trials - done):.0f} s)")
+        for (method, rule), (job, det) in jobs.items():
+            target = float(job.decision["target_fa_per_h"])
+            k, h = counts[(method, rule)], monitored[(method, rule)]
+            lo, hi = M.poisson_interval(k, h)
+            rule_obj = getattr(det, "decision_", None)
+            rows.append({
+                "method": method, "decision": rule, "variability": variability,
+                "target_fa_per_h": target, "false_alarms": k, "monitored_h": h,
+                "fa_per_h": k / h if h > 0 else np.nan, "ci_lo": lo, "ci_hi": hi,
+                "p_above_target": float(stats.poisson.sf(k - 1, target * h)) if h > 0 else 1.0,
+                "calibration_method": getattr(rule_obj, "calibration_method_", "none"),
+                "calibration_trials": int(getattr(rule_obj, "n_calibration_",
+                                                  job.calibration_trials)),
+            })
+    df = pd.DataFrame(rows)
+    df["failed"] = holm(df["p_above_target"].to_numpy()) if len(df) else []
+    df["above_interval"] = df["target_fa_per_h"] < df["ci_lo"]
+    return df
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """The generated part of calibration.md: summary lines and one table per variability."""
+    n = len(df)
+    lines = [f"{n} cells (method x rule x variability), each on "
+             f"{df['monitored_h'].min():.1f}-{df['monitored_h'].max():.1f} monitored healthy hours. "
+             f"Failed (rate above target at a family-wise 5 % level, Holm): "
+             f"**{int(df['failed'].sum())}**. Cells whose interval lies wholly above the target: "
+             f"{int(df['above_interval'].sum())}; by chance alone, with every rate exactly at "
+             f"its target, about {0.025 * n:.1f} would.", ""]
+    for v, g in df.groupby("variability", sort=False):
+        lines += [f"## variability={v}", "",
+                  "| method | rule | target /h | false alarms | hours | rate /h | 95 % interval | "
+                  "calibration | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+        for _, r in g.iterrows():
+            verdict = "**failed**" if r["failed"] else ("above (not significant)"
+                                                         if r["above_interval"] else "holds")
+            lines.append(f"| {r['method']} | {r['decision']} | {r['target_fa_per_h']:g} | "
+                         f"{r['false_alarms']} | {r['monitored_h']:.1f} | {r['fa_per_h']:.2f} | "
+                         f"{r['ci_lo']:.2f}-{r['ci_hi']:.2f} | {r['calibration_method']} "
+                         f"({r['calibration_trials']} trials) | {verdict} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, default=8.0, help="monitored healthy hours per cell")
+    ap.add_argument("--variability", nargs="+", default=["paper", "rig"])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    a = ap.parse_args(argv)
+    if a.hours <= 0:
+        print(f"error: --hours={a.hours}: must be > 0", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    df = verify(tuple(a.variability), a.hours)
+    a.out.mkdir(parents=True, exist_ok=True)
+    df.to_csv(a.out / "calibration.csv", index=False, float_format="%.6g")
+    cmd = "python -m benchmark.reports.calibration"
+    write_below_head(a.out / "calibration.md", stamp(cmd) + "\n" + markdown(df), HEAD)
+    _log(f"calibration: wrote {a.out}/calibration.md, .csv in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
