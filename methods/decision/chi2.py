@@ -184,7 +184,7 @@ class Chi2(SignedRule):
 
     def __init__(self, window_s=1.0, relative=True, warmup_s=4.0, reference_s=(4.0, 10.0),
                  target_fa_per_h=1.0, isolation="signed", isolation_ratio=3.0,
-                 mean_window_s=4.0, hold_s=0.5, tail="gumbel"):
+                 mean_window_s=4.0, hold_s=0.5, tail="gev"):
         self.window_s = window_s
         self.relative = relative
         self._init_signed(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,

@@ -135,7 +135,7 @@ class Cusum(SignedRule):
 
     def __init__(self, drift=0.02, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
                  isolation="signed", isolation_ratio=3.0, mean_window_s=4.0, hold_s=0.5,
-                 tail="gumbel"):
+                 tail="gev"):
         self.drift = drift
         self._init_signed(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,
                           mean_window_s, hold_s, tail)

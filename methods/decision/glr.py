@@ -290,7 +290,7 @@ class GLR(SignedRule):
 
     def __init__(self, window_s=2.0, grid_s=0.1, covariance="per_length", warmup_s=4.0,
                  reference_s=(4.0, 10.0), target_fa_per_h=1.0, isolation="signed",
-                 isolation_ratio=3.0, mean_window_s=4.0, hold_s=0.5, tail="gumbel"):
+                 isolation_ratio=3.0, mean_window_s=4.0, hold_s=0.5, tail="gev"):
         self.window_s = window_s
         self.grid_s = grid_s
         self.covariance = covariance

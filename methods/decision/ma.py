@@ -175,7 +175,7 @@ class MovingAverage(DecisionRule):
 
     def __init__(self, window_s=4.0, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
                  isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True,
-                 tail="gumbel"):
+                 tail="gev"):
         self.window_s = window_s
         self.isolation = isolation
         self.isolation_ratio = isolation_ratio

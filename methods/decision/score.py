@@ -42,7 +42,7 @@ class ScoreThreshold(DecisionRule):
     name = "score"
 
     def __init__(self, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0, hold_s=0.5,
-                 tail="gumbel"):
+                 tail="gev"):
         self._init_calibration(warmup_s, reference_s, target_fa_per_h, hold_s, tail)
         self._validate()
 
