@@ -76,7 +76,11 @@ from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
 
-__all__ = ["EKFAugDetector", "M3PS_TO_LPM"]
+__all__ = ["END_STOP_TOL_M", "EKFAugDetector", "M3PS_TO_LPM"]
+
+# a measured position within this of a stroke end is contact with the stop: ten encoder steps
+# (0.03 mm each), well above the sensor's resolution and far below any stroke a trial uses
+END_STOP_TOL_M = 3e-4
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 
@@ -211,23 +215,36 @@ class EKFAugDetector(BaseDetector):
             score = rule.peaks(zmax, win, finite) / lam
 
         rows = np.arange(k)
-        any_alarm = alarm.any(axis=1)
-        last = n - 1 - np.argmax(alarm[:, ::-1], axis=1)
-        size_kind = np.where(any_alarm, isolated[rows, last], kind[:, -1]) - 1
-        k_hat_si = out["k_hat"].astype(np.float64) * K_UNIT
-        size = k_hat_si[rows, -1, size_kind]
-
-        # mean estimated flow of the isolated kind from the first counted alarm on
+        # the first counted alarm: a run of raw alarms that has held hold_s
         m = held_samples(rule.hold_s, win.dt_s)
         held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
         counted = held.any(axis=1)
         start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)
-        p_hat = out["p_hat"].astype(np.float64)
-        pe = self.plant_.pe_pa
-        drops = np.stack([p_hat[:, :, 0] - pe, p_hat[:, :, 1] - pe,
-                          p_hat[:, :, 0] - p_hat[:, :, 1]], axis=-1)
-        flow = np.abs(k_hat_si[rows, :, size_kind] * drops[rows, :, size_kind])
         after = np.arange(n)[None, :] >= start[:, None]
+        # the kind reported is the majority of the isolated codes from the first counted alarm
+        # on (the rule trials.csv's isolated_kind follows), not the last sample's: one flip of
+        # the leading coefficient at the trial's end must not change the reported size
+        decided = after & (isolated > 0)
+        votes = np.stack([(decided & (isolated == c)).sum(axis=1) for c in (1, 2, 3)], axis=1)
+        size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1), kind[:, -1] - 1)
+        k_hat_si = out["k_hat"].astype(np.float64) * K_UNIT
+        # at an end stop the ram cannot move: the chamber equations no longer tell a leak from
+        # a flow into the cylinder and the filter's coefficient and pressure estimates wander
+        # (k_hat to 0, p_hat by 1e7 Pa). On samples in contact with a stop each coefficient is
+        # held at its value on the last sample out of contact, and the flow's pressure drop is
+        # taken from the measured pressures, which a stop does not disturb
+        contact = self._in_contact(data)
+        j = np.arange(n)[None, :]
+        last_free = np.maximum.accumulate(np.where(contact, -1, j), axis=1)
+        k_used = np.take_along_axis(k_hat_si, np.maximum(last_free, 0)[:, :, None], axis=1)
+        size = k_used[rows, -1, size_kind]
+
+        # mean estimated flow of the isolated kind from the first counted alarm on
+        p1 = np.asarray(data.p1_pa, dtype=np.float64)
+        p2 = np.asarray(data.p2_pa, dtype=np.float64)
+        pe = self.plant_.pe_pa
+        drops = np.stack([p1 - pe, p2 - pe, p1 - p2], axis=-1)
+        flow = np.abs(k_used[rows, :, size_kind] * drops[rows, :, size_kind])
         with np.errstate(invalid="ignore", divide="ignore"):
             lpm = np.where(after, flow, 0.0).sum(axis=1) / after.sum(axis=1) * M3PS_TO_LPM
         lpm = np.where(counted & ok, lpm, np.nan)
@@ -242,6 +259,13 @@ class EKFAugDetector(BaseDetector):
                           isolated=isolated, fault_size_indicator=size, status=status,
                           score=score, estimates=estimates, estimated_leak_lpm=lpm,
                           threshold=np.full(4, lam))
+
+    def _in_contact(self, data: Measurements) -> np.ndarray:
+        """(k, n) bool: samples whose measured position lies within END_STOP_TOL_M of a stroke
+        end (the plant's x_min_m, x_max_m)."""
+        x = np.asarray(data.x_m, dtype=np.float64)
+        plant = self.plant_
+        return (x >= plant.x_max_m - END_STOP_TOL_M) | (x <= plant.x_min_m + END_STOP_TOL_M)
 
     # ---- state ------------------------------------------------------------------------------
     def state(self) -> dict:

@@ -222,3 +222,20 @@ def test_its_rule_is_the_z_score_rule_on_the_decision_groups_calibration_keys(ru
     assert not any(k in job.method for k in ("warmup_s", "reference_s", "target_fa_per_h",
                                              "hold_s", "tail"))
     assert not takes_decision(det)  # its rows say decision=none: the group's rule is not used
+
+
+def test_reports_the_size_of_the_kind_isolated_even_when_the_ram_hits_a_stop_at_the_end(plant,
+                                                                                      detector):
+    """An external_1 leak of 2e-12 m^3/(s Pa) (about 0.73 L/min) drives the ram onto its end
+    stop in the last 0.2 s of some 40 s trials; there the leading coefficient flips, so the last
+    sample's isolated kind is wrong. The reported size follows the majority kind and holds each
+    coefficient through the contact: within 10 % of the injected coefficient and mean flow."""
+    sc = Scenario(plant=plant, duration_s=40.0, noise=Noise(), variability=Variability(),
+                  leaks=(Leak("external_1", 2.0e-12, onset_s=18.0),))
+    batch = simulate(sc, 0, 2, range(6))
+    det = detector.run(batch.measurements())
+    late = batch.trials["end_stop_s"].to_numpy() > 39.0
+    assert late.any()  # the case the test is about exists
+    assert (det.isolated[late, -1] != CODES["external_1"]).any()  # and the last sample is wrong
+    np.testing.assert_allclose(det.fault_size_indicator, 2.0e-12, rtol=0.1)
+    np.testing.assert_allclose(det.estimated_leak_lpm, batch.trials["mean_leak_lpm"], rtol=0.1)
