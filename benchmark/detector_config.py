@@ -129,6 +129,9 @@ def _as_config_error(e, group, name, params, node) -> ConfigError:
         if m:
             return ConfigError(f"{group}.{m.group(1)}", params.get(m.group(1)), "unknown key")
         return ConfigError(group, name, str(e).splitlines()[0])
-    if isinstance(e, ConfigError) and e.key in (group, "method", "decision"):
-        return e  # already names the group (e.g. an unusable rule)
+    if isinstance(e, ConfigError) and (e.key in (group, "method", "decision")
+                                       or str(e.key).startswith("decision.")):
+        # already names the group (an unusable rule), or the decision key a scorer's own
+        # rule was built from
+        return e
     return param_error(e, group, name, params, node)

@@ -51,7 +51,8 @@ def test_bad_out_is_one_line_exit_2(tmp_path, out, why):
 # (ekf_aug's reference_s is ${decision.reference_s}); a rule a method cannot feed names the
 # decision group.
 PARAMETER_CASES = [
-    (["method=ekf_aug", "method.tail=foo"], "error: method.tail=foo: must be one of"),
+    (["method=ekf_aug", "method.leak_q=[1,1]"], "error: method.leak_q=[1, 1]: "),
+    (["method=ekf_aug", "decision.tail=foo"], "error: decision.tail=foo: must be one of"),
     (["method=ekf_aug", "decision.reference_s=[4,10,3]"], "error: decision.reference_s=[4, 10, 3]: must be a pair"),
     (["method=ekf", "decision.tail=foo"], "error: decision.tail=foo: must be one of"),
     (["method=ekf", "method.colour=red"], "error: method.colour=red: unknown key"),
