@@ -129,7 +129,9 @@ class Stream:
         self.method = getattr(detector, "name", type(detector).__name__)
         self.rule = getattr(rule, "name", type(rule).__name__)
         self._step = composed_step(gen_step, rule_step)
-        self._so = int(head[H_SO])
+        # the statistic's slots, read as Python floats (a memoryview is the cheapest way)
+        so = int(head[H_SO])
+        self._statistic = memoryview(self.buf)[so:so + self.n_statistic]
 
     @property
     def n_samples(self) -> int:
@@ -149,8 +151,7 @@ class Stream:
         alarm, iso = self._step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
         if iso < -1:
             self._raise(iso, t_s)
-        so = self._so
-        return alarm == 1, iso, tuple(self.buf[so:so + self.n_statistic].tolist())
+        return alarm == 1, iso, tuple(self._statistic)
 
     def _raise(self, code, t_s):
         j = self.n_samples

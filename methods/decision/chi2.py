@@ -85,7 +85,7 @@ def _level_kernel(nis, n_w, level):
  CH_C, CH_RING) = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13, 14
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _chi2_level(buf, p, t, r0, r1, nis):
     """The moving average c of NIS (rounded to float32, as the batch's context) over the last
     window_s, and the running sum of c over the reference window."""
@@ -101,7 +101,7 @@ def _chi2_level(buf, p, t, r0, r1, nis):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window_means(buf, p, z0, z1, z2, z3):
     """`window_means_sample` over a ring of the last n_mean z rows: the row that leaves the
     window is read before the new one takes its slot."""

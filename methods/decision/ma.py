@@ -49,7 +49,7 @@ def ma_sample(buf, i_total, i_slot, full, count, a, i_refsum, in_reference):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ma_core_step(buf, o, t, r0, r1, a1, a2):
     """(st1, st2): `ma_sample` of a1, a2 over the last n_w samples (state at buf[o:]), the
     reference sums over r0 <= t < r1; the reference level buf[o + MC_REF:o + MC_REF + 2] is

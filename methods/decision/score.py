@@ -72,18 +72,18 @@ class ScoreThreshold(DecisionRule):
 
 
 @njit(cache=True, inline="always")
-def zscore_sample(x, sd, z):
-    """One sample's z-scores of m estimates ``x (m,)`` with standard deviations ``sd (m,)``:
-    z_j = x_j / sd_j into z (m,) (0 where both are 0; numpy's division otherwise: +-inf for
-    sd = +-0, NaN from NaN); returns (max_j z_j, NaN if any z is NaN; 1 + argmax_j z_j, NaN as
-    -inf, ties to the first)."""
+def zscore_sample(x, sd, z, to_float32):
+    """One sample's z-scores of m estimates ``x (m,)`` with standard deviations ``sd (m,)``
+    (each first rounded to float32 if ``to_float32``): z_j = x_j / sd_j into z (m,) (0 where
+    both are 0; numpy's division otherwise: +-inf for sd = +-0, NaN from NaN); returns
+    (max_j z_j, NaN if any z is NaN; 1 + argmax_j z_j, NaN as -inf, ties to the first)."""
     zmax = -np.inf
     nan_seen = False
     kind = 1
     top = -np.inf
     for c in range(x.shape[0]):
-        kh = x[c]
-        s = sd[c]
+        kh = np.float64(np.float32(x[c])) if to_float32 else np.float64(x[c])
+        s = np.float64(np.float32(sd[c])) if to_float32 else np.float64(sd[c])
         if kh == 0.0 and s == 0.0:
             v = 0.0
         elif s == 0.0:  # numba's float division by zero would raise; numpy's sign rule
@@ -109,13 +109,8 @@ def _zscore_kernel(x, sd, z, zmax, kind):
     """`zscore_sample` at every sample of x, sd (k, n, m): z (k, n, m), zmax (k, n), kind."""
     k, n, m = x.shape
     for i in prange(k):
-        xs = np.empty(m)
-        ss = np.empty(m)
         for j in range(n):
-            for c in range(m):
-                xs[c] = x[i, j, c]
-                ss[c] = sd[i, j, c]
-            zmax[i, j], kind[i, j] = zscore_sample(xs, ss, z[i, j])
+            zmax[i, j], kind[i, j] = zscore_sample(x[i, j], sd[i, j], z[i, j], False)
 
 
 # the stream's state: threshold, first monitored time, where the generator leaves x and sd
@@ -129,12 +124,7 @@ def zscore_stream_step(buf, o, t, e1, e2, sgn, nis, so):
     filter outputs: statistic (z_1, z_2, z_3, max) into buf[so:so+4]; returns (alarm 0/1,
     isolated kind or -1). The residuals and context are not used."""
     g = int(buf[o + ZS_GOUT])
-    x = np.empty(3)
-    sd = np.empty(3)
-    for c in range(3):
-        x[c] = np.float64(np.float32(buf[g + c]))
-        sd[c] = np.float64(np.float32(buf[g + 3 + c]))
-    zmax, kind = zscore_sample(x, sd, buf[so:so + 3])
+    zmax, kind = zscore_sample(buf[g:g + 3], buf[g + 3:g + 6], buf[so:so + 3], True)
     buf[so + 3] = zmax
     if t >= buf[o + ZS_TMON] and zmax > buf[o + ZS_LAM]:
         return 1, kind

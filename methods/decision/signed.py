@@ -156,7 +156,7 @@ def signed_stream_state(rule, dt_s: float, spec) -> np.ndarray:
     return np.concatenate([head, np.asarray(spec, np.float64), mac, np.zeros(3 * cap)])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def signed_stream_z(buf, o, e1, e2, sgn):
     """`signed_z` of one sample with the stream's reference means and 1/std; a non-finite z
     sets the stream's non-finite flag (the batch's combined statistic is NaN from then on)."""
@@ -199,7 +199,7 @@ def signed_stream_buffered(buf, o, j):
     return buf[b], buf[b + 1], buf[b + 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def signed_stream_begin(buf, o, t, e1, e2, sgn, so, pre):
     """The common start of a signed rule's sample: (phase, st1, st2).
 
@@ -240,7 +240,7 @@ def signed_stream_begin(buf, o, t, e1, e2, sgn, so, pre):
     return phase, st1, st2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def signed_stream_end(buf, o, t, comb, code, st1, st2, so):
     """The common end of a signed rule's sample: the combined statistic ``comb`` (NaN from the
     first non-finite z on) into buf[so + 4]; returns (alarm 0/1, isolated code: the rule's
