@@ -3,9 +3,9 @@ and its per-sample step (`EKFAugDetector.stream_step` and `EKFAugDetector.stream
 
 The step is `methods.ekf_aug.kernel.ekf_aug_sample`, the one per-sample function of the batch
 kernel too. Besides the residuals it leaves the sample's leak coefficients and their standard
-deviations in its state for the detector's own z-score rule: at offset X_OUT of the state
-(`EKFAugDetector.stream_output_offset`) lie e1, e2 (Pa), then k_hat (3) and k_sd (3) of
-[k_el1, k_el2, k_i] in `methods.ekf_aug.kernel.K_UNIT`.
+deviations in its state for the detector's own z-score rule: at offset X_OUT of the state lie
+e1, e2 (Pa), then (at `EKFAugDetector.stream_output_offset` = X_OUT + 2) k_hat (3) and k_sd (3)
+of [k_el1, k_el2, k_i] in `methods.ekf_aug.kernel.K_UNIT`.
 """
 from __future__ import annotations
 
