@@ -13,6 +13,7 @@ import sys
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from benchmark import registry
 from benchmark.app import hydra_entry
@@ -95,15 +96,16 @@ def check_command_line(argv) -> None:
                         raise _explain(o, e) from None
                 raise
             HydraConfig.instance().set_config(cfg)
-            sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
+            try:  # a sweep's grid comes from the registry's resolvers
+                sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
+            except OmegaConfBaseException as e:  # e.g. a method YAML without tags
+                first = str(e).strip().splitlines()[0]
+                raise UsageError(first.split("while resolving interpolation: ", 1)[-1]) from None
             job_cfg, choice_map = job_config(cfg)
             validate(job_cfg, choice_map)
             return sweeper, choice_map.get("sweep")
 
-        try:
-            sweeper, sweep_name = check(base)
-        except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
-            raise UsageError(str(e)) from None
+        sweeper, sweep_name = check(base)
         for i, vals in enumerate(choices):
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])
@@ -129,7 +131,7 @@ def main(argv=None) -> None:
     if not any(a in INFO_FLAGS for a in argv):
         try:
             check_command_line(argv)
-        except (ConfigError, UsageError) as e:
+        except (ConfigError, UsageError, registry.RegistryError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
     sys.argv = [sys.argv[0]] + argv
