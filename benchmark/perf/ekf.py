@@ -2,7 +2,7 @@
 implementation, whose residuals the kernel matches; it is some 60-75x slower per step).
 
 `measure()` returns microseconds per step per trial; `python -m benchmark.perf.ekf` prints them.
-The data are the filter's own model run open loop (`methods.ekf_kernel.simulate_euler`) plus
+The data are the filter's own model run open loop (`methods.ekf.kernel.simulate_euler`) plus
 sensor noise, so the figures do not depend on the benchmark's simulator.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ def ekf_data(plant, prm, n_trials, n_steps, seed=0):
     """(u_v, x_m, p1_pa, p2_pa) measurements, each (n_trials, n_steps): the filter's own model
     driven by the 3 V / 0.5 Hz sine from slightly different start positions, plus the sensors'
     noise (1e-5 m, 2e4 Pa), at DT_S."""
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     t = np.arange(n_steps) * DT_S
     u = np.tile(3.0 * np.sin(np.pi * t), (n_trials, 1))
@@ -40,7 +40,7 @@ def ekf_data(plant, prm, n_trials, n_steps, seed=0):
 def _filterpy_seconds(plant, prm, u, zx, zp1, zp2):
     from filterpy.kalman import ExtendedKalmanFilter
 
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     class EKF(ExtendedKalmanFilter):
         def predict_x(self, uu=0):
@@ -78,7 +78,7 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
     import numba
 
     from datasets.plant import load_plant
-    from methods import ekf_kernel as ek
+    from methods.ekf import kernel as ek
 
     plant = load_plant("paper_stable")
     prm = ek.pack_plant(plant)

@@ -135,7 +135,7 @@ def check_constructor_keywords_are_explicit_and_stored_unchanged(name, ctx):
     params = det.get_params()
     assert set(params) == set(sig.parameters) - {"self"}
     for key, value in job.method.items():
-        if key in ("_target_", "training"):
+        if key in ("_target_", "training", "tags"):
             continue
         assert key in params, f"YAML key {key} is not a constructor keyword"
         assert params[key] == value, f"{key}: stored {params[key]!r}, passed {value!r}"

@@ -39,7 +39,8 @@ Identification (`fit`, healthy calibration trials only)
 
 Residual: the one-step-ahead prediction error e_i(t) = p_i(t) - p_hat_i(t) (Pa); 0 for the
 first max(na, nb) samples of a trial, which have no complete regressor. Prediction is a numba
-kernel parallel over trials, one `arx_one_step` per sample (the stream's step too).
+kernel parallel over trials, one `arx_one_step` per sample (the stream's step too):
+`methods.arx.kernel`; identification: `methods.arx.identify`; stream: `methods.arx.stream`.
 
 What it does not do (default scenario, 10 trials per case): it detects as the EKF does and the
 internal leak far better (its one-step error shifts by the whole leak flow, beta/V dt q_leak,
@@ -56,159 +57,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
-import scipy.linalg.lapack
-from numba import njit, prange
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
+from methods.arx.identify import (MPA, QR_BLOCK_TRIALS, check_orders, choose_orders, design,
+                                  signals, solve_subset, sse_subset, subset, tsqr)
+from methods.arx.kernel import predict
+from methods.arx.stream import arx_step, pack_state
 from methods.base import ResidualDetector
 
-MPA = 1e6   # Pa per MPa
-MM = 1e-3   # m per mm
-QR_BLOCK_TRIALS = 4  # trials per QR block
-
-
-def _orders(values, key):
-    if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) == 0:
-        raise ConfigError(key, values, "must be a non-empty list of integers >= 1")
-    out = []
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ConfigError(key, list(values), "must be a non-empty list of integers >= 1")
-        out.append(int(v))
-    return sorted(set(out))
-
-
-def column_names(na: int, nb: int) -> list[str]:
-    """Names of the regressor columns of an (na, nb) model, in the order of `regressors`."""
-    return ([f"p(t-{a})" for a in range(1, na + 1)] + [f"u(t-{b})" for b in range(1, nb + 1)]
-            + [f"x(t-{c})" for c in range(0, nb + 1)] + ["1"])
-
-
-def design(p, u, x, na: int, nb: int, start: int) -> np.ndarray:
-    """[X y] (k*(n-start), m+1), Fortran order: the regression of one chamber, rows t >= start.
-
-    p, u, x are (k, n) arrays in MPa, V, mm; columns as `column_names(na, nb)`, then y = p(t).
-    """
-    k, n = p.shape
-    if start < max(na, nb):
-        raise ValueError("start must be >= max(na, nb)")
-    rows = n - start
-    cols = [p[:, start - a:n - a] for a in range(1, na + 1)]
-    cols += [u[:, start - b:n - b] for b in range(1, nb + 1)]
-    cols += [x[:, start - c:n - c] for c in range(0, nb + 1)]
-    Xy = np.empty((k * rows, len(cols) + 2), order="F")
-    for j, c in enumerate(cols):
-        Xy[:, j].reshape(k, rows)[:] = c
-    Xy[:, -2] = 1.0
-    Xy[:, -1].reshape(k, rows)[:] = p[:, start:]
-    return Xy
-
-
-def regressors(p, u, x, na: int, nb: int, start: int) -> tuple[np.ndarray, np.ndarray]:
-    """(X, y) of `design`."""
-    Xy = design(p, u, x, na, nb, start)
-    return Xy[:, :-1], Xy[:, -1]
-
-
-def _subset(na: int, nb: int, na_max: int, nb_max: int) -> np.ndarray:
-    """Columns of the (na, nb) model inside the (na_max, nb_max) regression."""
-    idx = list(range(na))
-    idx += [na_max + b for b in range(nb)]
-    idx += [na_max + nb_max + c for c in range(nb + 1)]
-    idx.append(na_max + nb_max + nb_max + 1)
-    return np.array(idx)
-
-
-def tsqr(blocks) -> np.ndarray:
-    """R of the QR factorisation of the row-stacked [X y] blocks (an iterable of 2-D arrays).
-
-    Each block is factorised together with the R so far (LAPACK dgeqrf in place); only R is
-    kept, so memory is one block.
-    """
-    R = None
-    for B in blocks:
-        if B.shape[0] == 0:
-            continue
-        stack = np.asfortranarray(B if R is None else np.vstack([R, B]))
-        qr, _, _, info = scipy.linalg.lapack.dgeqrf(stack, overwrite_a=True)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"dgeqrf failed (info={info})")
-        m = min(qr.shape)
-        R = np.triu(qr[:m])
-    return R
-
-
-def solve_subset(R: np.ndarray, cols: np.ndarray):
-    """Least squares of y on the columns `cols` from the triangular factor R of [X y]."""
-    theta = np.linalg.lstsq(R[:, cols], R[:, -1], rcond=None)[0]
-    return theta
-
-
-def sse_subset(R: np.ndarray, cols: np.ndarray, theta: np.ndarray) -> float:
-    """Sum of squared residuals of theta on the rows that R factorises."""
-    r = R[:, cols] @ theta - R[:, -1]
-    return float(r @ r)
-
-
-@njit(cache=True, inline="always")
-def arx_one_step(theta, na, nb, p, u, x, j):
-    """The one-step prediction p_hat(j) of one chamber (units of p): theta[-1] (the constant),
-    then + theta * p(j - a) for a = 1..na, + theta * u(j - b) for b = 1..nb and + theta *
-    x(j - c) for c = 0..nb, added in this order (each product rounded, then added). The one
-    per-sample step of `predict` and of the stream (`methods.stream_generators`)."""
-    acc = theta[na + 2 * nb + 1]
-    k = 0
-    for a in range(1, na + 1):
-        acc += theta[k] * p[j - a]
-        k += 1
-    for b in range(1, nb + 1):
-        acc += theta[k] * u[j - b]
-        k += 1
-    for c in range(0, nb + 1):
-        acc += theta[k] * x[j - c]
-        k += 1
-    return acc
-
-
-@njit(parallel=True, cache=True)
-def _predict_kernel(p, u, x, theta, na, nb, out):
-    k, n = p.shape
-    L = max(na, nb)
-    for i in prange(k):
-        for j in range(n):
-            out[i, j] = arx_one_step(theta, na, nb, p[i], u[i], x[i], j) if j >= L else np.nan
-
-
-def predict(p, u, x, theta, na: int, nb: int) -> np.ndarray:
-    """One-step predictions (k, n) in the units of p; NaN for t < max(na, nb) (numba, parallel
-    over trials; `arx_one_step` per sample)."""
-    p, u, x = (np.ascontiguousarray(a, dtype=np.float64) for a in (p, u, x))
-    out = np.empty(p.shape)
-    _predict_kernel(p, u, x, np.ascontiguousarray(theta, dtype=np.float64), int(na), int(nb), out)
-    return out
-
-
-def choose_orders(rmse, na_grid, nb_grid, tolerance: float) -> tuple[int, int]:
-    """The (na, nb) with the fewest parameters (then the smallest RMSE) among the grid models
-    whose validation RMSE is within `tolerance` (relative) of the best; rmse (len(na), len(nb))."""
-    best = np.nanmin(rmse)
-    candidates = []
-    for ia, na in enumerate(na_grid):
-        for ib, nb in enumerate(nb_grid):
-            if rmse[ia, ib] <= best * (1.0 + tolerance):
-                candidates.append((na + 2 * nb, rmse[ia, ib], na, nb))
-    _, _, na, nb = min(candidates)
-    return int(na), int(nb)
-
-
-def _signals(data: Measurements):
-    u = np.asarray(data.u_v, dtype=np.float64)
-    x = np.asarray(data.x_m, dtype=np.float64) / MM
-    p1 = np.asarray(data.p1_pa, dtype=np.float64) / MPA
-    p2 = np.asarray(data.p2_pa, dtype=np.float64) / MPA
-    return u, x, (p1, p2)
+__all__ = ["ARXDetector"]
 
 
 class ARXDetector(ResidualDetector):
@@ -229,6 +87,7 @@ class ARXDetector(ResidualDetector):
     """
 
     supervised = False
+    stream_step = staticmethod(arx_step)
 
     def __init__(self, na_grid, nb_grid, validation_fraction, max_fit_trials, rmse_tolerance,
                  decision=None, name="arx"):
@@ -241,8 +100,8 @@ class ARXDetector(ResidualDetector):
         self.name = name
 
     def _validate(self):
-        na = _orders(self.na_grid, "method.na_grid")
-        nb = _orders(self.nb_grid, "method.nb_grid")
+        na = check_orders(self.na_grid, "method.na_grid")
+        nb = check_orders(self.nb_grid, "method.nb_grid")
         vf = self.validation_fraction
         if isinstance(vf, bool) or not isinstance(vf, (int, float)) or not (0 < vf < 1):
             raise ConfigError("method.validation_fraction", vf, "must be in (0, 1)")
@@ -271,7 +130,7 @@ class ARXDetector(ResidualDetector):
         def factor(idx, chamber):
             def blocks():
                 for i in range(0, len(idx), QR_BLOCK_TRIALS):
-                    u, x, ps = _signals(calibration.select(idx[i:i + QR_BLOCK_TRIALS]))
+                    u, x, ps = signals(calibration.select(idx[i:i + QR_BLOCK_TRIALS]))
                     yield design(ps[chamber], u, x, na_max, nb_max, start)
             return tsqr(blocks())
 
@@ -283,12 +142,12 @@ class ARXDetector(ResidualDetector):
             R_fit, R_val = factor(fit_idx, ch), factor(val_idx, ch)
             for ia, na in enumerate(na_grid):
                 for ib, nb in enumerate(nb_grid):
-                    cols = _subset(na, nb, na_max, nb_max)
+                    cols = subset(na, nb, na_max, nb_max)
                     theta = solve_subset(R_fit, cols)
                     rmse[ch, ia, ib] = math.sqrt(sse_subset(R_val, cols, theta) / rows_val) * MPA
             na, nb = choose_orders(rmse[ch], na_grid, nb_grid, float(self.rmse_tolerance))
             R_all = tsqr([R_fit, R_val])
-            thetas.append(solve_subset(R_all, _subset(na, nb, na_max, nb_max)))
+            thetas.append(solve_subset(R_all, subset(na, nb, na_max, nb_max)))
             orders[ch] = (na, nb)
         self.orders_ = orders
         self.theta_p1_, self.theta_p2_ = thetas
@@ -306,8 +165,13 @@ class ARXDetector(ResidualDetector):
         self.validation_rmse_pa_ = np.asarray(state["validation_rmse_pa"], dtype=np.float64)
         self.n_fit_trials_ = int(state["n_fit_trials"])
 
+    def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
+        """The state of `stream_step` for the fitted models (the period dt_s and the rule's
+        ``needs`` change nothing: the models are per sample and give no context)."""
+        return pack_state(self.orders_, self.theta_p1_, self.theta_p2_)
+
     def residuals(self, data: Measurements):
-        u, x, ps = _signals(data)
+        u, x, ps = signals(data)
         k, n = data.n_trials, data.n_samples
         residual = np.zeros((k, n, 2))
         estimates = {}
