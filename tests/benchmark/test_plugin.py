@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -23,8 +24,10 @@ def plugin_env(tmp_path_factory):
     temporary target, then this checkout)."""
     base = tmp_path_factory.mktemp("plugin")
     target = base / "site"
+    source = base / "src"  # a copy: building leaves build/ and *.egg-info beside the sources
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                        "--no-build-isolation", "--no-index", "--target", str(target), str(EXAMPLE)],
+                        "--no-build-isolation", "--no-index", "--target", str(target), str(source)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(target), str(ROOT)]),

@@ -9,15 +9,16 @@ default scenario (14 s; reference window [4, 8) s; internal leak at 9 s), calibr
 healthy trials (a supervised method also gets 8 training and 4 validation trials through
 `benchmark.training`).
 
-Every method: explicit constructor keywords stored unchanged; its tags agree with its class;
-`fit` returns self without touching them; the `Detections` shapes and dtypes; no NaN in rows
-with status ok; determinism; per-trial independence (a trial's output does not depend on the
-other trials of the batch); fitting on calibration (and, if supervised, training and
-validation) roles only, with measurements only; `state()` as arrays and scalars that survive
-the fit cache's `.npz` (no pickle) and give back identical `run()` output through `from_state`.
-Then by tag: a residual method's channels, the rules it can and cannot take, the context it
-provides; a streaming method's stream equal to its batch; a non-streaming method's refusal to
-stream; the leak estimate of a method that estimates it (and its absence otherwise).
+Every method: explicit constructor keywords stored unchanged; its tags agree with its class
+(name, supervised, kind) and its residual has the channels its tags name; `fit` returns self
+without touching the keywords; the `Detections` shapes and dtypes; no NaN in rows with status
+ok; determinism; per-trial independence (a trial's output does not depend on the other trials
+of the batch); fitting on calibration (and, if supervised, training and validation) roles only,
+with measurements only; `state()` as arrays and scalars that survive the fit cache's `.npz` (no
+pickle) and give back identical `run()` output through `from_state`. Then by tag: a residual
+method's rules (those it can and cannot take) and the context it provides; a streaming method's
+stream equal to its batch, a non-streaming method's refusal to stream; the leak estimate of a
+method that estimates it, and its absence otherwise.
 """
 from __future__ import annotations
 
@@ -277,6 +278,7 @@ def check_state_is_arrays_and_scalars_and_round_trips(name, ctx, tmp_path):
 # ------------------------------------------------------------------------------ by tag
 
 def check_residual_has_one_channel_per_tag(name, ctx):
+    """`Detections.residual` has the channels `tags.channels` names."""
     assert ctx(name).out.residual.shape[2] == len(ENTRIES[name].channels)
 
 
@@ -367,14 +369,14 @@ EVERY_METHOD = (check_constructor_keywords_are_explicit_and_stored_unchanged,
                 check_tags_agree_with_the_class, check_fit_returns_self_and_leaves_keywords,
                 check_detections_shapes_and_dtypes, check_no_nan_in_rows_with_status_ok,
                 check_same_seed_same_output, check_trials_are_independent,
-                check_fit_sees_only_its_roles, check_state_is_arrays_and_scalars_and_round_trips)
+                check_fit_sees_only_its_roles, check_state_is_arrays_and_scalars_and_round_trips,
+                check_residual_has_one_channel_per_tag)
 
 
 def checks(entry):
     """The checks of a method, by its tags."""
     yield from EVERY_METHOD
     if entry.kind == "residual":
-        yield check_residual_has_one_channel_per_tag
         yield check_takes_each_rule_it_can_use_and_refuses_the_others
         if any(k != "dp_sign" for k in entry.context):
             yield check_context_feeds_the_rules_that_need_it

@@ -11,10 +11,9 @@ import numpy as np
 from numba import njit, prange, types
 
 from methods.base import ResidualDetector
+from methods.stream_common import ST_OK
 
 __all__ = ["MovingMeanDetector", "moving_mean_step"]
-
-OK = 0  # status code of a sample the generator handled
 
 
 @njit(types.Tuple((types.int64, types.float64, types.float64, types.float64))(
@@ -33,7 +32,7 @@ def moving_mean_step(buf, o, j, u, x, p1, p2):
     buf[o + 1] += p1
     buf[o + 2] += p2
     count = min(j + 1, n)
-    return OK, p1 - buf[o + 1] / count, p2 - buf[o + 2] / count, np.nan
+    return ST_OK, p1 - buf[o + 1] / count, p2 - buf[o + 2] / count, np.nan
 
 
 @njit(parallel=True, cache=True)
