@@ -13,9 +13,10 @@ Every method: explicit constructor keywords stored unchanged; its tags agree wit
 (name, supervised, kind) and its residual has the channels its tags name; `fit` returns self
 without touching the keywords; the `Detections` shapes and dtypes; no NaN in rows with status
 ok; determinism; per-trial independence (a trial's output does not depend on the other trials
-of the batch); fitting on calibration (and, if supervised, training and validation) roles only,
-with measurements only; `state()` as arrays and scalars that survive the fit cache's `.npz` (no
-pickle) and give back identical `run()` output through `from_state`. Then by tag: a residual
+of the batch); `state()` as arrays and scalars that survive the fit cache's `.npz` (no
+pickle) and give back identical `run()` output through `from_state`. Then by tag: fitting on
+calibration measurements only, or, for a supervised method, on its labelled training and
+validation splits too (never on evaluation trials); a residual
 method's rules (those it can and cannot take) and the context it provides; a streaming method's
 stream equal to its batch, a non-streaming method's refusal to stream; the leak estimate of a
 method that estimates it, and its absence otherwise.
@@ -215,11 +216,9 @@ def check_trials_are_independent(name, ctx):
     assert_same_detections(f.out, f.detector.run(data.select(sub)), rows=sub)
 
 
-def check_fit_sees_only_its_roles(name, ctx, tmp_path, monkeypatch):
-    """Spy on the simulator during `fitted_detector`: every batch simulated while fitting comes
-    from role 1 (calibration) or, for a supervised method, 3/4 (training, validation), and
-    `fit` gets `Measurements` (no labels, truth or trial table) as its calibration argument and
-    training splits exactly when the method is supervised."""
+def fit_spied(name, tmp_path, monkeypatch):
+    """(roles simulated, (calibration, training, validation) given to `fit`) while
+    `fitted_detector` fits the method: the simulator and the class's `fit` spied on."""
     job = compose(name, tmp_path)
     roles, calls = [], []
     real = simulator.simulate
@@ -245,18 +244,27 @@ def check_fit_sees_only_its_roles(name, ctx, tmp_path, monkeypatch):
     except ImportError as e:
         pytest.skip(f"{name}: cannot fit here ({e})")
     assert not from_cache and len(calls) == 1
-    allowed = FIT_ROLES if ENTRIES[name].supervised else {ROLE_CALIBRATION}
-    assert roles and set(roles) <= allowed, f"fit simulated roles {sorted(set(roles))}"
-    assert ROLE_CALIBRATION in roles
-    calibration, training, validation = calls[0]
-    assert type(calibration) is Measurements
+    calibration = calls[0][0]
+    assert type(calibration) is Measurements  # no labels, truth or trial table
     for attr in ("label", "truth", "trials", "onset_s"):
         assert not hasattr(calibration, attr), f"calibration exposes {attr}"
-    if not ENTRIES[name].supervised:
-        assert training is None and validation is None
-    else:
-        for split, role in ((training, 3), (validation, 4)):
-            assert split is not None and set(split.trials["role"]) == {role}
+    return roles, calls[0]
+
+
+def check_fit_sees_calibration_trials_only(name, ctx, tmp_path, monkeypatch):
+    """An unsupervised method is fitted on calibration measurements (role 1) alone."""
+    roles, (_, training, validation) = fit_spied(name, tmp_path, monkeypatch)
+    assert roles and set(roles) == {ROLE_CALIBRATION}, f"fit simulated roles {sorted(set(roles))}"
+    assert training is None and validation is None
+
+
+def check_fit_sees_its_training_and_validation_splits(name, ctx, tmp_path, monkeypatch):
+    """A supervised method is fitted on calibration measurements and on its labelled training
+    (role 3) and validation (role 4) trials, never on evaluation trials."""
+    roles, (_, training, validation) = fit_spied(name, tmp_path, monkeypatch)
+    assert ROLE_CALIBRATION in roles and set(roles) <= FIT_ROLES, f"fit simulated roles {sorted(set(roles))}"
+    for split, role in ((training, 3), (validation, 4)):
+        assert split is not None and set(split.trials["role"]) == {role}
 
 
 def check_state_is_arrays_and_scalars_and_round_trips(name, ctx, tmp_path):
@@ -369,13 +377,15 @@ EVERY_METHOD = (check_constructor_keywords_are_explicit_and_stored_unchanged,
                 check_tags_agree_with_the_class, check_fit_returns_self_and_leaves_keywords,
                 check_detections_shapes_and_dtypes, check_no_nan_in_rows_with_status_ok,
                 check_same_seed_same_output, check_trials_are_independent,
-                check_fit_sees_only_its_roles, check_state_is_arrays_and_scalars_and_round_trips,
+                check_state_is_arrays_and_scalars_and_round_trips,
                 check_residual_has_one_channel_per_tag)
 
 
 def checks(entry):
     """The checks of a method, by its tags."""
     yield from EVERY_METHOD
+    yield (check_fit_sees_its_training_and_validation_splits if entry.supervised
+           else check_fit_sees_calibration_trials_only)
     if entry.kind == "residual":
         yield check_takes_each_rule_it_can_use_and_refuses_the_others
         if any(k != "dp_sign" for k in entry.context):
@@ -403,4 +413,5 @@ def test_checks_follow_the_tags():
         assert ("check_does_not_stream" in got) == (not entry.streams), name
         assert ("check_takes_each_rule_it_can_use_and_refuses_the_others" in got) == \
             (entry.kind == "residual"), name
+        assert ("check_fit_sees_its_training_and_validation_splits" in got) == entry.supervised, name
         assert {c.__name__ for c in EVERY_METHOD} <= got, name
