@@ -3,8 +3,9 @@
 Hydra writes its job directory before the task function runs, so a bad key or value must be
 caught before Hydra starts: each override (and each value of a sweep, including the grids of a
 named `sweep=`) is composed and checked by the one validator the job itself uses,
-`benchmark.config.validate`. Errors print one line, `error: KEY=VALUE: why`, and exit with
-status 2.
+`benchmark.config.validate`, and the run (or sweep) directory Hydra will write is checked to be
+creatable. Errors print one line, `error: KEY=VALUE: why`, and exit with status 2; Hydra's own
+override and composition errors are caught and named the same way.
 """
 from __future__ import annotations
 
@@ -12,12 +13,15 @@ import sys
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.types import RunMode
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from benchmark import registry
 from benchmark.app import hydra_entry
 from benchmark.compose import CONF_DIR, composer, job_config
 from benchmark.config import validate
+from benchmark.io_checks import check_dir
 from benchmark.sweep_grid import sweep_axes, sweep_values
 from datasets.errors import ConfigError
 
@@ -58,6 +62,11 @@ def _group_options(group: str):
     return sorted(p.stem for p in d.glob("*.yaml")) if d.is_dir() else None
 
 
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def _explain(override: str, exc: Exception) -> ConfigError:
     """The ConfigError of a composition failure of `override`."""
     key, _, value = override.lstrip("+~").partition("=")
@@ -67,43 +76,78 @@ def _explain(override: str, exc: Exception) -> ConfigError:
     text = str(exc).strip()
     if "not in struct" in text or "Could not override" in text or "Key '" in text:
         return ConfigError(key, value, "unknown key")
-    return ConfigError(key, value, text.splitlines()[0] if text else type(exc).__name__)
+    return ConfigError(key, value, _first_line(exc))
+
+
+def _resolve_error(exc: Exception, written: dict) -> ConfigError:
+    """An OmegaConf error met resolving a composed config (an interpolation, a type), named by
+    its key and the value the command line gave it (`written`: key -> text)."""
+    key = str(getattr(exc, "full_key", None) or "config")
+    msg = getattr(exc, "msg", None) or _first_line(exc)
+    value = written.get(key, getattr(exc, "value", None))
+    return ConfigError(key, "?" if value is None else value, str(msg).strip().splitlines()[0])
+
+
+def check_job_dir(cfg, multirun: bool) -> None:
+    """The directory Hydra will write for `cfg` (`hydra.sweep.dir` in a multirun, else
+    `hydra.run.dir`) can be created; ConfigError otherwise."""
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    try:
+        d = OmegaConf.select(cfg, key)
+    except OmegaConfBaseException:  # a directory from values only a job knows: Hydra's to check
+        return
+    if d:
+        check_dir(key, str(d))
 
 
 def check_command_line(argv) -> None:
     """Compose and validate every job the command line would run (each value of each
     override, and each alternative of each axis of a named sweep); raise ConfigError or
     UsageError."""
-    overrides, _ = _split_argv(argv)
+    overrides, multirun = _split_argv(argv)
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except Exception as e:  # noqa: BLE001 - Hydra's grammar errors
         raise UsageError(str(e).strip().splitlines()[0]) from None
+
     hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
+    # Hydra's own settings (run and sweep directories, launcher) compose with every job, so
+    # that the directory it will write is checked too; a sweep of them is Hydra's to expand
+    hydra_own = [o.input_line for o in parsed if o.get_key_element().startswith("hydra")
+                 and not o.is_sweep_override()]
     choices = sweep_values(hydra_free)
     base = [c[0] for c in choices]
+    written = {o.get_key_element(): o.input_line.split("=", 1)[-1] for o in parsed}
 
     with composer() as compose:
         def check(ovs):
             try:
-                cfg = compose(ovs)
-            except Exception:  # noqa: BLE001
-                for o in ovs:  # pinpoint the composition error to one override
+                cfg = compose(list(ovs) + hydra_own)
+            except Exception as exc:  # noqa: BLE001
+                for o in list(ovs) + hydra_own:  # pinpoint the composition error to one override
                     try:
                         compose([o])
                     except Exception as e:  # noqa: BLE001
                         raise _explain(o, e) from None
-                raise
+                raise UsageError(_first_line(exc)) from None
             HydraConfig.instance().set_config(cfg)
-            sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
-            job_cfg, choice_map = job_config(cfg)
-            validate(job_cfg, choice_map)
-            return sweeper, choice_map.get("sweep")
+            try:
+                sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
+                job_cfg, choice_map = job_config(cfg)
+                validate(job_cfg, choice_map)
+                check_job_dir(cfg, multirun or cfg.hydra.mode == RunMode.MULTIRUN)
+            except OmegaConfBaseException as e:
+                raise _resolve_error(e, written) from None
+            return sweeper, choice_map.get("sweep"), cfg.hydra.mode == RunMode.MULTIRUN
 
         try:
-            sweeper, sweep_name = check(base)
+            sweeper, sweep_name, sweep_mode = check(base)
         except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
             raise UsageError(str(e)) from None
+        for o in hydra_free:
+            if o.is_sweep_override() and not (multirun or sweep_mode):
+                raise ConfigError(o.get_key_element(), o.input_line.split("=", 1)[-1],
+                                  "several values need -m (a multirun)")
         for i, vals in enumerate(choices):
             for v in vals[1:]:
                 check(base[:i] + [v] + base[i + 1:])

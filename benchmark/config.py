@@ -12,18 +12,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from benchmark.detector_config import check_detector
+from benchmark.detector_config import check_detector, check_detector_file
+from benchmark.io_checks import check_dir, check_output, check_text_file, is_writable
 from benchmark.protocol import decision_windows
+from benchmark.setup_checks import calibration_warning, check_memory, check_windows
 from datasets.conditions import Conditions, conditions_from_config
 from datasets.errors import ConfigError
 from datasets.faults_config import leaks_from_config, level_name
+from datasets.cache import default_dir
 from datasets.plant import PlantParams, load_plant
 from datasets.recordings import load_recordings
 from datasets.scenario import Noise, Scenario, Variability
@@ -34,7 +36,7 @@ __all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "validate"]
 
 TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
             "metrics", "task", "sweep", "seed", "trials", "calibration_trials", "out",
-            "cache_dir", "progress", "figures", "include_plugins",
+            "cache_dir", "progress", "figures", "include_plugins", "overwrite",
             # recordings from the user's rig, a plant file, identification, on-line monitoring
             "data", "calibration_data", "plant_file", "detector", "follow",
             # operating conditions (datasets.conditions)
@@ -43,6 +45,8 @@ TASKS = ("evaluate", "export", "identify", "monitor", "structure")
 SCENARIO_KEYS = ("duration_s", "sample_rate_hz", "substep_s", "x0_m")
 # registry data (benchmark.registry), not parameters: the method and rule are built without them
 REGISTRY_KEYS = ("tags",)
+FLAGS = ("progress", "figures", "overwrite")  # top-level keys that are true or false
+TASKS_WITH_OUT = ("export", "identify", "structure")
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,7 @@ class Job:
     calibration_data: tuple = ()    # healthy recordings to calibrate on (empty: simulate)
     plant_label: str | None = None  # the plant's name when it came from plant_file=PATH
     calibration: Scenario | None = None  # calibration and training trials (see calibration_conditions)
+    warnings: tuple = ()            # degenerate but valid setups, printed when the job starts
 
     def __post_init__(self):
         if self.calibration is None:  # frozen: the one place it is set after construction
@@ -81,6 +86,8 @@ def _paths(key, v) -> tuple:
     items = v if isinstance(v, (list, tuple)) else str(v).split(",")
     out = []
     for p in items:
+        if "\x00" in str(p):
+            raise ConfigError(key, str(p).replace("\x00", "\\0"), "contains a NUL character")
         p = Path(str(p).strip())
         if not p.is_file():
             raise ConfigError(key, str(p), "no such file")
@@ -122,6 +129,9 @@ def _top_level(cfg: DictConfig) -> dict:
     _check_finite(raw)
     if not isinstance(raw.pop("include_plugins", False), bool):
         raise ConfigError("include_plugins", OmegaConf.select(cfg, "include_plugins"), "must be true or false")
+    for k in FLAGS:
+        if k in raw and not isinstance(raw[k], bool):
+            raise ConfigError(k, raw[k], "must be true or false")
     return raw
 
 
@@ -132,13 +142,62 @@ def plant_from_config(cfg_plant) -> PlantParams:
     return PlantParams.from_mapping(data)
 
 
+def _key_line(text: str, key: str) -> int | None:
+    """The 1-based line of a YAML file's top-level `key:`, or None."""
+    for i, line in enumerate(text.splitlines(), 1):
+        if line.split("#", 1)[0].strip().startswith(f"{key}:") and not line[:1].isspace():
+            return i
+    return None
+
+
+def load_plant_file(pf: str) -> PlantParams:
+    """The plant of the YAML file `pf` (`plant_file=`); a ConfigError names the file, the line
+    and the key of the first problem (YAML syntax, an unknown, missing or invalid parameter)."""
+    import yaml
+
+    if "\x00" in pf:
+        raise ConfigError("plant_file", pf.replace("\x00", "\\0"), "contains a NUL character")
+    path = Path(pf)
+    if not path.is_file():
+        raise ConfigError("plant_file", pf, "no such file")
+    if path.suffix not in (".yaml", ".yml"):
+        raise ConfigError("plant_file", pf, "must end in .yaml or .yml")
+    try:
+        text = path.read_text()
+        data = yaml.safe_load(text)
+    except UnicodeDecodeError:
+        raise ConfigError("plant_file", pf, "not UTF-8 text (a binary file?)") from None
+    except OSError as e:
+        raise ConfigError("plant_file", pf, f"cannot read: {e.strerror or e}") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}: " if mark is not None else ""
+        why = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ConfigError("plant_file", pf, f"{where}not valid YAML ({why})") from None
+    if not isinstance(data, dict):
+        raise ConfigError("plant_file", pf, "must hold a mapping of plant parameters")
+    try:
+        return load_plant(pf)
+    except ConfigError as e:
+        key = str(e.key).split(".", 1)[-1]
+        line = _key_line(text, key)
+        shown = e.value if isinstance(e.value, str) else repr(e.value)
+        where = f"line {line}: " if line else ""
+        raise ConfigError("plant_file", pf, f"{where}{key}={shown}: {e.why}") from None
+    except (TypeError, ValueError) as e:
+        raise ConfigError("plant_file", pf, str(e).splitlines()[0]) from None
+
+
 def _plant(raw: dict) -> tuple[PlantParams, str | None]:
-    """(plant, its label when it came from plant_file=PATH, a YAML outside conf/plant)."""
+    """(plant, its label when it came from plant_file=PATH, a YAML outside conf/plant). The
+    file's plant replaces the `plant` group in `raw`, so the job's config (summary.json, its
+    hash) records the plant it ran."""
     if raw.get("plant_file"):
         pf = str(raw["plant_file"])
-        if not Path(pf).is_file():
-            raise ConfigError("plant_file", pf, "no such file")
-        return load_plant(pf), Path(pf).stem
+        plant = load_plant_file(pf)
+        label = Path(pf).stem
+        raw["plant"] = {**plant.to_dict(), "name": label}
+        return plant, label
     return plant_from_config(raw["plant"]), None
 
 
@@ -188,47 +247,57 @@ def _scenarios(raw: dict, plant: PlantParams):
     return scenario, healthy, calibration, fault, leaks
 
 
-def _writable_dir(out: Path) -> None:
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise ConfigError("out", str(out), f"directory {parent} does not exist")
-    try:  # root passes os.access everywhere: try the real thing
-        with tempfile.TemporaryFile(dir=parent):
-            pass
-    except OSError:
-        raise ConfigError("out", str(out), f"directory {parent} is not writable") from None
-
-
 def _output(task: str, raw: dict) -> Path | None:
     """The task's `out` (and, for monitor, its detector and followed file) checked."""
     out = raw.get("out")
+    if out is not None and not isinstance(out, str):
+        raise ConfigError("out", out, "must be a path")
+    if out and task not in TASKS_WITH_OUT:
+        raise ConfigError("out", out, f"task={task} writes into its job directory (out= is for "
+                                      f"task={', task='.join(TASKS_WITH_OUT)})")
     if task == "export":
         if not out:
             raise ConfigError("out", out, "export needs out=FILE.parquet (or .csv)")
         out = Path(out)
         if out.suffix not in (".parquet", ".csv"):
             raise ConfigError("out", str(out), "must end in .parquet or .csv")
-        _writable_dir(out)
+        overwrite = bool(raw.get("overwrite", False))
+        check_output("out", out, overwrite)
+        png = out.with_suffix(".png")
+        if png.exists() and not overwrite:
+            raise ConfigError("out", str(out), f"{png} beside it exists (add overwrite=true to replace both)")
         return out
     if task == "identify":  # a healthy recording in, a plant YAML out
         if not raw.get("data"):
             raise ConfigError("data", raw.get("data"), "identify needs data=PATH (a healthy recording)")
         if not out or Path(out).suffix not in (".yaml", ".yml"):
             raise ConfigError("out", out, "identify needs out=PLANT.yaml")
-        out = Path(out)
-        parent = out.parent if str(out.parent) else Path(".")
-        if not parent.is_dir():
-            raise ConfigError("out", str(out), f"directory {parent} does not exist")
+        out = check_output("out", out)
+        check_output("out", out.with_suffix(".identify.json"))
         return out
     if task == "monitor":  # a fitted detector on a stream
         det = raw.get("detector")
         if not det or not Path(str(det)).is_file() or Path(str(det)).suffix != ".npz":
             raise ConfigError("detector", det, "monitor needs detector=FITTED.npz (an existing file)")
-        if not Path(str(det)).with_suffix(".json").is_file():
-            raise ConfigError("detector", str(det), "needs the detector.json beside it (task=evaluate writes both)")
-        if raw.get("follow") and not Path(str(raw["follow"])).is_file():
-            raise ConfigError("follow", raw["follow"], "no such file")
+        check_detector_file(det)
+        if raw.get("follow"):
+            check_text_file("follow", raw["follow"])
     return Path(out) if out else None
+
+
+def _cache_dir(task: str, raw: dict) -> list[str]:
+    """Checks `cache_dir` (or $LEAKBENCH_CACHE) for a task that caches (evaluate); the
+    warnings of a read-only cache (used as it is: what it lacks is computed, not stored)."""
+    if task != "evaluate":
+        return []
+    given = raw.get("cache_dir")
+    if given is not None and not isinstance(given, str):
+        raise ConfigError("cache_dir", given, "must be a path")
+    key = "cache_dir" if given else "cache_dir ($LEAKBENCH_CACHE)"
+    d = check_dir(key, given or default_dir(), must_write=False)
+    if d.is_dir() and not is_writable(d):
+        return [f"{key}={d}: not writable; trials and fits it lacks are computed and not kept"]
+    return []
 
 
 def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: float) -> None:
@@ -240,6 +309,8 @@ def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: 
     if conditions.confounder.kind != "none":
         onsets.append(("confounder.onset_s", conditions.confounder.onset_s))
     for key, onset in onsets:
+        if onset >= duration_s:
+            raise ConfigError(key, onset, f"must be before the end of the trial (scenario.duration_s={duration_s:g})")
         if ref is not None and onset < ref[1]:
             raise ConfigError(key, onset, f"must be >= the end of decision.reference_s={ref}")
         if onset + settle >= duration_s:
@@ -279,16 +350,25 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
     cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
     seed = _int("seed", raw.get("seed"), 0)
     out = _output(task, raw)
+    warnings = _cache_dir(task, raw)
     decision = _params(raw.get("decision"))
-    if decision is not None and task == "evaluate":
-        _check_onsets(decision, raw["metrics"], leaks, scenario.conditions, scenario.duration_s)
+    if task == "evaluate":
+        check_windows(decision, raw["metrics"], scenario.duration_s)
+        _check_onsets(decision or {}, raw["metrics"], leaks, scenario.conditions, scenario.duration_s)
+    else:
+        for lk in leaks:
+            if lk.onset_s >= scenario.duration_s:
+                raise ConfigError("fault.onset_s", lk.onset_s, "must be before the end of the trial "
+                                  f"(scenario.duration_s={scenario.duration_s:g})")
     data, calibration_data = _recordings(task, raw, decision, plant, healthy.sample_rate_hz)
     job = Job(task=task, plant=plant, scenario=scenario, healthy=healthy, fault=fault,
               level=level_name(fault), seed=seed, trials=trials, calibration_trials=cal,
-              out=out, cache_dir=raw.get("cache_dir"), progress=bool(raw.get("progress", True)),
+              out=out, cache_dir=raw.get("cache_dir"), progress=raw.get("progress", True),
               method=_params(raw.get("method")), decision=decision, metrics=raw["metrics"],
               variability_name=(choices or {}).get("variability", "custom"), raw=raw, data=data,
               calibration_data=calibration_data, plant_label=plant_label, calibration=calibration)
     if task == "evaluate" and job.method is not None:
         check_detector(job, cfg, (choices or {}).get("method"), (choices or {}).get("decision"))
-    return job
+    check_memory(job)
+    warnings += [w for w in (calibration_warning(job),) if w]
+    return dataclasses.replace(job, warnings=tuple(warnings)) if warnings else job

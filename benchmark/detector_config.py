@@ -12,20 +12,36 @@
    becomes `ConfigError("method.q_diag", <value>, why)`, or `decision.KEY` for a rule, and a
    method parameter that the YAML takes from another group (`warmup_s: ${decision.warmup_s}`)
    is named by that group's key, the one the user set.
+
+A detector file (`detector.npz` with `detector.json` beside it, written by task=evaluate) is
+data: `read_detector_file` accepts a JSON object whose `method` names a registered method (by
+its registry `_target_`, or `method_name`) and whose `decision` names a registered rule,
+with plain parameter values (numbers, strings, booleans, null, lists and mappings of them).
+Any other `_target_`, any other key that Hydra would read as an instruction (`_args_`,
+`_partial_`, ...), an interpolation (`${...}`) or an unknown top-level key is refused with one
+line, before anything is built. `load_detector_file` then builds the detector from the
+registry's own targets (never from the file's) and loads its fitted state (no pickle).
 """
 from __future__ import annotations
 
 import re
 
+import json
+from pathlib import Path
+
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark import registry
-from benchmark.fitted import build_detector
+from benchmark.fitted import build_detector, load_state
 from benchmark.training import training_config
 from datasets.errors import ConfigError
 
-__all__ = ["check_detector", "check_pair", "param_error"]
+__all__ = ["DETECTOR_FILE_KEYS", "check_detector", "check_detector_file", "check_pair",
+           "load_detector_file", "param_error", "read_detector_file"]
+
+# the top-level keys of a detector.json (task=evaluate writes the first four)
+DETECTOR_FILE_KEYS = ("method", "decision", "plant", "sample_rate_hz", "method_name", "rule")
 
 # a message that names its parameter first: "KEY=VALUE: why" or "KEY: why"
 _NAMED = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(?:=\s*(.*?))?\s*:\s*(.+)$", re.S)
@@ -39,6 +55,14 @@ def check_pair(method: str | None, rule: str | None) -> None:
     """ConfigError unless the registered method `method` can take the rule `rule`."""
     entry = registry.methods(include_plugins=True).get(method) if method else None
     known = registry.rules()
+    if entry is not None and entry.kind == "scorer" and rule is not None:
+        default = registry.default_rule()
+        if rule != default:
+            raise ConfigError("decision", rule,
+                              f"method={method} decides on its own score and takes no rule; its "
+                              f"calibration reads the keys of decision={default} (leave decision "
+                              f"at {default})")
+        return
     if entry is None or entry.kind != "residual" or rule not in known:
         return
     missing = [k for k in known[rule].needs if k not in entry.context]
@@ -132,3 +156,132 @@ def _as_config_error(e, group, name, params, node) -> ConfigError:
     if isinstance(e, ConfigError) and e.key in (group, "method", "decision"):
         return e  # already names the group (e.g. an unusable rule)
     return param_error(e, group, name, params, node)
+
+
+def _refuse(side: Path, where: str, why: str) -> ConfigError:
+    return ConfigError("detector", str(side.with_suffix(".npz")), f"{side.name}: {where}: {why}")
+
+
+def _plain(side: Path, value, where: str, top: bool = False) -> None:
+    """ConfigError unless `value` is plain data: no key Hydra would read as an instruction
+    (one beginning with `_`; a `_target_` only at the top of a group, checked by the caller)
+    and no interpolation."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise _refuse(side, f"{where}.{k}", "keys must be names")
+            if k.startswith("_") and not (top and k == "_target_"):
+                raise _refuse(side, f"{where}.{k}" if where else k,
+                              "a detector file holds data only (no _target_ or other Hydra keys "
+                              "below a method or rule)")
+            _plain(side, v, f"{where}.{k}" if where else k)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _plain(side, v, f"{where}[{i}]")
+    elif isinstance(value, str):
+        if "${" in value:
+            raise _refuse(side, where, f"{value[:60]!r}: interpolations are not data")
+    elif value is not None and not isinstance(value, (bool, int, float)):
+        raise _refuse(side, where, f"{type(value).__name__} is not a plain value")
+
+
+def _registered(side: Path, group: dict, name: str | None, entries: dict, what: str):
+    """The registry entry a file's method or decision group names (by `name`, or by its
+    `_target_`, which must then be that entry's)."""
+    target = group.get("_target_")
+    if name is not None:
+        if name not in entries:
+            raise _refuse(side, f"{what}_name" if what == "method" else "rule", f"{name!r}: not a "
+                          f"registered {what} (one of {', '.join(entries)})")
+        entry = entries[name]
+        if target is not None and target != entry.target:
+            raise _refuse(side, f"{what}._target_", f"{target!r} is not {what} {name}'s")
+        return entry
+    matches = [e for e in entries.values() if e.target == target]
+    if not matches:
+        raise _refuse(side, f"{what}._target_", f"{target!r}: not a registered {what} (a detector "
+                      f"file names one of {', '.join(entries)})")
+    return matches[0]
+
+
+def read_detector_file(npz) -> dict:
+    """The detector config of `detector.npz` (its `detector.json`), checked as data (module
+    doc): {"method": params with the registry's `_target_`, "decision": likewise or None,
+    "method_name", "rule", "plant", "sample_rate_hz"}. ConfigError (key `detector`) otherwise."""
+    npz = Path(str(npz))
+    side = npz.with_suffix(".json")
+    if not side.is_file():
+        raise ConfigError("detector", str(npz), f"needs {side.name} beside it (written by task=evaluate)")
+    try:
+        meta = json.loads(side.read_text())
+    except UnicodeDecodeError:
+        raise _refuse(side, "line 1", "not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise _refuse(side, f"line {e.lineno}", f"not valid JSON ({e.msg})") from None
+    except OSError as e:
+        raise _refuse(side, "file", f"cannot read: {e.strerror or e}") from None
+    if not isinstance(meta, dict):
+        raise _refuse(side, "top level", "must be a JSON object")
+    for k in meta:
+        if k not in DETECTOR_FILE_KEYS:
+            raise _refuse(side, str(k), f"unknown key (one of {', '.join(DETECTOR_FILE_KEYS)})")
+    method, decision = meta.get("method"), meta.get("decision")
+    if not isinstance(method, dict):
+        raise _refuse(side, "method", "must be a mapping of the method's parameters")
+    if decision is not None and not isinstance(decision, dict):
+        raise _refuse(side, "decision", "must be a mapping of the rule's parameters or null")
+    for group_name, group in (("method", method), ("decision", decision or {})):
+        _plain(side, group, group_name, top=True)
+        if "_target_" in group and not isinstance(group["_target_"], str):
+            raise _refuse(side, f"{group_name}._target_", "must be a name")
+    for k in ("plant", "sample_rate_hz", "method_name", "rule"):
+        _plain(side, meta.get(k), k)
+    for k in ("method_name", "rule"):
+        if meta.get(k) is not None and not isinstance(meta[k], str):
+            raise _refuse(side, k, "must be a name")
+    entry = _registered(side, method, meta.get("method_name"), registry.methods(include_plugins=True),
+                        "method")
+    rule = None
+    if decision is not None:
+        rule = _registered(side, decision, meta.get("rule"), registry.rules(), "rule").name
+    try:
+        check_pair(entry.name, rule)
+    except ConfigError as e:
+        raise _refuse(side, "decision", str(e)) from None
+    return {"method": {**method, "_target_": entry.target},
+            "decision": None if decision is None else {**decision, "_target_": registry.rules()[rule].target},
+            "method_name": entry.name, "rule": rule, "plant": meta.get("plant"),
+            "sample_rate_hz": meta.get("sample_rate_hz")}
+
+
+def _state(npz: Path) -> dict:
+    try:
+        return load_state(npz)
+    except Exception as e:  # noqa: BLE001 - any unreadable file: zip, npy or pickled content
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError("detector", str(npz), f"cannot load its fitted state: {msg}") from None
+
+
+def check_detector_file(npz) -> dict:
+    """`read_detector_file`, and the `.npz` readable without pickle (at validation, before any
+    work); returns the config."""
+    meta = read_detector_file(npz)
+    _state(Path(str(npz)))
+    return meta
+
+
+def load_detector_file(npz):
+    """(fitted detector, its config) of `detector.npz`: built from the registry's method and
+    rule with the file's plain parameters (`read_detector_file`), its state loaded from the
+    `.npz` without pickle."""
+    npz = Path(str(npz))
+    meta = read_detector_file(npz)
+    try:
+        det = build_detector(meta["method"], meta["decision"])
+    except ValueError as e:
+        raise ConfigError("detector", str(npz), f"{npz.with_suffix('.json').name}: {e}") from None
+    state = _state(npz)
+    try:
+        return type(det).from_state(det.get_params(), state), meta
+    except Exception as e:  # noqa: BLE001
+        raise ConfigError("detector", str(npz), f"cannot load: {e}") from None

@@ -326,9 +326,13 @@ def _cases_resolver(include_plugins, *blocks):
 
 
 def register_resolvers() -> None:
-    """Register `leakbench.methods` and `leakbench.cases` with OmegaConf (idempotent): call it
+    """Register `leakbench.methods`, `leakbench.cases` (and `leakbench.dirname`,
+    `benchmark.dirnames`) with OmegaConf (idempotent): call it
     before composing a config that uses them (the CLI, the Hydra app, `compose_job`, the sweep
     enumerator and the leaderboard do)."""
     for name, fn in (("leakbench.methods", _methods_resolver), ("leakbench.cases", _cases_resolver)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
+    from benchmark.dirnames import register_dirname_resolver  # the run directories' names
+
+    register_dirname_resolver()

@@ -23,7 +23,8 @@ trials: 10              # evaluate: N faulty and N healthy trials; export: exact
 calibration_trials: 500 # healthy trials the thresholds are calibrated on (about 3.5 h)
 calibration_conditions: same  # same: calibrate (and train) under the job's load/control/drift;
                               # nominal: under the default conditions (sweep=robustness)
-out: null               # export: the output file (.parquet or .csv)
+out: null               # export: the output file (.parquet or .csv); identify: the plant YAML
+overwrite: false        # export: replace an existing out= file (and its PNG)
 cache_dir: null         # null: $LEAKBENCH_CACHE or ~/.cache/leakbench
 progress: true          # progress lines on stderr during long work
 figures: true           # evaluate: paper-style PNGs in the job's figures/ (named sweeps turn them off)
@@ -43,11 +44,11 @@ hydra:
       override_dirname:
         # paths would nest the run directory; the job's config records them
         exclude_keys: [data, calibration_data, plant_file, detector, follow, out, cache_dir, include_plugins]
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+  run:  # leakbench.dirname: a value's "/" cannot move the job out of outputs/ (benchmark/dirnames.py)
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${leakbench.dirname:${hydra.job.override_dirname}}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}_${leakbench.dirname:${hydra.job.override_dirname}}
   callbacks:
     leaderboard:  # on_multirun_end: leaderboard.csv/.md in the sweep dir (benchmark/leaderboard.py)
       _target_: benchmark.callbacks.LeaderboardCallback

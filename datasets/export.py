@@ -1,6 +1,7 @@
 """Export trials as one row per sample (Parquet or CSV), and a picture of the first trial."""
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -9,6 +10,8 @@ import numpy as np
 import pandas as pd
 
 from .batch import TrialBatch
+
+__all__ = ["EXPORT_COLUMNS", "METADATA_KEY", "plot_trial", "read_metadata", "to_frame", "write_table"]
 
 EXPORT_COLUMNS = ("trial", "t_s", "u_v", "x_m", "p1_pa", "p2_pa", "x_true_m", "v_true_mps",
                   "p1_true_pa", "p2_true_pa", "xsp_true_m", "q_el1_m3ps", "q_el2_m3ps", "q_i_m3ps",
@@ -55,13 +58,38 @@ def _atomic(path: Path, write):
         raise
 
 
-def write_table(df: pd.DataFrame, path: Path) -> None:
-    """Write `df` to .parquet or .csv atomically (temporary name, then rename)."""
+METADATA_KEY = b"leakbench"  # the Parquet key-value metadata entry of an export's provenance
+
+
+def _write_parquet(df: pd.DataFrame, tmp, metadata: dict | None) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    if metadata is not None:
+        meta = dict(table.schema.metadata or {})
+        meta[METADATA_KEY] = json.dumps(metadata, sort_keys=True, default=str).encode()
+        table = table.replace_schema_metadata(meta)
+    pq.write_table(table, tmp)
+
+
+def write_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> None:
+    """Write `df` to .parquet or .csv atomically (temporary name, then rename). A Parquet file
+    carries `metadata` (a JSON-able mapping, the export's provenance) under the key-value
+    metadata entry `leakbench`; a CSV file has no metadata."""
     path = Path(path)
     if path.suffix == ".parquet":
-        _atomic(path, lambda tmp: df.to_parquet(tmp, index=False))
+        _atomic(path, lambda tmp: _write_parquet(df, tmp, metadata))
     else:
         _atomic(path, lambda tmp: df.to_csv(tmp, index=False))
+
+
+def read_metadata(path) -> dict | None:
+    """The `leakbench` provenance of a Parquet export (None when it has none)."""
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta[METADATA_KEY]) if METADATA_KEY in meta else None
 
 
 def plot_trial(batch: TrialBatch, path: Path, i: int = 0) -> None:

@@ -69,6 +69,19 @@ def read_table(path) -> pd.DataFrame:
     raise ConfigError("data", str(path), "must end in .csv or .parquet")
 
 
+def _check_trial_ids(path, ids) -> None:
+    """Trial ids are written into tables and file names: no missing id, no control character."""
+    text = pd.Series(ids, dtype=object)
+    missing = text.isna().to_numpy()
+    if missing.any():
+        raise _err(path, "trial", int(np.flatnonzero(missing)[0]) + 1, "missing trial id")
+    if text.map(type).eq(str).any():
+        bad = text.astype(str).str.contains(r"[\x00-\x1f\x7f]", regex=True).to_numpy()
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise _err(path, "trial", i + 1, f"trial id {str(ids[i])!r} contains a control character")
+
+
 def _numeric(df, path, col) -> np.ndarray:
     try:
         a = pd.to_numeric(df[col], errors="raise").to_numpy(dtype=np.float64)
@@ -240,6 +253,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
     cols = {c: _numeric(df, path, c) for c in REQUIRED}
     if "trial" in df.columns:
         tid_all = df["trial"].to_numpy()
+        _check_trial_ids(path, tid_all)
         codes, uniq = pd.factorize(tid_all, sort=False)
         order = np.argsort(codes, kind="stable")
         bounds = np.flatnonzero(np.diff(codes[order])) + 1
@@ -309,15 +323,19 @@ _MEMO_SIZE = 4
 
 
 def _memo_load(path, plant, sample_rate_hz, min_duration_s, key="data") -> TrialBatch:
-    st = Path(path).stat()
-    key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size, plant, float(sample_rate_hz),
-           float(min_duration_s))
-    if key not in _MEMO:
+    """`load_recording` of an unchanged file served from `_MEMO`; errors name `key`."""
+    try:
+        st = Path(path).stat()
+    except OSError:
+        raise ConfigError(key, str(path), "no such file") from None
+    memo_key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size, plant,
+                float(sample_rate_hz), float(min_duration_s))
+    if memo_key not in _MEMO:
         batch = load_recording(path, plant, sample_rate_hz, min_duration_s, key=key)
         while len(_MEMO) >= _MEMO_SIZE:
             _MEMO.pop(next(iter(_MEMO)))
-        _MEMO[key] = batch
-    return _MEMO[key]
+        _MEMO[memo_key] = batch
+    return _MEMO[memo_key]
 
 
 def load_recordings(paths, plant, sample_rate_hz=1000.0, min_duration_s=0.0,

@@ -33,7 +33,9 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
+from benchmark.io_checks import make_parent
 from benchmark.tasks.recorded import load_job_recordings
 from datasets import kernel as K
 from datasets.errors import ConfigError
@@ -135,8 +137,11 @@ def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
         return np.where(np.isfinite(out), out, 1e6)
 
     r0 = residual(theta0)
-    fit = least_squares(residual, theta0, method="trf", x_scale=1.0, diff_step=1e-4,
-                        max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
+    # one BLAS thread: the solver's products would otherwise depend on the thread count in
+    # their last bits, and so would the identified plant
+    with threadpool_limits(limits=1, user_api="blas"):
+        fit = least_squares(residual, theta0, method="trf", x_scale=1.0, diff_step=1e-4,
+                            max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
     est = np.exp(fit.x)
     m, q = fit.fun.size, fit.x.size
     s2 = float(fit.fun @ fit.fun) / max(1, m - q)
@@ -203,6 +208,7 @@ def run_identify(job):
                    pressure_sigma_pa=noise.pressure_sigma_pa or 2e4,
                    encoder_step_m=noise.encoder_step_m or 3e-5)
     out = Path(job.out)
+    make_parent(out)
     name = out.stem
     res.plant = res.plant.replace(name=name)
     text = plant_yaml(res, ",".join(map(str, job.data)))

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 from benchmark import registry
-from benchmark.fitted import build_detector, load_state
+from benchmark.detector_config import load_detector_file
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 
@@ -45,19 +45,12 @@ COLUMNS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
 
 
 def load_fitted(npz_path):
-    """The fitted detector of `detector.npz` and the `detector.json` beside it."""
+    """The fitted detector of `detector.npz` and the `detector.json` beside it, rebuilt as data
+    from the registry's method and rule (`benchmark.detector_config.load_detector_file`)."""
     npz = Path(npz_path)
-    side = npz.with_suffix(".json")
     if not npz.is_file():
         raise ConfigError("detector", str(npz), "no such file")
-    if not side.is_file():
-        raise ConfigError("detector", str(npz), f"needs {side.name} beside it (written by task=evaluate)")
-    meta = json.loads(side.read_text())
-    det = build_detector(meta["method"], meta.get("decision"))
-    try:
-        return type(det).from_state(det.get_params(), load_state(npz)), meta
-    except Exception as e:  # noqa: BLE001
-        raise ConfigError("detector", str(npz), f"cannot load: {e}") from None
+    return load_detector_file(npz)
 
 
 class Monitor:

@@ -11,7 +11,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/ci
-    subdir: ${hydra.job.override_dirname}  # no job number: a job keeps its directory when the grid grows
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}  # no job number: a job keeps its directory when the grid grows
   job:
     config:
       override_dirname:

@@ -30,7 +30,7 @@ hydra:
       writer: benchmark.reports.curve.write_sweep_tables
   sweep:
     dir: multirun/curve
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}
   job:
     config:
       override_dirname:

@@ -12,7 +12,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/levels
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}
   job:
     config:
       override_dirname:

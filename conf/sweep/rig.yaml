@@ -9,7 +9,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/rig
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}
   job:
     config:
       override_dirname:

@@ -25,7 +25,7 @@ hydra:
       writer: benchmark.reports.robustness.write_sweep_tables
   sweep:
     dir: multirun/robustness
-    subdir: ${hydra.job.override_dirname}  # includes the condition: one directory per job
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}  # includes the condition: one directory per job
   job:
     config:
       override_dirname:

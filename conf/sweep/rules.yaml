@@ -16,7 +16,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/rules
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${leakbench.dirname:${hydra.job.override_dirname}}
   job:
     config:
       override_dirname:

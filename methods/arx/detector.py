@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
@@ -114,6 +115,13 @@ class ARXDetector(ResidualDetector):
         return na, nb
 
     def _fit_generator(self, calibration: Measurements) -> None:
+        # One BLAS thread: a threaded QR or least squares sums in an order that depends on the
+        # thread count, which changes the fitted coefficients in their last bits; the fit must
+        # be the same whatever the launcher (joblib, serial) or the machine's cores.
+        with threadpool_limits(limits=1, user_api="blas"):
+            self._fit_generator_serial(calibration)
+
+    def _fit_generator_serial(self, calibration: Measurements) -> None:
         na_grid, nb_grid = self._validate()
         na_max, nb_max = max(na_grid), max(nb_grid)
         start = max(na_max, nb_max)

@@ -14,7 +14,7 @@ import numpy as np
 
 from datasets.batch import Measurements
 from methods.base import ResidualDetector
-from methods.ekf.kernel import STATUS_NAMES, ekf_batch
+from methods.ekf.kernel import STATUS_NAMES, ekf_batch, variances
 from methods.ekf.stream import ekf_step, pack_state
 
 __all__ = ["EKFDetector"]
@@ -42,6 +42,8 @@ class EKFDetector(ResidualDetector):
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
                  end_stops=False, decision=None, name="ekf"):
+        for key, values, size in (("q_diag", q_diag, 6), ("r_diag", r_diag, 3), ("p0_diag", p0_diag, 6)):
+            variances(key, values, size)  # a bad tuning is a config error before any simulation
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag

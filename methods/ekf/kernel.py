@@ -462,7 +462,7 @@ def variances(name, values, size):
     ``method.<name>`` otherwise (the key the user sets, whichever method it is)."""
     arr = np.asarray(values, dtype=np.float64).reshape(-1)
     if arr.shape != (size,):
-        raise ConfigError(f"method.{name}", list(np.atleast_1d(values)), f"must have {size} entries")
+        raise ConfigError(f"method.{name}", np.atleast_1d(values).tolist(), f"must have {size} entries")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
         raise ConfigError(f"method.{name}", arr.tolist(), "variances must be finite and >= 0")
     return arr
