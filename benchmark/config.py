@@ -237,7 +237,8 @@ def _scenarios(raw: dict, plant: PlantParams):
     common = dict(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()), noise=noise,
                   variability=var, **sc)
     healthy = Scenario(conditions=conditions.without_confounder(), **common)
-    make_input(kind, signal, np.arange(4) * healthy.dt_s, np.random.default_rng(0))  # validates keys
+    # validates the keys (256 samples: a filtered input needs more than its filter's padding)
+    make_input(kind, signal, np.arange(256) * healthy.dt_s, np.random.default_rng(0))
     scenario = Scenario(leaks=leaks, conditions=conditions, **common)
     # calibration_conditions: nominal judges a detector on conditions it was not tuned on
     cal_cond = raw.get("calibration_conditions", "same")

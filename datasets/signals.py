@@ -17,7 +17,7 @@ def sine(t_s, amplitude_v=3.0, frequency_hz=0.5, phase_rad=0.0, offset_v=0.0, rn
     return offset_v + amplitude_v * np.sin(2.0 * np.pi * frequency_hz * t_s + phase_rad)
 
 
-def chirp(t_s, amplitude_v=3.0, f0_hz=0.1, f1_hz=2.0, rng=None):
+def chirp(t_s, amplitude_v=3.0, f0_hz=0.5, f1_hz=2.0, rng=None):
     """Linear chirp from f0 to f1 over the trial: u = A sin(2 pi (f0 t + (f1 - f0) t^2 / (2 T)))."""
     T = max(float(t_s[-1]), 1e-9)
     return amplitude_v * np.sin(2.0 * np.pi * (f0_hz * t_s + (f1_hz - f0_hz) * t_s ** 2 / (2.0 * T)))
@@ -29,17 +29,20 @@ def steps(t_s, amplitude_v=2.0, period_s=4.0, rng=None):
     return np.where(phase < 0.5, amplitude_v, -amplitude_v)
 
 
-def random(t_s, amplitude_v=2.0, bandwidth_hz=1.0, rng=None):
-    """Band-limited Gaussian input: white noise through a 4th-order Butterworth low-pass at
-    `bandwidth_hz` (zero phase), scaled to an rms of `amplitude_v`, clipped at +-10 V.
+def random(t_s, amplitude_v=1.0, bandwidth_hz=1.0, low_hz=0.2, rng=None):
+    """Band-limited Gaussian input (V): white noise whose spectrum is kept only between `low_hz`
+    and `bandwidth_hz` (an ideal band-pass, by FFT over the trial), scaled to an rms of
+    `amplitude_v`, clipped at +-10 V. The ram integrates the input, so content near 0 Hz would
+    make its position a random walk into an end stop; without it the position stays within a
+    few centimetres of its start (rms about 0.1 m/s/V * amplitude / (2 pi sqrt(low * band))).
     Drawn from the trial's input seed, so trial i has the same input whatever its fault."""
-    from scipy.signal import butter, sosfiltfilt
-
-    fs = 1.0 / (t_s[1] - t_s[0])
-    white = rng.standard_normal(t_s.shape[0])
-    sos = butter(4, bandwidth_hz, fs=fs, output="sos")
-    x = sosfiltfilt(sos, white)
-    x *= amplitude_v / max(np.std(x), 1e-12)
+    n = t_s.shape[0]
+    dt = float(t_s[1] - t_s[0])
+    spectrum = np.fft.rfft(rng.standard_normal(n))
+    f = np.fft.rfftfreq(n, dt)
+    spectrum[(f < low_hz) | (f > bandwidth_hz) | (f == 0.0)] = 0.0
+    x = np.fft.irfft(spectrum, n)
+    x *= amplitude_v / max(float(np.std(x)), 1e-12)
     return np.clip(x, -U_LIMIT_V, U_LIMIT_V)
 
 
@@ -61,4 +64,15 @@ def make_input(kind: str, params: dict, t_s: np.ndarray, rng) -> np.ndarray:
     for k in ("frequency_hz", "period_s", "bandwidth_hz", "f1_hz"):
         if k in params and params[k] <= 0:
             raise ConfigError(f"signal.{k}", params[k], "must be > 0")
+    for k in ("amplitude_v", "f0_hz", "low_hz"):
+        if k in params and params[k] < 0:
+            raise ConfigError(f"signal.{k}", params[k], "must be >= 0")
+    if params.get("low_hz", 0) >= params.get("bandwidth_hz", np.inf):
+        raise ConfigError("signal.low_hz", params["low_hz"], "must be below signal.bandwidth_hz")
+    if len(t_s) > 1:
+        nyquist = 0.5 / float(t_s[1] - t_s[0])
+        for k in ("frequency_hz", "f0_hz", "f1_hz", "bandwidth_hz"):
+            if k in params and params[k] >= nyquist:
+                raise ConfigError(f"signal.{k}", params[k],
+                                  f"must be below the Nyquist frequency ({nyquist:g} Hz)")
     return np.asarray(SIGNALS[kind](t_s, rng=rng, **params), dtype=np.float64)

@@ -43,9 +43,16 @@ def test_bad_value_inside_a_named_sweep_names_the_key(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("launcher", ["joblib", "submitit_local", "submitit_slurm"])
-def test_launcher_overrides_are_accepted(launcher):
-    check_command_line(["sweep=ci", f"hydra/launcher={launcher}", "hydra.launcher.timeout_min=5"])
+@pytest.mark.parametrize("launcher,key", [("joblib", "n_jobs=2"), ("submitit_local", "timeout_min=5"),
+                                          ("submitit_slurm", "timeout_min=5")])
+def test_launcher_overrides_are_accepted(launcher, key):
+    check_command_line(["sweep=ci", f"hydra/launcher={launcher}", f"hydra.launcher.{key}"])
+
+
+def test_a_key_the_launcher_does_not_have_is_named():
+    # Hydra itself would refuse it after the sweep started; the command line names it first
+    with pytest.raises(ConfigError, match=r"^hydra.launcher.timeout_min=5: unknown key"):
+        check_command_line(["sweep=ci", "hydra/launcher=joblib", "hydra.launcher.timeout_min=5"])
 
 
 @pytest.mark.parametrize("args", [
