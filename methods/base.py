@@ -20,6 +20,7 @@ import numpy as np
 from datasets.batch import Measurements, TrialBatch
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+from methods.bad_samples import apply_holding, bad_samples, generator_outputs, skip_measurements
 
 __all__ = ["STATUS", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections", "Detector", "BaseDetector",
            "ResidualDetector"]
@@ -43,6 +44,7 @@ class Detections:
     score (k,)           one number per trial for AUROC (peak statistic over its threshold)
     estimates            name -> (k, n) arrays for figures (e.g. estimated pressures)
     estimated_leak_lpm (k,) estimated mean leak flow (L/min), NaN where the method gives none
+    bad_sample (k, n) bool  the bad samples it skipped (`methods.bad_samples`); None if none
     """
 
     residual: np.ndarray
@@ -55,6 +57,7 @@ class Detections:
     estimates: dict = field(default_factory=dict)
     estimated_leak_lpm: np.ndarray | None = None
     threshold: np.ndarray | None = None  # (c,) per-channel alarm level on `statistic`, for figures
+    bad_sample: np.ndarray | None = None  # (k, n) bool: the skipped samples (`methods.bad_samples`)
 
 
 @runtime_checkable
@@ -260,11 +263,23 @@ class ResidualDetector(BaseDetector):
         return self
 
     def run(self, data: Measurements) -> Detections:
+        """Detections on ``data``; bad samples (`methods.bad_samples`: non-finite or physically
+        impossible, on this detector's nominal plant) are skipped by the generator and held
+        over by the rule, as the stream does."""
         needs = self._context_needs()
-        residual, estimates, status, context = self._residuals_chunked(data, needs)
-        if needs:
+        skipped = bad_samples(self.plant_, data)
+        if skipped.any():
+            with np.errstate(invalid="ignore"):  # dp_sign of a skipped sample: never used
+                residual, estimates, status, context = generator_outputs(
+                    lambda d: self._residuals_chunked(d, needs), skip_measurements(data, skipped),
+                    skipped)
+            out = apply_holding(self.decision_, residual, data.t_s, skipped,
+                                context if needs else None)
+        elif needs:
+            residual, estimates, status, context = self._residuals_chunked(data, needs)
             out = self.decision_.apply(residual, data.t_s, context=context)
         else:
+            residual, estimates, status, context = self._residuals_chunked(data, needs)
             out = self.decision_.apply(residual, data.t_s)
         bad = status != "ok"
         out.alarm[bad] = False
@@ -273,4 +288,4 @@ class ResidualDetector(BaseDetector):
                           isolated=out.isolated, fault_size_indicator=out.fault_size_indicator,
                           status=status, score=out.score, estimates=estimates,
                           estimated_leak_lpm=np.full(data.n_trials, np.nan),
-                          threshold=out.threshold)
+                          threshold=out.threshold, bad_sample=skipped if skipped.any() else None)

@@ -34,24 +34,47 @@ constant (plus a one-off pass over the buffer at the reference end).
 ``isolated`` (int, -1 or a label code of `datasets.faults.KINDS`) and ``statistic``, a tuple of
 the rule's statistic at the sample (its ``stream_state`` says how many). Samples must come at
 the calibration's period: a gap or another rate raises ValueError.
+
+Bad samples (`methods.bad_samples`: a value or the time not finite, or a value outside the
+physical bounds of the detector's nominal plant) are skipped as `run` skips them: the
+generator predicts through one with the last good input (it starts at the first good
+sample), the rule holds its state, and `step` returns the last good sample's alarm, isolated
+kind and statistic (NaN before the first good sample). ``last_bad`` says whether the sample
+just stepped was bad, `why_bad` why, ``n_bad`` how many were; a bad sample with a finite time
+still has to lie on the grid, one without takes the next slot of it.
 """
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from numba import njit
 
+from datasets.sample_bounds import sample_bounds, why_bad
 from methods.decision.base import STREAM_BUFFER_FULL
 from methods.stream_common import ST_OK, STATUS
 
-__all__ = ["Stream", "composed_step", "start"]
+__all__ = ["Stream", "composed_step", "sample_ok", "start"]
 
 # Header of the state array: sample count, first time, period, half period (the grid
-# tolerance), generator status, offsets of the rule's state and of the statistic, its length
-H_J, H_T0, H_DT, H_HALF, H_STATUS, H_ROFF, H_SO, H_NSTAT = range(8)
-H_SIZE = 8
+# tolerance), generator status, offsets of the rule's state and of the statistic, its length,
+# the generator's own sample count, the last good input, the held alarm and isolated code, the
+# last sample's bad flag, the count of bad samples, whether the grid has started, then the
+# bad-sample bounds (`datasets.sample_bounds.BOUND_NAMES`)
+(H_J, H_T0, H_DT, H_HALF, H_STATUS, H_ROFF, H_SO, H_NSTAT, H_GJ, H_U, H_ALARM, H_ISO, H_BAD,
+ H_NBAD, H_T0SET, H_BOUNDS) = range(16)
+H_SIZE = H_BOUNDS + 5
 ERR_GRID = -2  # a sample off the sample grid
+
+
+@njit(cache=True, inline="always")
+def sample_ok(buf, t, u, x, p1, p2):
+    """Whether a stream sample is good: its time finite and its values within the bounds at
+    buf[H_BOUNDS:] (NaN compares False), as `datasets.sample_bounds.bad_sample_mask`."""
+    b = H_BOUNDS
+    return (math.isfinite(t) and abs(u) <= buf[b + 4] and x >= buf[b + 2] and x <= buf[b + 3]
+            and p1 >= buf[b] and p1 <= buf[b + 1] and p2 >= buf[b] and p2 <= buf[b + 1])
 
 
 @functools.lru_cache(maxsize=None)
@@ -59,22 +82,42 @@ def composed_step(generator_step, rule_step):
     """The numba function ``(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)`` of one
     stream sample: the generator's step on its state at buf[H_SIZE:] while its status is ok,
     then the rule's on its state at buf[buf[H_ROFF]:]; (0, ERR_GRID) for a sample off the grid
-    started at the first sample, (0, code) for a rule's error code (< -1)."""
+    started at the first finite time, (0, code) for a rule's error code (< -1). A bad sample
+    (`methods.bad_samples`) is skipped: the generator, once started, predicts through it with
+    the last good input, the rule is not called and the last good sample's alarm and code are
+    returned."""
 
     @njit
     def step(buf, t, u, x, p1, p2):
         j = int(buf[H_J])
-        if j == 0:
-            buf[H_T0] = t
-        elif abs((t - buf[H_T0]) - j * buf[H_DT]) > buf[H_HALF]:
+        if buf[H_T0SET] == 0.0:
+            if math.isfinite(t):
+                buf[H_T0] = t - j * buf[H_DT]
+                buf[H_T0SET] = 1.0
+        elif math.isfinite(t) and abs((t - buf[H_T0]) - j * buf[H_DT]) > buf[H_HALF]:
             return 0, ERR_GRID
         st = int(buf[H_STATUS])
+        gj = int(buf[H_GJ])
+        if not sample_ok(buf, t, u, x, p1, p2):
+            buf[H_BAD] = 1.0
+            buf[H_NBAD] += 1.0
+            buf[H_J] = j + 1
+            if gj > 0 and st == ST_OK:  # no measurement: the prior is predicted through
+                st = generator_step(buf, H_SIZE, gj, buf[H_U], np.nan, np.nan, np.nan)[0]
+                buf[H_STATUS] = st
+                buf[H_GJ] = gj + 1
+            if st != ST_OK:
+                return 0, -1
+            return int(buf[H_ALARM]), int(buf[H_ISO])
+        buf[H_BAD] = 0.0
+        buf[H_U] = u
         e1 = np.nan
         e2 = np.nan
         nis = np.nan
         if st == ST_OK:
-            st, e1, e2, nis = generator_step(buf, H_SIZE, j, u, x, p1, p2)
+            st, e1, e2, nis = generator_step(buf, H_SIZE, gj, u, x, p1, p2)
             buf[H_STATUS] = st
+            buf[H_GJ] = gj + 1
         dp = p1 - p2
         sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
         alarm, iso = rule_step(buf, int(buf[H_ROFF]), t, e1, e2, sgn, nis, int(buf[H_SO]))
@@ -82,7 +125,9 @@ def composed_step(generator_step, rule_step):
             return 0, iso
         buf[H_J] = j + 1
         if st != ST_OK:
-            return 0, -1
+            alarm, iso = 0, -1
+        buf[H_ALARM] = alarm
+        buf[H_ISO] = iso
         return alarm, iso
 
     return step
@@ -123,7 +168,12 @@ class Stream:
         head[H_ROFF] = H_SIZE + gstate.size
         head[H_SO] = H_SIZE + gstate.size + rstate.size
         head[H_NSTAT] = n_stat
-        self.buf = np.ascontiguousarray(np.concatenate([head, gstate, rstate, np.zeros(n_stat)]))
+        head[H_ISO] = -1
+        self.bounds = sample_bounds(detector.plant_)
+        head[H_BOUNDS:H_BOUNDS + 5] = self.bounds
+        # NaN until the first good sample, as the batch's statistic before it
+        self.buf = np.ascontiguousarray(np.concatenate([head, gstate, rstate,
+                                                        np.full(n_stat, np.nan)]))
         self.dt_s = dt
         self.n_statistic = int(n_stat)
         self.method = getattr(detector, "name", type(detector).__name__)
@@ -142,6 +192,26 @@ class Stream:
     @property
     def memory_bytes(self) -> int:
         return self.buf.nbytes
+
+    @property
+    def last_bad(self) -> bool:
+        """Whether the last sample stepped was bad (skipped, `methods.bad_samples`)."""
+        return self.buf[H_BAD] != 0.0
+
+    @property
+    def n_bad(self) -> int:
+        """The number of bad samples so far."""
+        return int(self.buf[H_NBAD])
+
+    def slot_time(self, j: int):
+        """The grid time (s) of the stream's sample j (None before any finite time)."""
+        return float(self.buf[H_T0] + j * self.dt_s) if self.buf[H_T0SET] else None
+
+    def why_bad(self, t_s, u_v, x_m, p1_pa, p2_pa) -> str:
+        """Why a sample is bad ('' if it is good): its first offending value and the bound."""
+        if not np.isfinite(t_s):
+            return f"t_s={float(t_s)!r} not finite"
+        return why_bad(self.bounds, u_v, x_m, p1_pa, p2_pa)
 
     def step(self, t_s, u_v, x_m, p1_pa, p2_pa):
         """(alarm, isolated, statistic) after the sample at t_s (s) with input u_v (V),

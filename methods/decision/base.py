@@ -127,8 +127,11 @@ class DecisionRule:
         return max(float(self.warmup_s), self.reference_window[1])
 
     def windows(self, t_s) -> MonitorWindows:
-        """The reference and monitored windows of trials sampled at t_s (`monitor_windows`)."""
-        return monitor_windows(t_s, self.reference_window, self.warmup_s, self.hold_s)
+        """The reference and monitored windows of trials sampled at t_s (`monitor_windows`);
+        a fitted rule also takes times that skip samples of its period (the good samples of a
+        trial with bad samples, `methods.bad_samples`)."""
+        return monitor_windows(t_s, self.reference_window, self.warmup_s, self.hold_s,
+                               getattr(self, "dt_s_", None))
 
     # ---- calibration ------------------------------------------------------------------------
     def _set_threshold(self, maxima, win: MonitorWindows) -> None:

@@ -46,17 +46,26 @@ def held_samples(hold_s: float, dt_s: float) -> int:
     return int(np.ceil(hold_s / float(dt_s) - 1e-6)) + 1
 
 
-def sample_period(t_s) -> float:
-    """The sample period dt = t[1] - t[0] (s) of uniform sample times; ValueError otherwise."""
+def sample_period(t_s, grid_dt_s: float | None = None) -> float:
+    """The sample period dt = t[1] - t[0] (s) of uniform sample times; ValueError otherwise.
+
+    With ``grid_dt_s`` (a fitted rule's period), times that skip samples of that grid (every
+    step a whole number of periods: the good samples of a trial with bad samples,
+    `methods.bad_samples`) are accepted too, and their period is ``grid_dt_s``."""
     t_s = np.asarray(t_s, dtype=np.float64)
     if t_s.ndim != 1 or t_s.size < 2:
         raise ValueError(f"t_s must be a 1-d array of >= 2 sample times, got shape {t_s.shape}")
     dt = float(t_s[1] - t_s[0])
     steps = np.diff(t_s)
     # float32-stored times drift by ~1e-7 relative; anything beyond that is a non-uniform grid
-    if not dt > 0 or not np.allclose(steps, dt, rtol=1e-5, atol=0.0):
-        raise ValueError("t_s must be increasing and uniformly sampled")
-    return dt
+    uniform = dt > 0 and np.allclose(steps, dt, rtol=1e-5, atol=0.0)
+    if uniform and (grid_dt_s is None or np.isclose(dt, grid_dt_s, rtol=1e-5, atol=0.0)):
+        return dt
+    if grid_dt_s is not None:
+        periods = steps / float(grid_dt_s)
+        if (periods > 0.5).all() and np.allclose(periods, np.round(periods), rtol=0.0, atol=1e-4):
+            return float(grid_dt_s)
+    raise ValueError("t_s must be increasing and uniformly sampled")
 
 
 def trial_blocks(k: int, n: int, c: int) -> list:
@@ -93,15 +102,17 @@ class MonitorWindows:
         return int(np.argmax(self.monitored))
 
 
-def monitor_windows(t_s, reference_s, warmup_s: float, hold_s: float) -> MonitorWindows:
-    """The reference and monitored windows of trials sampled at ``t_s`` (s).
+def monitor_windows(t_s, reference_s, warmup_s: float, hold_s: float,
+                    grid_dt_s: float | None = None) -> MonitorWindows:
+    """The reference and monitored windows of trials sampled at ``t_s`` (s) (which may skip
+    samples of the grid of period ``grid_dt_s``, `sample_period`).
 
     Raises `ConfigError` (``reference_s``, a ValueError) when the reference window holds no
     sample, and `ConfigError` (``scenario.duration_s``) when the trial is shorter than
     t_monitor + hold_s, so that no alarm could ever be counted.
     """
     t_s = np.asarray(t_s, dtype=np.float64)
-    dt = sample_period(t_s)
+    dt = sample_period(t_s, grid_dt_s)
     r0, r1 = (float(v) for v in reference_s)
     reference = (t_s >= r0) & (t_s < r1)
     if not reference.any():

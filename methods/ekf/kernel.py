@@ -320,50 +320,60 @@ def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, P
     measurement variances, dt (s) the Euler step, pmax (Pa) the divergence bound on |p1|, |p2|.
     out[0:3] = the a-priori residual e = z - H x^- (m, Pa, Pa); out[3] = the normalised
     innovation squared e^T S^-1 e if want_nis (NaN when S is singular).
+    A NaN in zx, zp1 or zp2 marks a skipped sample (`methods.bad_samples`): no update, out
+    NaN, and the prior is predicted through it with u.
     Returns SAMPLE_OK; SAMPLE_SINGULAR (S exactly singular or non-finite: x, P untouched);
     SAMPLE_DIVERGED (the new prior is non-finite or |p| > pmax).
     """
-    e0 = zx - x[3]
-    e1 = zp1 - x[1]
-    e2 = zp2 - x[2]
-    out[0] = e0
-    out[1] = e1
-    out[2] = e2
-
-    # ---- update (scaled units; H picks states 3, 1, 2) ----
-    ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
-    if not ok:
+    if math.isnan(zx) or math.isnan(zp1) or math.isnan(zp2):
+        # a skipped (bad) sample: no update, the prior is predicted through
+        out[0] = np.nan
+        out[1] = np.nan
+        out[2] = np.nan
         if want_nis:
             out[3] = np.nan
-        return SAMPLE_SINGULAR
-    es0 = e0 / _S3
-    es1 = e1 / _S1
-    es2 = e2 / _S2
-    if want_nis:
-        # e^T S^-1 e in scaled units equals it in SI (a change of units cancels)
-        out[3] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
-                  + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
-                  + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
-    for a in range(6):
-        k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-        k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-        k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-        K[a, 0] = k0
-        K[a, 1] = k1
-        K[a, 2] = k2
-        x[a] += _SC[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-    # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
-    for a in range(6):
-        for b in range(6):
-            W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                 + K[a, 2] * PH[b, 2])
-    for a in range(6):
-        for b in range(a, 6):
-            val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                   + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                   + K[a, 2] * rs[2] * K[b, 2])
-            P[a, b] = val
-            P[b, a] = val
+    else:
+        e0 = zx - x[3]
+        e1 = zp1 - x[1]
+        e2 = zp2 - x[2]
+        out[0] = e0
+        out[1] = e1
+        out[2] = e2
+
+        # ---- update (scaled units; H picks states 3, 1, 2) ----
+        ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
+        if not ok:
+            if want_nis:
+                out[3] = np.nan
+            return SAMPLE_SINGULAR
+        es0 = e0 / _S3
+        es1 = e1 / _S1
+        es2 = e2 / _S2
+        if want_nis:
+            # e^T S^-1 e in scaled units equals it in SI (a change of units cancels)
+            out[3] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
+                      + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
+                      + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
+        for a in range(6):
+            k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+            k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+            k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+            K[a, 0] = k0
+            K[a, 1] = k1
+            K[a, 2] = k2
+            x[a] += _SC[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+        # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
+        for a in range(6):
+            for b in range(6):
+                W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                     + K[a, 2] * PH[b, 2])
+        for a in range(6):
+            for b in range(a, 6):
+                val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                       + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                       + K[a, 2] * rs[2] * K[b, 2])
+                P[a, b] = val
+                P[b, a] = val
 
     # ---- predict with u_k ----
     model_step(x, u, prm, dt, v0, dp_floor, xn, F, True)

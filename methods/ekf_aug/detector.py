@@ -69,6 +69,7 @@ import numpy as np
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
 from methods.decision import NO_DECISION, ZScore, held_minimum, held_samples, samples_in
@@ -199,12 +200,20 @@ class EKFAugDetector(BaseDetector):
         rule = self.decision_
         win = rule.windows(data.t_s)
         rule.check_period(win.dt_s)
-        out = self.filter(data)
+        # bad samples (`methods.bad_samples`): the filter predicts through them, the rule
+        # (memoryless) holds its last good sample's outputs over them
+        skipped = bad_samples(self.plant_, data)
+        any_bad = skipped.any()
+        out = (generator_outputs(self.filter, skip_measurements(data, skipped), skipped)
+               if any_bad else self.filter(data))
         k, n = data.n_trials, data.n_samples
         lam = rule.threshold_
         z, zmax, kind = rule.scores(out["k_hat"], out["k_sd"])
         ok = out["status"] == 0
         alarm = rule.alarm(zmax, win) & ok[:, None]
+        if any_bad:
+            z, zmax = hold_last(z, ~skipped, np.nan), hold_last(zmax, ~skipped, np.nan)
+            kind, alarm = hold_last(kind, ~skipped), hold_last(alarm, ~skipped, False)
         isolated = np.where(alarm, kind, NO_DECISION).astype(np.int8)
         finite = ok & np.isfinite(zmax[:, win.monitored]).all(axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -241,7 +250,7 @@ class EKFAugDetector(BaseDetector):
         return Detections(residual=out["residual"], statistic=statistic, alarm=alarm,
                           isolated=isolated, fault_size_indicator=size, status=status,
                           score=score, estimates=estimates, estimated_leak_lpm=lpm,
-                          threshold=np.full(4, lam))
+                          threshold=np.full(4, lam), bad_sample=skipped if any_bad else None)
 
     # ---- state ------------------------------------------------------------------------------
     def state(self) -> dict:

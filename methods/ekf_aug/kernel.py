@@ -140,46 +140,56 @@ def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P
     posterior leak coefficients (after the clamp at 0) in K_UNIT; out[5:8] = sqrt of their
     posterior variances (K_UNIT). Returns AUG_OK; AUG_SINGULAR (S exactly singular or
     non-finite: nothing of this sample is valid); AUG_DIVERGED (the new prior is non-finite or
-    |p| > pmax; this sample's outputs are valid).
+    |p| > pmax; this sample's outputs are valid). A NaN in zx, zp1 or zp2 marks a skipped
+    sample (`methods.bad_samples`): no update, e1 = e2 = NaN, the leak outputs those of the
+    prior, and the prior is predicted through it with u.
     """
-    e0 = zx - x[3]
-    e1 = zp1 - x[1]
-    e2 = zp2 - x[2]
-    out[0] = e1
-    out[1] = e2
+    if math.isnan(zx) or math.isnan(zp1) or math.isnan(zp2):
+        # a skipped (bad) sample: no update; the leak outputs are the prior's
+        out[0] = np.nan
+        out[1] = np.nan
+        for a in range(6, N_AUG):
+            out[a - 4] = x[a] / K_UNIT
+            out[a - 1] = math.sqrt(max(P[a, a], 0.0))
+    else:
+        e0 = zx - x[3]
+        e1 = zp1 - x[1]
+        e2 = zp2 - x[2]
+        out[0] = e1
+        out[1] = e2
 
-    # ---- update (scaled units; H picks states 3, 1, 2) ----
-    ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
-    if not ok:
-        return AUG_SINGULAR
-    es0 = e0 / _SCA[3]
-    es1 = e1 / _SCA[1]
-    es2 = e2 / _SCA[2]
-    for a in range(N_AUG):
-        k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-        k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-        k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-        K[a, 0] = k0
-        K[a, 1] = k1
-        K[a, 2] = k2
-        x[a] += _SCA[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-    for a in range(N_AUG):
-        for b in range(N_AUG):
-            W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                 + K[a, 2] * PH[b, 2])
-    for a in range(N_AUG):
-        for b in range(a, N_AUG):
-            val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                   + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                   + K[a, 2] * rs[2] * K[b, 2])
-            P[a, b] = val
-            P[b, a] = val
-    # the leak coefficients are >= 0: project the estimate (P is kept)
-    for a in range(6, N_AUG):
-        if x[a] < 0.0:
-            x[a] = 0.0
-        out[a - 4] = x[a] / K_UNIT
-        out[a - 1] = math.sqrt(max(P[a, a], 0.0))
+        # ---- update (scaled units; H picks states 3, 1, 2) ----
+        ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
+        if not ok:
+            return AUG_SINGULAR
+        es0 = e0 / _SCA[3]
+        es1 = e1 / _SCA[1]
+        es2 = e2 / _SCA[2]
+        for a in range(N_AUG):
+            k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+            k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+            k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+            K[a, 0] = k0
+            K[a, 1] = k1
+            K[a, 2] = k2
+            x[a] += _SCA[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+        for a in range(N_AUG):
+            for b in range(N_AUG):
+                W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                     + K[a, 2] * PH[b, 2])
+        for a in range(N_AUG):
+            for b in range(a, N_AUG):
+                val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                       + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                       + K[a, 2] * rs[2] * K[b, 2])
+                P[a, b] = val
+                P[b, a] = val
+        # the leak coefficients are >= 0: project the estimate (P is kept)
+        for a in range(6, N_AUG):
+            if x[a] < 0.0:
+                x[a] = 0.0
+            out[a - 4] = x[a] / K_UNIT
+            out[a - 1] = math.sqrt(max(P[a, a], 0.0))
 
     # ---- predict with u_k ----
     _model_aug(x, u, prm, dt, v0, dp_floor, xn, F6, F, True)

@@ -7,6 +7,8 @@ kernel `lkf_batch` and of the stream (`methods.linear_kf.stream`).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -85,16 +87,25 @@ def gain_table(Ad, H, Q, R, P0, max_n: int = 1 << 20):
 def lkf_sample(Ad, Bd, K, s, sn, zx, zp1, zp2, u, out):
     """One sample of the filter on scaled deviations, in place: out[0:3] = the a-priori
     innovation [x, p1, p2] (scaled), then s^+ = s^- + K e and s^- <- Ad s^+ + Bd u (sn scratch).
-    The one per-sample step of `lkf_batch` and of the stream."""
+    The one per-sample step of `lkf_batch` and of the stream. A NaN in zx, zp1 or zp2 marks a
+    skipped sample (`methods.bad_samples`): no correction, out NaN, s predicted through it. The
+    data-independent gain schedule still advances: it assumes every sample is measured, so
+    after a skip the filter keeps the schedule's gain instead of the slightly larger optimal
+    one (suboptimal for a few samples, and as stable as the schedule)."""
     nx = Ad.shape[0]
-    e0 = zx - s[4]
-    e1 = zp1 - s[2]
-    e2 = zp2 - s[3]
-    out[0] = e0
-    out[1] = e1
-    out[2] = e2
-    for a in range(nx):
-        s[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
+    if math.isnan(zx) or math.isnan(zp1) or math.isnan(zp2):
+        out[0] = np.nan
+        out[1] = np.nan
+        out[2] = np.nan
+    else:
+        e0 = zx - s[4]
+        e1 = zp1 - s[2]
+        e2 = zp2 - s[3]
+        out[0] = e0
+        out[1] = e1
+        out[2] = e2
+        for a in range(nx):
+            s[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
     for a in range(nx):
         acc = Bd[a, 0] * u
         for b in range(nx):

@@ -71,5 +71,6 @@ def lkf_step(buf, o, j, u, x, p1, p2):
     if buf[o + L_NIS] != 0.0:
         s0 = o + L_TAB + 21 * T + 9 * jj
         nis = LK.nis_scaled(out, buf[s0:s0 + 9].reshape((3, 3)))
-    st = ST_OK if (math.isfinite(e1) and math.isfinite(e2)) else ST_DIVERGED
+    skipped = math.isnan(zx) or math.isnan(zp1) or math.isnan(zp2)
+    st = ST_OK if (skipped or (math.isfinite(e1) and math.isfinite(e2))) else ST_DIVERGED
     return st, e1, e2, nis

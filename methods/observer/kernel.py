@@ -17,15 +17,20 @@ def observer_sample(prm, K, dt, v0, end_stops, pmax, x, xn, F, u, zx, zp1, zp2, 
     """One sample of the observer, in place: out[0:2] = the a-priori pressure residuals
     e1, e2 = z - H x^- (Pa); x (6,) SI prior in, next prior out (x^+ = x^- + K e, then the
     model f with u (V), end stops if asked); xn (6,), F (1, 1) scratch. The one per-sample
-    step of the batch kernel and of the stream. Returns True if the new prior diverged
-    (non-finite or |p| > pmax)."""
-    e0 = zx - x[3]
-    e1 = zp1 - x[1]
-    e2 = zp2 - x[2]
-    out[0] = e1
-    out[1] = e2
-    for a in range(6):
-        x[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
+    step of the batch kernel and of the stream. A NaN in zx, zp1 or zp2 marks a skipped sample
+    (`methods.bad_samples`): no correction, e1 = e2 = NaN, the prior predicted through it.
+    Returns True if the new prior diverged (non-finite or |p| > pmax)."""
+    if math.isnan(zx) or math.isnan(zp1) or math.isnan(zp2):
+        out[0] = np.nan
+        out[1] = np.nan
+    else:
+        e0 = zx - x[3]
+        e1 = zp1 - x[1]
+        e2 = zp2 - x[2]
+        out[0] = e1
+        out[1] = e2
+        for a in range(6):
+            x[a] += K[a, 0] * e0 + K[a, 1] * e1 + K[a, 2] * e2
     model_step(x, u, prm, dt, v0, 0.0, xn, F, False)
     if end_stops:
         end_stop_project(xn, prm)
