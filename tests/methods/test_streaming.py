@@ -13,7 +13,7 @@ import yaml
 
 from benchmark.compose import compose_job
 from benchmark.fitted import build_detector, fitted_detector
-from datasets.batch import TrialBatch
+from datasets.batch import Measurements, TrialBatch
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
 from methods.decision import RULES
@@ -197,3 +197,85 @@ def test_start_refuses_a_method_without_a_streaming_form(method):
     job, _ = compose_job([f"method={method}", "fault=internal"] + SHORT)
     with pytest.raises(NotImplementedError, match=f"no streaming form for {method}"):
         start(build_detector(job.method, job.decision))
+
+
+def _with_bad_samples(m):
+    """``m`` with bad samples (`methods.bad_samples`) in three of its four trials, and the
+    (trial, sample) pairs whose time a stream gets as NaN too (a whole line of NaN)."""
+    u, x, p1, p2 = (np.array(a) for a in (m.u_v, m.x_m, m.p1_pa, m.p2_pa))
+
+    def at(t_s):
+        return int(round(t_s / m.dt_s))
+
+    for a in (u, x, p1, p2):  # a line of NaN inside the reference window
+        a[0, at(5.0)] = np.nan
+    p1[0, at(12.0)] = 1e12      # impossible pressure after the onset
+    u[0, at(13.0):at(13.0) + 3] = np.inf  # a run of three non-finite inputs
+    x[1, at(8.0)] = 2.0         # beyond the stroke
+    p2[1, at(14.5)] = -5e5      # below vacuum
+    p1[2, :3] = np.nan          # a healthy trial whose first three samples are bad
+    u[2, at(9.0)] = 40.0        # beyond the amplifier's range
+    bad = Measurements(m.t_s, m.dt_s, u, x, p1, p2)
+    return bad, {(0, at(5.0))}
+
+
+def _stream_bad(det, m, i, nan_time):
+    s = start(det)
+    n = m.n_samples
+    alarm, iso = np.zeros(n, bool), np.zeros(n, np.int8)
+    stat = np.zeros((n, s.n_statistic))
+    skipped = np.zeros(n, bool)
+    t = np.asarray(m.t_s, np.float64).tolist()
+    cols = [np.asarray(a[i], np.float64).tolist() for a in (m.u_v, m.x_m, m.p1_pa, m.p2_pa)]
+    for j, (u, x, p1, p2) in enumerate(zip(*cols)):
+        tj = float("nan") if (i, j) in nan_time else t[j]
+        alarm[j], iso[j], stat[j] = s.step(tj, u, x, p1, p2)
+        skipped[j] = s.last_bad
+    return s, alarm, iso, stat, skipped
+
+
+@pytest.mark.parametrize("method,rule", PAIRS, ids=[f"{m}-{r}" for m, r in PAIRS])
+def test_stream_and_run_skip_the_same_bad_samples_and_hold_the_same_decisions(cache, method,
+                                                                             rule):
+    """Bad samples (non-finite, impossible pressure, position, input; a leading run; a line
+    whose time is NaN too): `run` and the stream skip the same samples, and give the same
+    alarms, isolated kinds and statistics, held over each bad sample."""
+    det, clean = _fitted(cache, method, rule)
+    m, nan_time = _with_bad_samples(clean)
+    D = det.run(m)
+    assert D.bad_sample is not None and D.bad_sample.sum() == 11
+    ref_end = float(det.decision_.reference_s[1])
+    compared = 0
+    for i in range(m.n_trials):
+        s, alarm, iso, stat, skipped = _stream_bad(det, m, i, nan_time)
+        np.testing.assert_array_equal(skipped, D.bad_sample[i])
+        assert s.n_bad == int(D.bad_sample[i].sum())
+        assert s.status == D.status[i]
+        if D.status[i] != "ok":
+            continue
+        compared += 1
+        np.testing.assert_array_equal(alarm, D.alarm[i])
+        np.testing.assert_array_equal(iso, D.isolated[i])
+        held = np.flatnonzero(D.bad_sample[i][1:]) + 1
+        np.testing.assert_array_equal(D.alarm[i][held], D.alarm[i][held - 1])
+        want = D.statistic[i]
+        known = (np.asarray(m.t_s) >= ref_end)[:, None] | ~np.isnan(stat)
+        for c in range(want.shape[1]):
+            k = known[:, c]
+            np.testing.assert_array_equal(stat[k, c].astype(np.float32),
+                                          want[k, c].astype(np.float32))
+    # not vacuous: the trials whose filter stays ok on the clean data were compared
+    assert compared >= min(2, (det.run(clean).status == "ok").sum())
+    assert not D.alarm[2, :3].any() and np.isnan(D.statistic[2, :3]).all()
+
+
+@pytest.mark.parametrize("method,rule", [("ekf", "ma"), ("arx", "cusum")])
+def test_a_leak_after_bad_samples_is_still_detected_and_clean_trials_are_unchanged(cache,
+                                                                                  method, rule):
+    det, clean = _fitted(cache, method, rule)
+    m, _ = _with_bad_samples(clean)
+    D, C = det.run(m), det.run(clean)
+    assert D.alarm[0, int(11.0 / m.dt_s):].any()  # the leak from 11 s, after the bad samples
+    np.testing.assert_array_equal(D.alarm[3], C.alarm[3])
+    np.testing.assert_array_equal(D.statistic[3], C.statistic[3])
+    assert C.bad_sample is None
