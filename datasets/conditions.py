@@ -1,4 +1,4 @@
-"""Operating conditions of a trial beyond the paper's test (issue 10): four scenario axes.
+"""Operating conditions of a trial beyond the paper's test: four scenario axes.
 
 - `load`: an external load on the ram the detectors do not know: `spring` (F = -k (x - x0) - F0),
   `mass` (an added moving mass) or `force` (a band-limited random force);

@@ -3,7 +3,7 @@
 State per trial y = [xsp, xsp_dot, p1, p2, x, v] plus a discrete friction mode (0 stuck,
 +1 slipping forward, -1 slipping backward) and, while stuck, which end stop (if any) holds the
 ram. Between events the continuous state is advanced by classical RK4 with sub-steps of at most
-`h_max` seconds; events are located inside the sub-step (PAPER_NOTES finding 21):
+`h_max` seconds; events are located inside the sub-step (docs/model.md#integrator-accuracy):
 
 - slip -> stick or reversal: v crosses zero; located by linear interpolation of v, the step is
   redone to the crossing and v set to exactly 0; then stuck if |f_a| < f_st, else slipping in
@@ -94,7 +94,7 @@ def drive_force(y, P):
 
 @njit(cache=True)
 def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
-    """dy/dt of the truth model (PAPER_NOTES section 1) for friction mode `mode`."""
+    """dy/dt of the truth model (docs/model.md#truth-model) for friction mode `mode`."""
     xsp = y[0]
     xspd = y[1]
     p1 = y[2]

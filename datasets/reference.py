@@ -1,6 +1,6 @@
 """An independent reference integration of the truth model with `scipy.integrate.solve_ivp`.
 
-It shares no numerical code with `datasets.kernel`: the right-hand side (PAPER_NOTES section 1)
+It shares no numerical code with `datasets.kernel`: the right-hand side (docs/model.md#truth-model)
 is written again here in plain Python, and the discrete friction mode is handled by integrating
 piecewise between events that solve_ivp itself locates (terminal events, root-found on LSODA's
 dense output):

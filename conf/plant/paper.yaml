@@ -1,5 +1,5 @@
 # Table 1 of An & Sepehri (2005), verbatim, in SI units.
-# wn_radps: Table 1 prints 100 Hz; the model takes rad/s (PAPER_NOTES correction 3).
+# wn_radps: Table 1 prints 100 Hz; the model takes rad/s (docs/model.md#corr-wn).
 # cd: printed "C_v" in Table 1; it is the valve discharge coefficient of Eq. 1.
 name: paper
 area_m2: 633.0e-6

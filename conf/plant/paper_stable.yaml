@@ -1,4 +1,4 @@
-# Table 1 with the Stribeck velocity a = 6 m/s instead of 0.6 m/s (PAPER_NOTES finding 2):
+# Table 1 with the Stribeck velocity a = 6 m/s instead of 0.6 m/s (docs/model.md#limit-cycle):
 # with a = 0.6 the friction slope d - (f_st - f_sl)/a*exp(-|v|/a) is negative below 0.99 m/s
 # and the plant falls into an ~80 Hz stick-slip limit cycle; a = 6 m/s is the one change that
 # removes it. Everything else is Table 1 (see paper.yaml).

@@ -1,4 +1,4 @@
-# On-line monitoring with a fitted detector (issue 11, benchmark/tasks/monitor.py):
+# On-line monitoring with a fitted detector (benchmark/tasks/monitor.py):
 # python -m benchmark task=monitor detector=outputs/.../detector.npz < samples.csv
 # python -m benchmark task=monitor detector=outputs/.../detector.npz follow=growing.csv
 name: monitor

@@ -1,4 +1,4 @@
-# Different days and rigs (uniform spreads, PAPER_NOTES finding 10).
+# Different days and rigs (uniform spreads, docs/model.md#within-trial-change).
 x0_m: 0.02
 beta_rel: 0.05
 friction_rel: 0.10

@@ -1,4 +1,4 @@
-"""Operating-condition axes (issue 10): load, control, drift, confounder.
+"""Operating-condition axes: load, control, drift, confounder.
 
 Each default must leave today's trials bit-identical (hashes captured before the axes existed);
 each axis is checked against the physics it claims.

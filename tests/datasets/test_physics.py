@@ -1,4 +1,4 @@
-"""Physical and bookkeeping properties of the simulator's truth model (PAPER_NOTES section 1).
+"""Physical and bookkeeping properties of the simulator's truth model (docs/model.md#truth-model).
 
 Closed-form checks (spool held closed, ram stuck), exact stillness while stuck, pressure bounds,
 leak onset and labels, determinism and common random numbers, end stops.
@@ -238,7 +238,7 @@ def test_common_random_numbers_across_faults():
 @pytest.mark.parametrize("kind,stop,window", [("external_1", "x_min_m", (31.0, 35.0)),
                                                ("external_2", "x_max_m", (29.5, 32.5))])
 def test_high_external_leak_drifts_to_end_stop(kind, stop, window):
-    """PAPER_NOTES finding 13: external_1 high reaches x_min at ~33.8 s, external_2 high x_max
+    """docs/model.md#end-stop-contact: external_1 high reaches x_min at ~33.8 s, external_2 high x_max
     at ~30.8 s (the exact time depends on the start position: one 2 s cycle apart)."""
     sc = Scenario(PLANT, leaks=(Leak(kind, HIGH[kind]),))
     b = simulate(sc, 0, 0, range(3), truth=True)

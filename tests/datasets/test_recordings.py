@@ -1,4 +1,4 @@
-"""Recordings (issue 11): the format, every bad-recording error, resampling and the export round trip."""
+"""Recordings: the format, every bad-recording error, resampling and the export round trip."""
 import numpy as np
 import pandas as pd
 import pytest
