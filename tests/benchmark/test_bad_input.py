@@ -35,7 +35,7 @@ def test_bad_value_is_one_line_exit_2_no_file(tmp_path, args, named, task):
     assert list(tmp_path.iterdir()) == []  # no output file, no Hydra job directory
 
 
-@pytest.mark.parametrize("out,why", [("/nonexistent-dir/x.parquet", "does not exist"),
+@pytest.mark.parametrize("out,why", [("/etc/hostname/x.parquet", "is not a directory"),
                                      ("/proc/x.parquet", "not writable"),
                                      ("x.txt", "must end in")])
 def test_bad_out_is_one_line_exit_2(tmp_path, out, why):
