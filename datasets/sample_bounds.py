@@ -36,7 +36,10 @@ BOUND_NAMES = ("p_lo_pa", "p_hi_pa", "x_lo_m", "x_hi_m", "u_max_v")
 
 def sample_bounds(plant: PlantParams) -> np.ndarray:
     """(5,) float64 [p_lo (Pa), p_hi (Pa), x_lo (m), x_hi (m), u_max (V)] of `plant` (module
-    doc): a good sample has p_lo <= p1, p2 <= p_hi, x_lo <= x <= x_hi and |u| <= u_max."""
+    doc): a good sample has p_lo <= p1, p2 <= p_hi, x_lo <= x <= x_hi and |u| <= u_max.
+    Without a plant (a detector fitted on data alone) only non-finite samples are bad."""
+    if plant is None:
+        return np.array([-np.inf, np.inf, -np.inf, np.inf, np.inf])
     stroke = plant.x_max_m - plant.x_min_m
     return np.array([P_MIN_PA, P_MAX_SUPPLY * plant.ps_pa,
                      plant.x_min_m - POSITION_MARGIN * stroke,

@@ -201,7 +201,9 @@ def test_step_alarms_and_isolates(name, kind):
     alarmed = out.alarm[0]
     assert alarmed.any() and not alarmed[T < 2.0].any()
     first = metrics.first_alarm_time(out.alarm, T, SHORT["hold_s"], t_from=2.0)[0]
-    assert 2.0 <= first < 2.5
+    # confirmed after the hold, within a second of the step (the GEV tail of version 2 sets a
+    # higher threshold on these 300 short calibration trials than the Gumbel tail did)
+    assert 2.0 + SHORT["hold_s"] <= first < 3.0
     decided = out.isolated[0, T >= first + 0.3]
     assert (decided[decided >= 0] == CODES[kind]).mean() > 0.9
     assert out.score[0] > 1
@@ -260,7 +262,7 @@ def test_tiny_target_extrapolates_and_nan_trials(name):
     res[3] = np.nan
     res[7, 250:] = np.nan
     rule = make(name, target_fa_per_h=rate_for(1e-4)).fit(res, T, context=ctx)
-    assert rule.calibration_method_ == "gumbel" and rule.n_calibration_ == 298
+    assert rule.calibration_method_ == rule.tail and rule.n_calibration_ == 298
     assert np.isfinite(rule.threshold_)
     r, c = leak("external_1", size=4.0, k=3)
     r[1] = np.nan
@@ -330,10 +332,11 @@ def ma_case():
 
 
 def test_moving_average_unchanged():
-    """Values computed with MovingAverage before the signed-channel rules were added: the
-    context machinery and the rules beside it change none of its numbers."""
+    """Values computed with MovingAverage before the signed-channel rules were added, the
+    threshold re-pinned at benchmark version 2 (a counted run holds ceil(hold/dt) + 1 samples;
+    the GEV tail): the context machinery and the rules beside it change none of its numbers."""
     rule, _, x = ma_case()
-    assert rule.threshold_ == pytest.approx(1.8665246189080928, rel=1e-12)
+    assert rule.threshold_ == pytest.approx(1.7113919301079985, rel=1e-12)
     np.testing.assert_allclose(rule.scale_, [10591.758294464107, 10765.997608520509], rtol=1e-12)
     out = rule.apply(x, T)
     assert float(out.statistic.astype(np.float64).sum()) == pytest.approx(68130958.4799958,
