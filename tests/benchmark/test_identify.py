@@ -27,14 +27,17 @@ def friction(p, v):
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("identify")
-    job, _ = compose_job(["variability=rig", "scenario.duration_s=10"])
+    # identification uses no decision rule; a reference window inside the 10 s trial keeps the
+    # job valid
+    job, _ = compose_job(["variability=rig", "scenario.duration_s=10", "decision.reference_s=[4,8]"])
     b = simulate(job.healthy, 7, 1, range(1))
     n = b.n_samples
     pd.DataFrame({"t_s": b.t_s, **{c: getattr(b, c)[0].astype(np.float64)
                                     for c in ("u_v", "x_m", "p1_pa", "p2_pa")}}).to_csv(tmp / "rig.csv", index=False)
     out = tmp / "myrig.yaml"
     r = subprocess.run([sys.executable, "-m", "benchmark", "task=identify", f"data={tmp / 'rig.csv'}",
-                        "plant=paper_stable", "variability=rig", "scenario.duration_s=10", f"out={out}",
+                        "plant=paper_stable", "variability=rig", "scenario.duration_s=10",
+                        "decision.reference_s=[4,8]", f"out={out}",
                         f"hydra.run.dir={tmp / 'run'}"],
                        capture_output=True, text=True, timeout=600, cwd=ROOT,
                        env={**os.environ, "LEAKBENCH_CACHE": str(tmp / "c")})
