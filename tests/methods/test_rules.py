@@ -204,7 +204,7 @@ def test_step_alarms_and_isolates(name, kind):
     # confirmed after the hold, within a second of the step (the GEV tail of version 2 sets a
     # higher threshold on these 300 short calibration trials than the Gumbel tail did)
     assert 2.0 + SHORT["hold_s"] <= first < 3.0
-    decided = out.isolated[0, T >= first + 0.3]
+    decided = out.isolated[0, T >= first]  # what the monitor reports once it has confirmed
     assert (decided[decided >= 0] == CODES[kind]).mean() > 0.9
     assert out.score[0] > 1
     assert out.fault_size_indicator[0] == pytest.approx(3.0 * SIGMA, rel=0.3)
@@ -341,13 +341,13 @@ def test_moving_average_unchanged():
     out = rule.apply(x, T)
     assert float(out.statistic.astype(np.float64).sum()) == pytest.approx(68130958.4799958,
                                                                           rel=1e-12)
-    assert out.alarm.sum(axis=1).tolist() == [66, 59, 29, 72, 0, 0]
+    assert out.alarm.sum(axis=1).tolist() == [78, 70, 49, 86, 0, 0]  # pinned at version 2
     assert [np.bincount(out.isolated[i] + 1, minlength=5).tolist() for i in range(6)] == [
-        [234, 0, 64, 0, 2], [241, 0, 0, 55, 4], [271, 0, 2, 0, 27], [228, 0, 3, 0, 69],
+        [222, 0, 75, 0, 3], [230, 0, 0, 65, 5], [251, 0, 2, 0, 47], [214, 0, 4, 0, 82],
         [300, 0, 0, 0, 0], [300, 0, 0, 0, 0]]
-    np.testing.assert_allclose(out.score, [1.3570645791731726, 1.3913269954127232,
-                                           1.2004607218577352, 1.3765463127017927,
-                                           0.5611811641151636, 0.49421333191937394], rtol=1e-12)
+    np.testing.assert_allclose(out.score, [1.4800785266733327, 1.5174467310509014,
+                                           1.2896773955951517, 1.4889585838424955,
+                                           0.6120506004853926, 0.5035320791101768], rtol=1e-12)
     np.testing.assert_allclose(out.fault_size_indicator,
                                [29097.093036799648, 18345.59176882627, 14338.268651595834,
                                 17694.36262988323, -3.878187674945366, -548.5851004846045],
