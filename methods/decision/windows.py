@@ -50,8 +50,10 @@ def sample_period(t_s, grid_dt_s: float | None = None) -> float:
     """The sample period dt = t[1] - t[0] (s) of uniform sample times; ValueError otherwise.
 
     With ``grid_dt_s`` (a fitted rule's period), times that skip samples of that grid (every
-    step a whole number of periods: the good samples of a trial with bad samples,
-    `methods.bad_samples`) are accepted too, and their period is ``grid_dt_s``."""
+    step a whole number of periods, and at least one step of one period: the good samples of a
+    trial with bad samples, `methods.bad_samples`) are accepted too, and their period is
+    ``grid_dt_s``. Times on a coarser grid (no step of one period) are refused: a rule's
+    per-sample constants would be wrong on them."""
     t_s = np.asarray(t_s, dtype=np.float64)
     if t_s.ndim != 1 or t_s.size < 2:
         raise ValueError(f"t_s must be a 1-d array of >= 2 sample times, got shape {t_s.shape}")
@@ -63,8 +65,11 @@ def sample_period(t_s, grid_dt_s: float | None = None) -> float:
         return dt
     if grid_dt_s is not None:
         periods = steps / float(grid_dt_s)
-        if (periods > 0.5).all() and np.allclose(periods, np.round(periods), rtol=0.0, atol=1e-4):
+        if ((periods > 0.5).all() and np.allclose(periods, np.round(periods), rtol=0.0, atol=1e-4)
+                and abs(periods.min() - 1.0) < 1e-4):
             return float(grid_dt_s)
+    if grid_dt_s is not None and dt > 0 and np.allclose(steps, dt, rtol=1e-5, atol=0.0):
+        raise ValueError(f"sample period {dt:g} s differs from the fitted rule's {grid_dt_s:g} s")
     raise ValueError("t_s must be increasing and uniformly sampled")
 
 

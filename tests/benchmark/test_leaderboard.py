@@ -215,7 +215,7 @@ def test_regenerate_writes_stamped_tables_from_sweep_dirs(sweep, tmp_path):
                                 run=False)
     assert rc == 0
     md = (tmp_path / "LEADERBOARD.md").read_text()
-    assert "Regenerate with `python -m benchmark.reports.regenerate leaderboard`" in md and "Commit " in md
+    assert "Regenerate with `python -m benchmark.reports.regenerate leaderboard`" in md and "Benchmark version" in md and "; commit " in md
     assert "## ci" in md and "### Methods" in md
     table = pd.read_csv(tmp_path / "LEADERBOARD.csv")
     assert list(table["sweep"].unique()) == ["ci"]

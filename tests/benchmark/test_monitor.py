@@ -19,7 +19,10 @@ from datasets.simulator import simulate
 from datasets.faults import KINDS
 
 ROOT = Path(__file__).resolve().parents[2]
-SHORT = ["scenario.duration_s=16", "metrics.settle_s=1", "calibration_trials=6", "trials=1"]
+# six calibration trials keep this quick; six maxima cannot carry the GEV tail's fitted shape,
+# so the two-parameter Gumbel tail calibrates them (what is checked is monitor == evaluate)
+SHORT = ["scenario.duration_s=16", "metrics.settle_s=1", "calibration_trials=6", "trials=1",
+         "decision.tail=gumbel"]
 
 
 def _evaluate_and_record(tmp, extra=()):

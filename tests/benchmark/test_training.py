@@ -113,7 +113,7 @@ def test_independent_of_the_evaluated_fault(cache_dir, specs):
     ("+method.training.bogus=1", "method.training.bogus"),
 ])
 def test_bad_training_keys_are_config_errors(cache_dir, override, key):
-    job, _ = compose_job(short(cache_dir, override))
+    """The one validator refuses them when the job is composed, naming the key."""
     with pytest.raises(ConfigError) as e:
-        T.training_config(job)
+        compose_job(short(cache_dir, override))
     assert e.value.key == key

@@ -134,7 +134,7 @@ def test_false_alarm_rate_on_fresh_sequences_empirical():
 
 def test_tiny_target_extrapolates_beyond_the_sample():
     p = 1e-4  # 2000 trials * p = 0.2 expected exceedances: beyond the sample
-    rule = fitted(seed=12, k=2000, target_fa_per_h=rate_for(p))
+    rule = fitted(seed=12, k=2000, target_fa_per_h=rate_for(p), tail="gumbel")
     assert rule.calibration_method_ == "gumbel"
     out = rule.apply(healthy(2000, 12), T)  # the calibration set itself
     assert np.nanmax(out.score) < 1  # threshold above every calibration trial's maximum
@@ -145,9 +145,12 @@ def test_tiny_target_extrapolates_beyond_the_sample():
 def test_calibrate_threshold_branches():
     m = np.arange(1.0, 101.0)
     assert calibrate_threshold(m, 0.1) == (91.0, "empirical")
-    lam, method = calibrate_threshold(np.random.default_rng(0).gumbel(size=100), 0.01)
+    sample = np.random.default_rng(0).gumbel(size=100)
+    lam, method = calibrate_threshold(sample, 0.01, tail="gumbel")
     assert method == "gumbel" and lam == pytest.approx(stats.gumbel_r.ppf(0.99), rel=0.3)
-    assert calibrate_threshold(np.full(10, 2.0), 0.01) == (2.0, "gumbel")
+    lam, method = calibrate_threshold(sample, 0.01)  # the default tail: GEV, shape fitted
+    assert method == "gev" and lam == pytest.approx(stats.gumbel_r.ppf(0.99), rel=0.3)
+    assert calibrate_threshold(np.full(10, 2.0), 0.01) == (2.0, "gev")
     with pytest.raises(ValueError):
         calibrate_threshold([np.nan], 0.1)
 

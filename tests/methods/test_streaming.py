@@ -20,8 +20,11 @@ from methods.decision import RULES
 from methods.streaming import start
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
+# six calibration trials keep these comparisons quick; six maxima cannot carry the GEV tail's
+# fitted shape (its extrapolated threshold then lies far above any leak here), so the
+# two-parameter Gumbel tail calibrates them: stream == batch holds whatever the tail
 SHORT = ["scenario.duration_s=16", "fault.onset_s=11", "metrics.settle_s=1",
-         "calibration_trials=6", "progress=false"]
+         "calibration_trials=6", "progress=false", "decision.tail=gumbel"]
 OWN = "own"  # the pair of a method that thresholds its own score
 
 
@@ -194,7 +197,8 @@ def test_off_grid_sample_raises(cache):
 
 @pytest.mark.parametrize("method", [m for m, tags in METHODS.items() if not tags.get("streams")])
 def test_start_refuses_a_method_without_a_streaming_form(method):
-    job, _ = compose_job([f"method={method}", "fault=internal"] + SHORT)
+    extra = ["method.training.onset_range_s=[11.0,14.0]"] if METHODS[method].get("supervised") else []
+    job, _ = compose_job([f"method={method}", "fault=internal"] + SHORT + extra)
     with pytest.raises(NotImplementedError, match=f"no streaming form for {method}"):
         start(build_detector(job.method, job.decision))
 

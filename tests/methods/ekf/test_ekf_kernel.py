@@ -200,14 +200,15 @@ def test_pressure_only_estimates_and_nan_start(plant, prm):
 def test_divergence_is_per_trial(plant, prm):
     n = 400
     u, zx, zp1, zp2 = make_data(plant, prm, n, k=4, seed=1)
-    zp1 = zp1.copy()
-    zx = zx.copy()
-    zp1[1, 150] = np.nan       # a measurement NaN
+    u, zp1, zx = u.copy(), zp1.copy(), zx.copy()
+    u[1, 150] = np.inf         # a non-finite input: the state leaves every bound
     zx[2, 200] = 1e12          # a huge jump
+    zp1[3, 100] = np.nan       # a measurement NaN: a skipped sample, not a divergence
     q, r, p0, x0 = ek.TUNING_B_Q, ek.WORKING_R, ek.WORKING_P0, working_x0(plant)
     res, est, status = ek.ekf_batch(plant, u, zx, zp1, zp2, DT, q, r, p0, x0)
     assert status.tolist() == [0, 1, 1, 0]
-    assert np.all(np.isfinite(res[[0, 3]])) and np.all(np.isfinite(est[[0, 3]]))
+    assert np.all(np.isfinite(res[0])) and np.all(np.isfinite(est[[0, 3]]))
+    assert np.all(np.isnan(res[3, 100])) and np.isfinite(np.delete(res[3], 100, axis=0)).all()
     assert np.all(np.isnan(res[1, 151:])) and np.all(np.isfinite(res[1, :150]))
     assert np.all(np.isnan(res[2, 201:])) and np.all(np.isfinite(res[2, :201]))
     # The healthy trials are exactly what they give alone.

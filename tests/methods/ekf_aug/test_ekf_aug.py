@@ -206,12 +206,19 @@ def test_two_simultaneous_leaks_raise_both_coefficients(plant):
     assert end[1] < 0.1 * low("external_1")
 
 
-@pytest.mark.parametrize("rule", ["ma", "cusum"])
-def test_its_rule_is_the_z_score_rule_on_the_decision_groups_calibration_keys(rule):
+def test_another_rule_is_refused_naming_the_decision_group():
+    from benchmark.compose import compose_job
+
+    with pytest.raises(ConfigError) as e:
+        compose_job(["method=ekf_aug", "decision=cusum"])
+    assert e.value.key == "decision" and "own score" in str(e.value)
+
+
+def test_its_rule_is_the_z_score_rule_on_the_decision_groups_calibration_keys():
     from benchmark.compose import compose_job
     from benchmark.fitted import build_detector, takes_decision
 
-    job, _ = compose_job(["method=ekf_aug", f"decision={rule}", "decision.warmup_s=3.0",
+    job, _ = compose_job(["method=ekf_aug", "decision.warmup_s=3.0",
                           "decision.tail=gev", "metrics.hold_s=0.25"])
     det = build_detector(job.method, job.decision)
     assert type(det.decision) is ZScore

@@ -19,9 +19,11 @@ from methods.decision import (MovingAverage, ScoreThreshold, calibrate_threshold
 from methods.mlp import MLPDetector
 from methods.mlp.features import feature_names
 
+# 16 calibration trials keep this module quick; so few maxima cannot carry the GEV tail's fitted
+# shape, so the two-parameter Gumbel tail calibrates them
 SHORT = ["method=mlp", "scenario.duration_s=14", "decision.reference_s=[2.0,5.0]",
-         "decision.warmup_s=2.0", "fault=internal", "fault.onset_s=8.0", "trials=4",
-         "calibration_trials=16", "method.training.trials=24",
+         "decision.warmup_s=2.0", "decision.tail=gumbel", "fault=internal", "fault.onset_s=8.0",
+         "trials=4", "calibration_trials=16", "method.training.trials=24",
          "method.training.validation_trials=8", "method.training.onset_range_s=[6.0,9.0]",
          "method.epochs=6", "method.patience=3", "progress=false"]
 
