@@ -9,11 +9,14 @@ line whose time is not finite.
 
 Policy: the sample is skipped.
 
-1. The generator makes no measurement update at it and predicts through it with the input of
-   the last good sample held (`skip_measurements`: its x, p1, p2 become NaN, which every
-   per-sample step reads as "no measurement"; an ARX model also holds the position and takes
-   its own prediction as the missing pressure). Its residual is NaN; the trial's status is
-   not affected.
+1. The generator steps through it with the input of the last good sample held. A generator
+   whose class sets ``predicts_missing = True`` gets no measurement there
+   (`skip_measurements`: its x, p1, p2 become NaN, which its per-sample step reads as "no
+   measurement": a filter makes no update and predicts through it, an ARX model holds the
+   position and takes its own prediction as the missing pressure); any other generator gets
+   the last good sample's measurements again (`hold_measurements`), so that a method that
+   knows nothing of bad samples still never sees one. The residual there is NaN; the trial's
+   status is not affected.
 2. The decision rule holds its state: it never sees the sample (`apply_holding` applies it to
    each trial's good samples only, with their own times), and the alarm, the isolated kind and
    the statistic at a bad sample are those of the last good sample (`hold_last`).
@@ -32,7 +35,8 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.sample_bounds import bad_sample_mask, sample_bounds
 
-__all__ = ["apply_holding", "bad_samples", "generator_outputs", "hold_last", "skip_measurements"]
+__all__ = ["apply_holding", "bad_samples", "generator_outputs", "hold_last", "hold_measurements",
+           "skip_measurements"]
 
 
 def bad_samples(plant, data: Measurements) -> np.ndarray:
@@ -66,6 +70,15 @@ def skip_measurements(data: Measurements, bad) -> Measurements:
 
     return Measurements(data.t_s, data.dt_s, hold_last(data.u_v, ~bad), nan_at_bad(data.x_m),
                         nan_at_bad(data.p1_pa), nan_at_bad(data.p2_pa))
+
+
+def hold_measurements(data: Measurements, bad) -> Measurements:
+    """``data`` with every bad sample replaced by the trial's last good one (u_v, x_m, p1_pa,
+    p2_pa; samples before a trial's first good one are left as they are: the generator starts
+    after them, policy 3)."""
+    keep = ~np.asarray(bad, dtype=bool)
+    return Measurements(data.t_s, data.dt_s, *(hold_last(a, keep) for a in
+                                              (data.u_v, data.x_m, data.p1_pa, data.p2_pa)))
 
 
 def _fill_value(a):

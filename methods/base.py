@@ -20,7 +20,8 @@ import numpy as np
 from datasets.batch import Measurements, TrialBatch
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
-from methods.bad_samples import apply_holding, bad_samples, generator_outputs, skip_measurements
+from methods.bad_samples import (apply_holding, bad_samples, generator_outputs, hold_measurements,
+                                 skip_measurements)
 
 __all__ = ["STATUS", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections", "Detector", "BaseDetector",
            "ResidualDetector"]
@@ -122,6 +123,9 @@ class ResidualDetector(BaseDetector):
     """
 
     context_provided: tuple = ("dp_sign",)
+    # whether the generator's per-sample step reads NaN x, p1, p2 as "no measurement" and
+    # predicts through it; if not, it gets the last good sample again (`methods.bad_samples`)
+    predicts_missing: bool = False
 
     def __init__(self, decision):
         self.decision = decision
@@ -269,10 +273,12 @@ class ResidualDetector(BaseDetector):
         needs = self._context_needs()
         skipped = bad_samples(self.plant_, data)
         if skipped.any():
+            given = (skip_measurements if self.predicts_missing else hold_measurements)(data, skipped)
             with np.errstate(invalid="ignore"):  # dp_sign of a skipped sample: never used
                 residual, estimates, status, context = generator_outputs(
-                    lambda d: self._residuals_chunked(d, needs), skip_measurements(data, skipped),
-                    skipped)
+                    lambda d: self._residuals_chunked(d, needs), given, skipped)
+            residual = np.array(residual)
+            residual[skipped] = np.nan  # policy 1: a skipped sample has no residual
             out = apply_holding(self.decision_, residual, data.t_s, skipped,
                                 context if needs else None)
         elif needs:

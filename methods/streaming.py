@@ -37,8 +37,9 @@ the calibration's period: a gap or another rate raises ValueError.
 
 Bad samples (`methods.bad_samples`: a value or the time not finite, or a value outside the
 physical bounds of the detector's nominal plant) are skipped as `run` skips them: the
-generator predicts through one with the last good input (it starts at the first good
-sample), the rule holds its state, and `step` returns the last good sample's alarm, isolated
+generator steps through one with the last good input (it starts at the first good sample)
+and no measurement (NaN, a class with ``predicts_missing``) or the last good one held (any
+other), the rule holds its state, and `step` returns the last good sample's alarm, isolated
 kind and statistic (NaN before the first good sample). ``last_bad`` says whether the sample
 just stepped was bad, `why_bad` why, ``n_bad`` how many were; a bad sample with a finite time
 still has to lie on the grid, one without takes the next slot of it.
@@ -60,10 +61,10 @@ __all__ = ["Stream", "composed_step", "sample_ok", "start"]
 # Header of the state array: sample count, first time, period, half period (the grid
 # tolerance), generator status, offsets of the rule's state and of the statistic, its length,
 # the generator's own sample count, the last good input, the held alarm and isolated code, the
-# last sample's bad flag, the count of bad samples, whether the grid has started, then the
-# bad-sample bounds (`datasets.sample_bounds.BOUND_NAMES`)
+# last sample's bad flag, the count of bad samples, whether the grid has started, the last good
+# measurements x, p1, p2, then the bad-sample bounds (`datasets.sample_bounds.BOUND_NAMES`)
 (H_J, H_T0, H_DT, H_HALF, H_STATUS, H_ROFF, H_SO, H_NSTAT, H_GJ, H_U, H_ALARM, H_ISO, H_BAD,
- H_NBAD, H_T0SET, H_BOUNDS) = range(16)
+ H_NBAD, H_T0SET, H_X, H_P1, H_P2, H_BOUNDS) = range(19)
 H_SIZE = H_BOUNDS + 5
 ERR_GRID = -2  # a sample off the sample grid
 
@@ -78,14 +79,15 @@ def sample_ok(buf, t, u, x, p1, p2):
 
 
 @functools.lru_cache(maxsize=None)
-def composed_step(generator_step, rule_step):
+def composed_step(generator_step, rule_step, predicts_missing=True):
     """The numba function ``(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)`` of one
     stream sample: the generator's step on its state at buf[H_SIZE:] while its status is ok,
     then the rule's on its state at buf[buf[H_ROFF]:]; (0, ERR_GRID) for a sample off the grid
     started at the first finite time, (0, code) for a rule's error code (< -1). A bad sample
-    (`methods.bad_samples`) is skipped: the generator, once started, predicts through it with
-    the last good input, the rule is not called and the last good sample's alarm and code are
-    returned."""
+    (`methods.bad_samples`) is skipped: the generator, once started, steps through it with the
+    last good input and, as measurements, NaN (``predicts_missing``: it predicts through them)
+    or the last good sample's (else); the rule is not called and the last good sample's alarm
+    and code are returned."""
 
     @njit
     def step(buf, t, u, x, p1, p2):
@@ -102,8 +104,12 @@ def composed_step(generator_step, rule_step):
             buf[H_BAD] = 1.0
             buf[H_NBAD] += 1.0
             buf[H_J] = j + 1
-            if gj > 0 and st == ST_OK:  # no measurement: the prior is predicted through
-                st = generator_step(buf, H_SIZE, gj, buf[H_U], np.nan, np.nan, np.nan)[0]
+            if gj > 0 and st == ST_OK:
+                if predicts_missing:  # no measurement: the prior is predicted through
+                    st = generator_step(buf, H_SIZE, gj, buf[H_U], np.nan, np.nan, np.nan)[0]
+                else:  # the last good sample again
+                    st = generator_step(buf, H_SIZE, gj, buf[H_U], buf[H_X], buf[H_P1],
+                                        buf[H_P2])[0]
                 buf[H_STATUS] = st
                 buf[H_GJ] = gj + 1
             if st != ST_OK:
@@ -111,6 +117,9 @@ def composed_step(generator_step, rule_step):
             return int(buf[H_ALARM]), int(buf[H_ISO])
         buf[H_BAD] = 0.0
         buf[H_U] = u
+        buf[H_X] = x
+        buf[H_P1] = p1
+        buf[H_P2] = p2
         e1 = np.nan
         e2 = np.nan
         nis = np.nan
@@ -178,7 +187,8 @@ class Stream:
         self.n_statistic = int(n_stat)
         self.method = getattr(detector, "name", type(detector).__name__)
         self.rule = getattr(rule, "name", type(rule).__name__)
-        self._step = composed_step(gen_step, rule_step)
+        self._step = composed_step(gen_step, rule_step,
+                                   bool(getattr(type(detector), "predicts_missing", False)))
         # the statistic's slots, read as Python floats (a memoryview is the cheapest way)
         so = int(head[H_SO])
         self._statistic = memoryview(self.buf)[so:so + self.n_statistic]

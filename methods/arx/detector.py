@@ -90,6 +90,7 @@ class ARXDetector(ResidualDetector):
 
     supervised = False
     stream_step = staticmethod(arx_step)
+    predicts_missing = True  # a NaN measurement: the position held, its own pressure prediction
 
     def __init__(self, na_grid, nb_grid, validation_fraction, max_fit_trials, rmse_tolerance,
                  decision=None, name="arx"):

@@ -39,6 +39,7 @@ class EKFDetector(ResidualDetector):
     supervised = False
     context_provided = ("dp_sign", "nis")
     stream_step = staticmethod(ekf_step)
+    predicts_missing = True  # a NaN measurement: no update, the prior predicted through
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
                  end_stops=False, decision=None, name="ekf"):

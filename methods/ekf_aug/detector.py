@@ -109,6 +109,7 @@ class EKFAugDetector(BaseDetector):
     supervised = False
     score_rule = ZScore  # the rule it takes, built from the decision group's calibration keys
     stream_step = staticmethod(ekf_aug_step)
+    predicts_missing = True  # a NaN measurement: no update, the prior predicted through
     # where its stream state holds k_hat (3), then k_sd (3), in K_UNIT (for its rule's stream)
     stream_output_offset = X_OUT + 2
 

@@ -49,6 +49,7 @@ class LinearKFDetector(ResidualDetector):
     supervised = False
     context_provided = ("dp_sign", "nis")
     stream_step = staticmethod(lkf_step)
+    predicts_missing = True  # a NaN measurement: no correction, the prior predicted through
 
     def __init__(self, q_diag, r_diag, p0_diag, x_op_m, u_op_v, v_smooth_mps, decision=None,
                  name="linear_kf"):

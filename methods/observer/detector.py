@@ -71,6 +71,7 @@ class ObserverDetector(ResidualDetector):
 
     supervised = False
     stream_step = staticmethod(observer_step)
+    predicts_missing = True  # a NaN measurement: no correction, the prior predicted through
 
     def __init__(self, q_diag, r_diag, x0, x_op_m, u_op_v, v_smooth_mps, v0_mps, end_stops,
                  decision=None, name="observer"):
