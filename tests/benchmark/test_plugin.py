@@ -69,6 +69,20 @@ def test_the_contract_checks_pass_on_the_plugin(plugin_env):
     assert int(summary.split(" passed")[0].split()[-1]) >= 12  # every method's checks, and the residual ones
 
 
+def test_the_plugin_streams_as_it_runs_and_skips_bad_samples_without_knowing_of_them(plugin_env):
+    """Its step knows nothing of bad samples (no `predicts_missing`): the framework gives it the
+    last good sample again, in the stream and in `run` alike, and a leak after bad samples is
+    still detected (the stream checks its tags enrol it in, on one rule)."""
+    env, base = plugin_env
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-o", "addopts=", "-p", "no:cacheprovider",
+                        str(ROOT / "tests" / "methods" / "test_streaming.py"), "-k",
+                        "example_plugin-cusum and (bad_samples or bit_for_bit)",
+                        "--basetemp", str(base / "pytest_stream")],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stdout[-4000:]
+    assert r.stdout.strip().splitlines()[-1].startswith("2 passed"), r.stdout[-2000:]
+
+
 def test_a_job_runs_the_plugin_and_a_bad_parameter_names_its_key(plugin_env, tmp_path):
     env, _ = plugin_env
     run = tmp_path / "run"

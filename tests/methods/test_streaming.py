@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from benchmark import registry
 from benchmark.compose import compose_job
 from benchmark.fitted import build_detector, fitted_detector
 from datasets.batch import Measurements, TrialBatch
@@ -33,7 +34,9 @@ def _tags(group):
             for p in sorted((CONF / group).glob("*.yaml"))}
 
 
-METHODS = _tags("method")
+# the repository's methods and those of installed plugins (`benchmark.registry`): a method is
+# enrolled here by its tags, wherever it comes from
+METHODS = {name: e.tags() for name, e in registry.methods(include_plugins=True).items()}
 RULE_NEEDS = {name: set(tags.get("needs", ())) for name, tags in _tags("decision").items()}
 
 
