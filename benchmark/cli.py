@@ -70,6 +70,8 @@ def _first_line(exc: Exception) -> str:
 def _explain(override: str, exc: Exception) -> ConfigError:
     """The ConfigError of a composition failure of `override`."""
     key, _, value = override.lstrip("+~").partition("=")
+    if not key:
+        return ConfigError(override, "", "not an override (KEY=VALUE)")
     options = _group_options(key)
     if options is not None and "/" not in key:
         return ConfigError(key, value, f"unknown {key} (one of: {', '.join(options)})")
@@ -77,6 +79,17 @@ def _explain(override: str, exc: Exception) -> ConfigError:
     if "not in struct" in text or "Could not override" in text or "Key '" in text:
         return ConfigError(key, value, "unknown key")
     return ConfigError(key, value, _first_line(exc))
+
+
+def _named_override(overrides, exc: Exception) -> str | None:
+    """The override a composition error names (Hydra quotes the key, or the group option it
+    could not find, or repeats the override), or None."""
+    text = str(exc)
+    for o in overrides:
+        key, _, value = o.lstrip("+~").partition("=")
+        if key and (f"'{key}'" in text or f"'{key}/{value}'" in text or o in text):
+            return o
+    return None
 
 
 def _resolve_error(exc: Exception, written: dict) -> ConfigError:
@@ -105,10 +118,18 @@ def check_command_line(argv) -> None:
     override, and each alternative of each axis of a named sweep); raise ConfigError or
     UsageError."""
     overrides, multirun = _split_argv(argv)
+    parser = OverridesParser.create()
     try:
-        parsed = OverridesParser.create().parse_overrides(overrides)
-    except Exception as e:  # noqa: BLE001 - Hydra's grammar errors
-        raise UsageError(str(e).strip().splitlines()[0]) from None
+        parsed = parser.parse_overrides(overrides)
+    except Exception as e:  # noqa: BLE001 - Hydra's grammar errors, named by their override
+        for o in overrides:
+            try:
+                parser.parse_overrides([o])
+            except Exception as one:  # noqa: BLE001
+                key, _, value = o.partition("=")
+                raise ConfigError(key, value, f"not an override Hydra can read "
+                                              f"({_first_line(one)})") from None
+        raise UsageError(_first_line(e)) from None
 
     hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
     # Hydra's own settings (run and sweep directories, launcher) compose with every job, so
@@ -124,6 +145,9 @@ def check_command_line(argv) -> None:
             try:
                 cfg = compose(list(ovs) + hydra_own)
             except Exception as exc:  # noqa: BLE001
+                named = _named_override(list(ovs) + hydra_own, exc)
+                if named is not None:
+                    raise _explain(named, exc) from None
                 for o in list(ovs) + hydra_own:  # pinpoint the composition error to one override
                     try:
                         compose([o])

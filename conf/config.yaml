@@ -49,6 +49,45 @@ hydra:
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}_${leakbench.dirname:${hydra.job.override_dirname}}
+  help:  # `python -m benchmark --help`: tasks, groups (Hydra reads them from conf/ and the
+         # plugins' config directories), examples and where outputs go; `--cfg job` prints the config
+    app_name: leakbench
+    template: |-
+      leakbench: a benchmark of leak detection and isolation for a servovalve-driven hydraulic
+      actuator. Every run is `python -m benchmark [GROUP=OPTION] [KEY=VALUE] ... [-m]`.
+
+      Tasks (task=NAME):
+        evaluate   calibrate a method on healthy trials, run it on N faulty and N healthy
+                   trials and score every trial (the default)
+        export     write N simulated trials of a fault, one row per sample, to out=FILE.parquet
+                   (or .csv; overwrite=true replaces an existing file)
+        identify   fit a plant's uncertain parameters to a healthy recording:
+                   data=REC.csv out=PLANT.yaml (then plant=PLANT.yaml)
+        monitor    run a fitted detector (an evaluate job's detector.npz) on samples from
+                   stdin or follow=GROWING.csv, one JSON line per alarm change
+        structure  structural analysis of the model: which faults the sensors can isolate
+
+      Config groups (GROUP=OPTION; each group's keys are GROUP.KEY=VALUE):
+      $APP_CONFIG_GROUPS
+
+      Top-level keys: seed, trials, calibration_trials, out, overwrite, cache_dir,
+      progress, figures, data, calibration_data, plant=PATH.yaml, detector, follow.
+
+      Examples:
+        python -m benchmark fault=external_1
+        python -m benchmark method=arx decision=cusum fault=internal fault.level=high trials=20
+        python -m benchmark -m method=ekf,arx fault=external_1,internal fault.level=high
+        python -m benchmark sweep=paper
+        python -m benchmark task=export fault=internal trials=2 out=trials.parquet
+        python -m benchmark task=monitor detector=outputs/DATE/TIME/detector.npz < samples.csv
+
+      Outputs:
+        a run       outputs/DATE/TIME_OVERRIDES/: trials.csv, summary.json, detector.npz, figures/
+        a multirun  multirun/DATE/TIME/N_OVERRIDES/ (a named sweep: multirun/NAME/), with
+                    leaderboard.csv and leaderboard.md in the sweep directory
+        the cache   $$LEAKBENCH_CACHE (default ~/.cache/leakbench): python -m benchmark.cache info
+
+      More: --cfg job prints the composed config, --hydra-help Hydra's own flags; README.md.
   callbacks:
     leaderboard:  # on_multirun_end: leaderboard.csv/.md in the sweep dir (benchmark/leaderboard.py)
       _target_: benchmark.callbacks.LeaderboardCallback
