@@ -150,5 +150,9 @@ def fitted_detector(job, cache, training_specs=None):
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0
     del cal
-    save_state(path, detector.state())
+    try:
+        save_state(path, detector.state())
+    except OSError:  # a read-only cache: the job still needs the file (detector.npz)
+        path = Path(tempfile.mkdtemp(prefix="leakbench-fit-")) / path.name
+        save_state(path, detector.state())
     return detector, fit_s, False, path

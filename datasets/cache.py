@@ -77,14 +77,18 @@ class TrialCache:
                           arrays["p2_pa"], arrays["label"], trials)
 
     def save(self, scenario, seed, role, indices, batch: TrialBatch) -> None:
+        """Store `batch`; on a read-only cache (a warm one used as it is) nothing is stored."""
         path = self.path(scenario, seed, role, indices)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(batch, name) for name in ARRAYS}
         arrays["columns"] = np.array(list(batch.trials.columns), dtype=str)
         for c in batch.trials.columns:
             col = batch.trials[c].to_numpy()
             arrays[COL + c] = col.astype(str) if col.dtype == object else col
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        except OSError:  # not writable (permissions, a read-only file system)
+            return
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays, checksum=np.array(_digest(arrays)))
