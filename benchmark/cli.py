@@ -25,7 +25,7 @@ from benchmark.io_checks import check_dir
 from benchmark.sweep_grid import sweep_axes, sweep_values
 from datasets.errors import ConfigError
 
-__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "main"]
+__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "grid_overrides", "main"]
 
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                           "--experimental-rerun", "--info", "-i"}
@@ -187,6 +187,31 @@ def check_command_line(argv) -> None:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
 
 
+def grid_overrides(argv) -> list:
+    """`argv` with each plain override of a key inside a swept config group (`fault.level=high`
+    beside `fault=external_1,internal`) forced (`++fault.level=high`). Hydra composes a
+    multirun's own config from the groups' defaults, without the swept values, and the default
+    option (fault=none) lacks the key; each job has it, as the command line's check showed."""
+    overrides, multirun = _split_argv(argv)
+    if not multirun:
+        return list(argv)
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception:  # noqa: BLE001 - checked already
+        return list(argv)
+    swept = {o.get_key_element() for o in parsed
+             if o.is_sweep_override() and _group_options(o.get_key_element()) is not None}
+    out = []
+    for a in argv:
+        key = a.split("=", 1)[0]
+        group = key.split(".", 1)[0]
+        if ("=" in a and not a.startswith(("+", "~")) and "." in key and group in swept
+                and "," not in a.split("=", 1)[1]):
+            a = "++" + a
+        out.append(a)
+    return out
+
+
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
@@ -200,5 +225,6 @@ def main(argv=None) -> None:
         except (ConfigError, UsageError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        argv = grid_overrides(argv)
     sys.argv = [sys.argv[0]] + argv
     hydra_entry()

@@ -3,7 +3,7 @@
 Hydra names a job's directory after its overrides (`hydra.job.override_dirname`, e.g.
 `fault=external_1,trials=2`). A value is the user's text, so `method.name=x/../../..` would
 otherwise move the job directory out of `outputs/` or `multirun/`. `safe_dirname(text)` makes
-it one path component: every `/`, `\\` and control character becomes `_` (so no `..`
+it one path component (and drops the `++` of a forced override): every `/`, `\\` and control character becomes `_` (so no `..`
 component can form), and a name longer than `MAX_NAME` characters is cut and ended with a
 hash of the whole (file systems refuse names over 255 bytes). The configs use it through the
 OmegaConf resolver `${leakbench.dirname:...}` (`conf/config.yaml`); an explicit
@@ -20,11 +20,15 @@ __all__ = ["MAX_NAME", "register_dirname_resolver", "safe_dirname"]
 
 MAX_NAME = 240  # a run directory adds its time, "HH-MM-SS_"; names stop at 255 bytes
 _UNSAFE = re.compile(r"[/\\\x00-\x1f\x7f]")
+_FORCED = re.compile(r"(^|,)\+\+")
 
 
 def safe_dirname(text) -> str:
     """`text` as one safe path component (module doc)."""
-    name = _UNSAFE.sub("_", "" if text is None else str(text))
+    # an override the command line forced for Hydra (`++fault.level=high` in a grid of kinds,
+    # benchmark.cli.grid_overrides) is named as the user wrote it
+    name = _FORCED.sub(r"\1", "" if text is None else str(text))
+    name = _UNSAFE.sub("_", name)
     if len(name.encode()) > MAX_NAME:
         digest = hashlib.sha256(name.encode()).hexdigest()[:12]
         name = name.encode()[:MAX_NAME - 13].decode("utf-8", "ignore") + "_" + digest

@@ -364,6 +364,11 @@ def test_the_fuzz_runs_at_least_100_cases():
 def test_a_legitimate_grid_of_kinds_and_levels_is_accepted():
     # fault.level applies to each faulty kind of the grid (not to the default fault=none)
     cli.check_command_line(["-m", "method=ekf,arx", "fault=external_1,internal", "fault.level=high"])
+    # Hydra composes the multirun's own config with the default fault=none: the key is forced
+    argv = ["-m", "method=ekf,arx", "fault=external_1,internal", "fault.level=high", "trials=2"]
+    assert cli.grid_overrides(argv) == ["-m", "method=ekf,arx", "fault=external_1,internal",
+                                        "++fault.level=high", "trials=2"]
+    assert cli.grid_overrides(["fault=internal", "fault.level=high"]) == ["fault=internal", "fault.level=high"]
 
 
 # subprocesses: the real command line, and errors found only once a job has started

@@ -95,7 +95,8 @@ def test_an_explicit_run_dir_is_the_users_choice(tmp_path):
 
 
 @pytest.mark.parametrize("text,expected", [("a=1,b=2", "a=1,b=2"), ("x/../..", "x_.._.."),
-                                           ("a\\b\x00c\nd", "a_b_c_d")])
+                                           ("a\\b\x00c\nd", "a_b_c_d"),
+                                           ("++fault.level=high,fault=internal", "fault.level=high,fault=internal")])
 def test_safe_dirname_makes_one_path_component(text, expected):
     assert safe_dirname(text) == expected
 
