@@ -21,7 +21,7 @@ from benchmark.training import training_specs as default_training_specs
 from datasets.errors import ConfigError
 from datasets.simulator import simulate
 
-__all__ = ["FIT_VERSION", "NOT_KEYED", "build_detector", "fitted_detector", "load_state",
+__all__ = ["FIT_VERSION", "NOT_KEYED", "build_detector", "decision_key", "fitted_detector", "load_state",
            "save_state", "takes_decision"]
 
 FIT_VERSION = "1"

@@ -21,7 +21,8 @@ import pandas as pd
 from benchmark.digests import config_hash, methods_digest
 from benchmark.evaluation import Evaluation, timed_run
 from benchmark.figures import pyplot
-from benchmark.fitted import build_detector, fitted_detector, load_state, save_state, takes_decision
+from benchmark.fitted import (build_detector, decision_key, fitted_detector, load_state, save_state,
+                              takes_decision)
 from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import BENCHMARK_VERSION, decision_windows
 from benchmark.rows import summarize, trial_rows

@@ -27,7 +27,8 @@ def friction(p, v):
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("identify")
-    job, _ = compose_job(["variability=rig", "scenario.duration_s=10"])
+    # an evaluate job of 10 s needs its monitoring to start before the end (reference to 8 s)
+    job, _ = compose_job(["variability=rig", "scenario.duration_s=10", "decision.reference_s=[4,8]"])
     b = simulate(job.healthy, 7, 1, range(1))
     n = b.n_samples
     pd.DataFrame({"t_s": b.t_s, **{c: getattr(b, c)[0].astype(np.float64)
