@@ -139,7 +139,8 @@ def _identify_figures() -> dict:
     from benchmark.tasks.identify import identify
     from datasets.simulator import simulate
 
-    job, _ = compose_job(["variability=rig", "scenario.duration_s=10"])
+    # a 10 s evaluate job is valid once its monitoring starts before the end (reference to 8 s)
+    job, _ = compose_job(["variability=rig", "scenario.duration_s=10", "decision.reference_s=[4,8]"])
     b = simulate(job.healthy, 7, 1, range(1))
     t0 = time.perf_counter()
     r = identify(b, job.plant, job.scenario.substep_s)
