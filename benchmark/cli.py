@@ -222,7 +222,7 @@ def main(argv=None) -> None:
     if not any(a in INFO_FLAGS for a in argv):
         try:
             check_command_line(argv)
-        except (ConfigError, UsageError) as e:
+        except (ConfigError, UsageError, registry.RegistryError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         argv = grid_overrides(argv)

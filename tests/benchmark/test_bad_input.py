@@ -231,7 +231,8 @@ OVERRIDES = [
     (["metrics.hold_s=-1"], "metrics.hold_s=-1"),
     # methods' own parameters and method x rule pairs
     (["method.q_diag=[1,1]"], "method.q_diag=[1, 1]"),
-    (["method=ekf_aug", "method.tail=foo"], "method.tail=foo"),
+    (["method=ekf_aug", "method.leak_q=[1,1]"], "method.leak_q=[1, 1]"),
+    (["method=ekf_aug", "decision.tail=foo"], "decision.tail=foo"),
     (["method=mlp", "decision=chi2"], "decision=chi2"),
     (["method=ekf_aug", "decision=cusum"], "decision=cusum"),
     (["method=arx", "decision=chi2"], "decision=chi2"),
@@ -258,6 +259,7 @@ OVERRIDES = [
     (["task=export"], "out=None"),
     (["task=export", "out=x.txt"], "out=x.txt"),
     (["task=export", "out=/proc/x.parquet"], "out=/proc/x.parquet"),
+    (["task=export", "out=/etc/hostname/x.parquet"], "out=/etc/hostname/x.parquet: /etc/hostname is not a directory"),
     (["task=export", "fault=external_1", "fault.onset_s=40", "out=x.parquet"], "fault.onset_s=40"),
     (["task=export", "overwrite=yes", "out=x.parquet"], "overwrite=yes"),
     (["task=identify"], "data=None"),
