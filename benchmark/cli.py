@@ -25,7 +25,7 @@ from benchmark.io_checks import check_dir
 from benchmark.sweep_grid import sweep_axes, sweep_values
 from datasets.errors import ConfigError
 
-__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "main"]
+__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "grid_overrides", "main"]
 
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                           "--experimental-rerun", "--info", "-i"}
@@ -70,6 +70,8 @@ def _first_line(exc: Exception) -> str:
 def _explain(override: str, exc: Exception) -> ConfigError:
     """The ConfigError of a composition failure of `override`."""
     key, _, value = override.lstrip("+~").partition("=")
+    if not key:
+        return ConfigError(override, "", "not an override (KEY=VALUE)")
     options = _group_options(key)
     if options is not None and "/" not in key:
         return ConfigError(key, value, f"unknown {key} (one of: {', '.join(options)})")
@@ -77,6 +79,17 @@ def _explain(override: str, exc: Exception) -> ConfigError:
     if "not in struct" in text or "Could not override" in text or "Key '" in text:
         return ConfigError(key, value, "unknown key")
     return ConfigError(key, value, _first_line(exc))
+
+
+def _named_override(overrides, exc: Exception) -> str | None:
+    """The override a composition error names (Hydra quotes the key, or the group option it
+    could not find, or repeats the override), or None."""
+    text = str(exc)
+    for o in overrides:
+        key, _, value = o.lstrip("+~").partition("=")
+        if key and (f"'{key}'" in text or f"'{key}/{value}'" in text or o in text):
+            return o
+    return None
 
 
 def _resolve_error(exc: Exception, written: dict) -> ConfigError:
@@ -105,10 +118,18 @@ def check_command_line(argv) -> None:
     override, and each alternative of each axis of a named sweep); raise ConfigError or
     UsageError."""
     overrides, multirun = _split_argv(argv)
+    parser = OverridesParser.create()
     try:
-        parsed = OverridesParser.create().parse_overrides(overrides)
-    except Exception as e:  # noqa: BLE001 - Hydra's grammar errors
-        raise UsageError(str(e).strip().splitlines()[0]) from None
+        parsed = parser.parse_overrides(overrides)
+    except Exception as e:  # noqa: BLE001 - Hydra's grammar errors, named by their override
+        for o in overrides:
+            try:
+                parser.parse_overrides([o])
+            except Exception as one:  # noqa: BLE001
+                key, _, value = o.partition("=")
+                raise ConfigError(key, value, f"not an override Hydra can read "
+                                              f"({_first_line(one)})") from None
+        raise UsageError(_first_line(e)) from None
 
     hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
     # Hydra's own settings (run and sweep directories, launcher) compose with every job, so
@@ -124,6 +145,9 @@ def check_command_line(argv) -> None:
             try:
                 cfg = compose(list(ovs) + hydra_own)
             except Exception as exc:  # noqa: BLE001
+                named = _named_override(list(ovs) + hydra_own, exc)
+                if named is not None:
+                    raise _explain(named, exc) from None
                 for o in list(ovs) + hydra_own:  # pinpoint the composition error to one override
                     try:
                         compose([o])
@@ -163,6 +187,31 @@ def check_command_line(argv) -> None:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
 
 
+def grid_overrides(argv) -> list:
+    """`argv` with each plain override of a key inside a swept config group (`fault.level=high`
+    beside `fault=external_1,internal`) forced (`++fault.level=high`). Hydra composes a
+    multirun's own config from the groups' defaults, without the swept values, and the default
+    option (fault=none) lacks the key; each job has it, as the command line's check showed."""
+    overrides, multirun = _split_argv(argv)
+    if not multirun:
+        return list(argv)
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception:  # noqa: BLE001 - checked already
+        return list(argv)
+    swept = {o.get_key_element() for o in parsed
+             if o.is_sweep_override() and _group_options(o.get_key_element()) is not None}
+    out = []
+    for a in argv:
+        key = a.split("=", 1)[0]
+        group = key.split(".", 1)[0]
+        if ("=" in a and not a.startswith(("+", "~")) and "." in key and group in swept
+                and "," not in a.split("=", 1)[1]):
+            a = "++" + a
+        out.append(a)
+    return out
+
+
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
@@ -176,5 +225,6 @@ def main(argv=None) -> None:
         except (ConfigError, UsageError, registry.RegistryError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        argv = grid_overrides(argv)
     sys.argv = [sys.argv[0]] + argv
     hydra_entry()

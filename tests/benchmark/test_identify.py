@@ -27,8 +27,7 @@ def friction(p, v):
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("identify")
-    # identification uses no decision rule; a reference window inside the 10 s trial keeps the
-    # job valid
+    # an evaluate job of 10 s needs its monitoring to start before the end (reference to 8 s)
     job, _ = compose_job(["variability=rig", "scenario.duration_s=10", "decision.reference_s=[4,8]"])
     b = simulate(job.healthy, 7, 1, range(1))
     n = b.n_samples
@@ -36,8 +35,7 @@ def identified(tmp_path_factory):
                                     for c in ("u_v", "x_m", "p1_pa", "p2_pa")}}).to_csv(tmp / "rig.csv", index=False)
     out = tmp / "myrig.yaml"
     r = subprocess.run([sys.executable, "-m", "benchmark", "task=identify", f"data={tmp / 'rig.csv'}",
-                        "plant=paper_stable", "variability=rig", "scenario.duration_s=10",
-                        "decision.reference_s=[4,8]", f"out={out}",
+                        "plant=paper_stable", "variability=rig", "scenario.duration_s=10", f"out={out}",
                         f"hydra.run.dir={tmp / 'run'}"],
                        capture_output=True, text=True, timeout=600, cwd=ROOT,
                        env={**os.environ, "LEAKBENCH_CACHE": str(tmp / "c")})
