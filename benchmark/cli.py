@@ -21,7 +21,8 @@ from benchmark.config import validate
 from benchmark.sweep_grid import sweep_axes, sweep_values
 from datasets.errors import ConfigError
 
-__all__ = ["HYDRA_FLAGS_WITH_VALUE", "UsageError", "check_command_line", "main"]
+__all__ = ["HYDRA_FLAGS_WITH_VALUE", "PATH_KEYS", "PATH_LIST_KEYS", "UsageError",
+           "check_command_line", "main", "quote_paths"]
 
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                           "--experimental-rerun", "--info", "-i"}
@@ -119,8 +120,30 @@ def check_command_line(argv) -> None:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
 
 
+# keys whose value is one path, and those whose value lists paths separated by commas
+PATH_KEYS = ("detector", "follow", "out", "plant_file", "cache_dir", "hydra.run.dir",
+             "hydra.sweep.dir")
+PATH_LIST_KEYS = ("data", "calibration_data")
+
+
+def quote_paths(argv) -> list:
+    """argv with each path value that Hydra's grammar would split or refuse quoted: a single
+    path (`PATH_KEYS`) holding ``=``, ``,`` or white space, a path list (`PATH_LIST_KEYS`)
+    holding ``=`` or white space (its commas still separate paths). Hydra names run
+    directories ``..._method=ekf,fault=internal``, so a job's own detector.npz has both."""
+    out = []
+    for a in argv:
+        key, eq, value = a.partition("=")
+        special = "=" + ("" if key in PATH_LIST_KEYS else ",")
+        if (eq and key in PATH_KEYS + PATH_LIST_KEYS and value[:1] not in ("'", '"', "[")
+                and (any(c in value for c in special) or any(c.isspace() for c in value))):
+            a = f"{key}='" + value.replace("'", "\\'") + "'"
+        out.append(a)
+    return out
+
+
 def main(argv=None) -> None:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = quote_paths(list(sys.argv[1:] if argv is None else argv))
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
     # can only name a file inside the group)
     argv = [f"plant_file={a.split('=', 1)[1]}"

@@ -30,7 +30,7 @@ from datasets.scenario import Noise, Scenario, Variability
 from datasets.signals import make_input
 from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S
 
-__all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "validate"]
+__all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "recording_mode", "validate"]
 
 TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
             "metrics", "task", "sweep", "seed", "trials", "calibration_trials", "out",
@@ -222,6 +222,10 @@ def _output(task: str, raw: dict) -> Path | None:
         return out
     if task == "monitor":  # a fitted detector on a stream
         det = raw.get("detector")
+        if str(det) == "latest":  # the newest job directory's (benchmark.tasks.monitor)
+            from benchmark.tasks.monitor import latest_detector
+
+            det = latest_detector()
         if not det or not Path(str(det)).is_file() or Path(str(det)).suffix != ".npz":
             raise ConfigError("detector", det, "monitor needs detector=FITTED.npz (an existing file)")
         if not Path(str(det)).with_suffix(".json").is_file():
@@ -246,6 +250,14 @@ def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: 
             raise ConfigError(key, onset, "leaves no after-window before scenario.duration_s")
 
 
+def recording_mode(task: str, key: str) -> str:
+    """How the recordings of config key ``key`` treat bad samples
+    (`datasets.recordings.load_recordings`' ``bad_samples``): 'keep' for those task=evaluate
+    monitors (``data``), for the detector to skip (`methods.bad_samples`); 'refuse' for
+    calibration and identification recordings, which must be clean."""
+    return "keep" if (task == "evaluate" and key == "data") else "refuse"
+
+
 def _recordings(task: str, raw: dict, decision, plant, sample_rate_hz) -> tuple[tuple, tuple]:
     """(data, calibration_data) paths; recordings are loaded here so that a bad file exits 2
     before Hydra writes anything."""
@@ -258,7 +270,8 @@ def _recordings(task: str, raw: dict, decision, plant, sample_rate_hz) -> tuple[
         min_s = decision_windows(decision)[3]
         for key, paths in (("data", data), ("calibration_data", calibration_data)):
             if paths:
-                load_recordings(list(paths), plant, sample_rate_hz, min_s, key=key)
+                load_recordings(list(paths), plant, sample_rate_hz, min_s, key=key,
+                                bad_samples=recording_mode(task, key))
     return data, calibration_data
 
 

@@ -22,6 +22,16 @@ period, is used as is); magnitudes that say another unit (pressures in MPa, bar,
 position in mm); pressures outside `[pe - margin, ps + margin]` with margin
 `PRESSURE_MARGIN` (10%) of `ps - pe`; positions outside the stroke by more than 10% of it; a
 recording shorter than `min_duration_s` (the decision's reference window).
+
+Recordings to monitor (``bad_samples="keep"``, what `task=evaluate data=` loads) may hold bad
+samples (`datasets.sample_bounds`: a value not finite or physically impossible): each is kept,
+stored as NaN in u_v, x_m, p1_pa and p2_pa, for the detector to skip (`methods.bad_samples`),
+exactly as a stream of the same lines is monitored. A row whose time is not finite is a bad
+sample in the next slot of the grid (the previous row's time plus one period). The checks of
+units, rate and length then apply to the good samples, the range checks above are replaced
+by the bad-sample bounds, and a trial with no good sample is refused. `trials` counts each
+trial's bad samples (``n_bad_samples``). Calibration and identification recordings
+(``bad_samples="refuse"``, the default) must be clean.
 """
 from __future__ import annotations
 
@@ -33,6 +43,7 @@ import pandas as pd
 from .batch import TrialBatch
 from .errors import ConfigError
 from . import faults as _faults
+from .sample_bounds import bad_sample_mask, sample_bounds
 
 KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then any non-leak (confounder) kinds
 
@@ -45,6 +56,7 @@ ON_GRID = 1e-6          # |t - t_nominal| below this many periods: no resampling
 PRESSURE_MARGIN = 0.10  # fraction of ps - pe allowed outside [pe, ps]
 POSITION_MARGIN = 0.10  # fraction of the stroke allowed outside [x_min, x_max]
 M3PS_TO_LPM = 6.0e4
+BAD_SAMPLE_MODES = ("refuse", "keep")
 PSI_PA = 6894.757
 
 
@@ -92,14 +104,44 @@ def _unit_check(path, col, a, rows, lo, hi, scales):
     return None
 
 
-def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s):
-    """Validate one trial's arrays (t (n,), sig dict of (n,)); raise on the first problem."""
-    for col in REQUIRED:
-        a = t if col == "t_s" else sig[col]
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise _err(path, col, int(rows[i]), f"value {a[i]!r} is not finite")
+def _fill_times(path, tid, t, rows, dt):
+    """t (n,) with each non-finite time set to the slot after the last finite one before it
+    (before the first finite time: the slots before it), at period dt."""
+    finite = np.isfinite(t)
+    if finite.all():
+        return t
+    if not finite.any():
+        raise _err(path, "t_s", int(rows[0]), f"trial {tid} has no finite time")
+    j = np.arange(t.size)
+    last = np.maximum.accumulate(np.where(finite, j, -1))
+    first = int(np.flatnonzero(finite)[0])
+    t = t.copy()
+    lead = last < 0
+    t[lead] = t[first] - (first - j[lead]) * dt
+    rest = ~finite & ~lead
+    t[rest] = t[last[rest]] + (j[rest] - last[rest]) * dt
+    return t
+
+
+def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s, good=None):
+    """Validate one trial's arrays (t (n,), sig dict of (n,)); raise on the first problem.
+    ``good`` (n,) bool: the good samples of a recording that keeps its bad samples (their
+    values are not checked and the range checks are the bad-sample bounds'); None: every
+    sample must pass."""
+    if good is None:
+        for col in REQUIRED:
+            a = t if col == "t_s" else sig[col]
+            bad = ~np.isfinite(a)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise _err(path, col, int(rows[i]), f"value {a[i]!r} is not finite")
+        rows_good = rows
+    else:
+        if not good.any():
+            raise _err(path, "p1_pa", int(rows[0]), f"trial {tid} has no good sample "
+                       "(every sample is non-finite or outside the physical bounds)")
+        sig = {c: v[good] for c, v in sig.items()}
+        rows_good = rows[good]
     dt_nom = 1.0 / sample_rate_hz
     n = t.shape[0]
     if n < 2:
@@ -124,6 +166,7 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s)
                    f"trial {tid} lasts {duration:g} s, shorter than the reference window "
                    f"(needs >= {min_duration_s:g} s)")
     # units before ranges: a pressure in bar lies inside the Pa range but is far too small
+    rows = rows_good
     span = plant.ps_pa - plant.pe_pa
     p_lo, p_hi = plant.pe_pa - PRESSURE_MARGIN * span, plant.ps_pa + PRESSURE_MARGIN * span
     for col in ("p1_pa", "p2_pa"):
@@ -134,6 +177,8 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s)
         if e is not None:
             raise e
     for col in ("p1_pa", "p2_pa"):
+        if good is not None:
+            break  # the bad-sample bounds took the samples outside the range out
         a = sig[col]
         if np.abs(a).max() > 1e3 * p_hi:
             i = int(np.argmax(np.abs(a)))
@@ -152,7 +197,7 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s)
         raise _err(path, "x_m", int(rows[peak_i]),
                    f"peak |value| {peak:g} looks like mm, not m (divide by 1000)")
     bad = (x < x_lo) | (x > x_hi)
-    if bad.any():
+    if bad.any() and good is None:
         i = int(np.flatnonzero(bad)[0])
         raise _err(path, "x_m", int(rows[i]),
                    f"position {x[i]:g} m outside the stroke [{x_lo:g}, {x_hi:g}] (with margin)")
@@ -209,10 +254,15 @@ def _trial_labels(path, tid, part: pd.DataFrame, rows, t_rel) -> dict:
 
 
 def load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s: float = 0.0,
-                   frame: pd.DataFrame | None = None, key: str = "data") -> TrialBatch:
-    """See `_load_recording`; errors name `key` (the config key the path came from)."""
+                   frame: pd.DataFrame | None = None, key: str = "data",
+                   bad_samples: str = "refuse") -> TrialBatch:
+    """See `_load_recording`; errors name `key` (the config key the path came from);
+    ``bad_samples`` 'refuse' (every sample must pass the checks) or 'keep' (module doc)."""
+    if bad_samples not in BAD_SAMPLE_MODES:
+        raise ValueError(f"bad_samples must be one of {BAD_SAMPLE_MODES}, not {bad_samples!r}")
     try:
-        return _load_recording(path, plant, sample_rate_hz, min_duration_s, frame)
+        return _load_recording(path, plant, sample_rate_hz, min_duration_s, frame,
+                               bad_samples == "keep")
     except ConfigError as e:
         if key != "data" and e.key == "data":
             raise ConfigError(key, e.value, e.why) from None
@@ -220,7 +270,7 @@ def load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s: 
 
 
 def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s: float = 0.0,
-                    frame: pd.DataFrame | None = None) -> TrialBatch:
+                    frame: pd.DataFrame | None = None, keep_bad: bool = False) -> TrialBatch:
     """Load, check and (when needed) resample a recording into a `TrialBatch`.
 
     plant: the `PlantParams` whose ps/pe and stroke bound the values; sample_rate_hz: the
@@ -249,6 +299,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
         groups = [np.arange(len(df))]
         ids = [0]
     dt = 1.0 / sample_rate_hz
+    bounds = sample_bounds(plant)
     trials, sigs, labels = [], [], []
     for tid, idx in zip(ids, groups):
         contiguous = idx[-1] - idx[0] + 1 == idx.size
@@ -256,7 +307,13 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
         rows = idx + 1
         t = cols["t_s"][sl]
         sig = {c: cols[c][sl] for c in REQUIRED[1:]}
-        _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s)
+        good = None
+        if keep_bad:
+            good = np.isfinite(t) & ~bad_sample_mask(bounds, *(sig[c] for c in REQUIRED[1:]))
+            t = _fill_times(path, tid, t, rows, dt)
+        _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s, good)
+        if good is not None and not good.all():
+            sig = {c: np.where(good, v, np.nan) for c, v in sig.items()}
         n_grid = int(np.floor((t[-1] - t[0]) / dt * (1 + 1e-9))) + 1
         t_nom = t[0] + np.arange(n_grid) * dt
         on_grid = n_grid == t.size and np.max(np.abs(t - t_nom)) <= ON_GRID * dt
@@ -285,12 +342,14 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
         except (ValueError, TypeError):
             index = len(trials)
         trials.append({"seed": seed, "role": -1, "index": index,
-                       "x0_m": float(sig["x_m"][0]), "beta_pa": np.nan,
+                       "x0_m": float(sig["x_m"][np.argmax(np.isfinite(sig["x_m"]))]),
+                       "beta_pa": np.nan,
                        "friction_factor": np.nan, "ps_pa": np.nan, **lab,
                        "profile": "", "law": "", "n_leaks": np.nan,
                        "mean_leak_lpm": mean_lpm, "end_stop_s": np.nan,
                        "source": str(path), "trial": str(tid), "t0_s": float(t[0]),
-                       "resampled": not on_grid})
+                       "resampled": not on_grid,
+                       "n_bad_samples": int(np.isnan(sig["p1_pa"]).sum()) if keep_bad else 0})
         sigs.append(sig)
         labels.append(label if label is not None else np.zeros(n_grid, np.int8))
     n = min(s["u_v"].shape[0] for s in sigs)
@@ -298,7 +357,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
     label = np.stack([lb[:n] for lb in labels])
     order = ["seed", "role", "index", "x0_m", "beta_pa", "friction_factor", "ps_pa", "fault_kind",
              "coefficient_m3pspa", "onset_s", "profile", "law", "n_leaks", "mean_leak_lpm",
-             "end_stop_s", "labelled", "source", "trial", "t0_s", "resampled"]
+             "end_stop_s", "labelled", "source", "trial", "t0_s", "resampled", "n_bad_samples"]
     table = pd.DataFrame(trials)[order]
     return TrialBatch(np.arange(n) * dt, stack("u_v"), stack("x_m"), stack("p1_pa"),
                       stack("p2_pa"), label, table)
@@ -308,12 +367,14 @@ _MEMO: dict = {}  # the last few loads, so a file checked at validation is not r
 _MEMO_SIZE = 4
 
 
-def _memo_load(path, plant, sample_rate_hz, min_duration_s, key="data") -> TrialBatch:
+def _memo_load(path, plant, sample_rate_hz, min_duration_s, key="data",
+               bad_samples="refuse") -> TrialBatch:
     st = Path(path).stat()
     key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size, plant, float(sample_rate_hz),
-           float(min_duration_s))
+           float(min_duration_s), bad_samples)
     if key not in _MEMO:
-        batch = load_recording(path, plant, sample_rate_hz, min_duration_s, key=key)
+        batch = load_recording(path, plant, sample_rate_hz, min_duration_s, key=key,
+                               bad_samples=bad_samples)
         while len(_MEMO) >= _MEMO_SIZE:
             _MEMO.pop(next(iter(_MEMO)))
         _MEMO[key] = batch
@@ -321,7 +382,7 @@ def _memo_load(path, plant, sample_rate_hz, min_duration_s, key="data") -> Trial
 
 
 def load_recordings(paths, plant, sample_rate_hz=1000.0, min_duration_s=0.0,
-                    key: str = "data") -> TrialBatch:
+                    key: str = "data", bad_samples: str = "refuse") -> TrialBatch:
     """Several files (a path, or a comma-separated string or list of paths) as one batch.
 
     A file loaded again unchanged (same size and mtime) with the same arguments is served from
@@ -330,7 +391,7 @@ def load_recordings(paths, plant, sample_rate_hz=1000.0, min_duration_s=0.0,
     """
     if isinstance(paths, (str, Path)):
         paths = [p for p in str(paths).split(",") if p]
-    parts = [_memo_load(p, plant, sample_rate_hz, min_duration_s, key) for p in paths]
+    parts = [_memo_load(p, plant, sample_rate_hz, min_duration_s, key, bad_samples) for p in paths]
     if len(parts) == 1:
         return parts[0]
     n = min(p.n_samples for p in parts)

@@ -2,6 +2,7 @@
 
     python -m benchmark task=monitor detector=outputs/.../detector.npz < samples.csv
     python -m benchmark task=monitor detector=.../detector.npz follow=rig.csv
+    python -m benchmark task=monitor detector=latest < samples.csv
 
 Input: CSV lines `t_s,u_v,x_m,p1_pa,p2_pa` (SI; a header line naming these columns, in any
 order and possibly with more columns, is read as the header; without one the five columns are
@@ -15,15 +16,32 @@ flushed as it happens:
 two chambers' moving averages of |e| (Pa); for cusum, glr and chi2 the four channel statistics
 of [e1, e2, s1, s2] and then the combined alarm statistic (null where not yet defined).
 
+Bad samples: a line with a value (or the time) that is not a finite number (``nan``, ``inf``,
+an empty field) or is physically impossible for the detector's plant (a pressure outside
+[-1e5 Pa, 1.5 ps], the position outside the stroke by more than 10 % of it, |u| above 11 V:
+`datasets.sample_bounds`) is skipped and reported as the same JSON line with ``"event":
+"bad_sample"`` and its ``"reason"``; the detector predicts through it and holds its decision
+(`methods.bad_samples`), so alarm, isolated kind and statistic are the last good sample's, and
+a line without a finite time is placed in the next slot of the sample grid. `task=evaluate
+data=` on a recording of the same lines skips the same samples.
+
+Several trials: a header with a ``trial`` column (as `task=export` writes) is monitored trial
+by trial, each with a fresh stream, and every JSON line then carries its ``"trial"``; the rows
+of a trial must come together (a trial that resumes after another is refused, naming the
+column).
+
 The detector is rebuilt from `detector.npz` (its fitted state) and `detector.json` beside it
-(method and decision config, written by task=evaluate); every method whose registry tags say
-it streams (`streams: true` in its YAML), with any rule it can use, streams sample by sample
-with the same alarms and isolated kinds as its batch `run` on the recorded trial (the
-leak-augmented EKF, ekf_aug, decides on its own: statistic z_el1, z_el2, z_i, max). A method
-without a streaming form (mlp) is a config error (exit 2). Reading stdin stops at its end;
-`follow=PATH` reads a growing file from its start and waits for more lines until interrupted.
-An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes to stderr. A malformed
-line or a sample off the sample grid prints `error: ...` on stderr and exits with status 2.
+(method and decision config, written by task=evaluate); ``detector=latest`` takes the newest
+`detector.npz` of the job directories under `outputs/` and `multirun/` (said on stderr). A
+path may hold ``=`` and ``,`` (Hydra's run directories do): the command line quotes it. Every
+method whose registry tags say it streams (`streams: true` in its YAML), with any rule it can
+use, streams sample by sample with the same alarms and isolated kinds as its batch `run` on
+the recorded trial (the leak-augmented EKF, ekf_aug, decides on its own: statistic z_el1,
+z_el2, z_i, max). A method without a streaming form (mlp) is a config error (exit 2). Reading
+stdin stops at its end; `follow=PATH` reads a growing file from its start and waits for more
+lines until interrupted. An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes
+to stderr. A malformed line (a field that is not a number) or a sample off the sample grid
+prints `error: ...` on stderr and exits with status 2.
 """
 from __future__ import annotations
 
@@ -39,14 +57,36 @@ from benchmark.fitted import build_detector, load_state
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 
-__all__ = ["COLUMNS", "Monitor", "load_fitted", "run_monitor"]
+__all__ = ["COLUMNS", "JOB_ROOTS", "LATEST", "Monitor", "TRIAL_COLUMN", "latest_detector",
+           "load_fitted", "resolve_detector", "run_monitor"]
 
 COLUMNS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
+TRIAL_COLUMN = "trial"
+LATEST = "latest"
+JOB_ROOTS = ("outputs", "multirun")  # where Hydra puts job directories (conf/config.yaml)
+
+
+def latest_detector(root=".") -> Path:
+    """The newest (by modification time) `detector.npz` with its `.json` beside it in the job
+    directories under `root`/outputs and `root`/multirun; ConfigError if there is none."""
+    found = [p for d in JOB_ROOTS for p in Path(root, d).glob("**/detector.npz")
+             if p.with_suffix(".json").is_file()]
+    if not found:
+        raise ConfigError("detector", LATEST, f"no job directory under {Path(root).resolve()}/"
+                          f"{{{','.join(JOB_ROOTS)}}} holds a detector.npz (task=evaluate writes one)")
+    return max(found, key=lambda p: (p.stat().st_mtime_ns, str(p)))
+
+
+def resolve_detector(value) -> Path:
+    """The detector file a ``detector=`` value names: `latest_detector` for ``latest``."""
+    if value is None:
+        raise ConfigError("detector", value, "monitor needs detector=FITTED.npz (or latest)")
+    return latest_detector() if str(value) == LATEST else Path(str(value))
 
 
 def load_fitted(npz_path):
     """The fitted detector of `detector.npz` and the `detector.json` beside it."""
-    npz = Path(npz_path)
+    npz = resolve_detector(npz_path)
     side = npz.with_suffix(".json")
     if not npz.is_file():
         raise ConfigError("detector", str(npz), "no such file")
@@ -60,18 +100,30 @@ def load_fitted(npz_path):
         raise ConfigError("detector", str(npz), f"cannot load: {e}") from None
 
 
-class Monitor:
-    """Feeds CSV lines to a stream and writes a JSON line per alarm or isolation change."""
+def _float(field: str) -> float:
+    """A CSV field as a float: an empty field is NaN (as pandas reads it), text a ValueError."""
+    return float(field) if field.strip() else math.nan
 
-    def __init__(self, stream, out=sys.stdout, source="stdin"):
+
+class Monitor:
+    """Feeds CSV lines to a stream and writes a JSON line per alarm or isolation change and
+    per bad sample; ``restart()`` gives the stream of the next trial of a file with a
+    ``trial`` column (None: such a file is refused)."""
+
+    def __init__(self, stream, out=sys.stdout, source="stdin", restart=None):
         self.stream = stream
         self.out = out
         self.source = source
+        self.restart = restart
         self.order = None  # column positions, from the header or the default order
+        self.trial_at = None  # position of the trial column, if the header has one
+        self.trial = None  # the current trial's id
+        self.done = []  # (trial id, stream) of the finished trials
         self.line_no = 0
         self.alarm = False
         self.iso = -1
         self.events = 0
+        self.bad = 0
 
     def _header(self, fields):
         names = [f.strip() for f in fields]
@@ -79,6 +131,28 @@ class Monitor:
         if missing:
             raise ConfigError(self.source, f"line {self.line_no}", f"header lacks {', '.join(missing)}")
         self.order = [names.index(c) for c in COLUMNS]
+        if TRIAL_COLUMN in names:
+            self.trial_at = names.index(TRIAL_COLUMN)
+
+    @property
+    def streams(self) -> list:
+        """(trial id, stream) of every trial so far, the current one last."""
+        return self.done + [(self.trial, self.stream)]
+
+    def _next_trial(self, tid: str) -> None:
+        if tid in {t for t, _ in self.done}:
+            raise ConfigError(self.source, f"line {self.line_no}",
+                              f"column {TRIAL_COLUMN}: trial {tid!r} resumes after another trial "
+                              f"(monitor needs each trial's rows together)")
+        if self.trial is not None:
+            if self.restart is None:
+                raise ConfigError(self.source, f"line {self.line_no}",
+                                  f"column {TRIAL_COLUMN}: a second trial ({tid!r}); this monitor "
+                                  "takes one trial")
+            self.done.append((self.trial, self.stream))
+            self.stream = self.restart()
+            self.alarm, self.iso = False, -1
+        self.trial = tid
 
     def feed(self, line: str) -> None:
         self.line_no += 1
@@ -89,29 +163,56 @@ class Monitor:
             try:
                 float(fields[0])
             except ValueError:
-                self._header(fields)
-                return
+                if fields[0].strip():
+                    self._header(fields)
+                    return
             self.order = [0, 1, 2, 3, 4]
         o = self.order
         try:
-            t = float(fields[o[0]])
-            u = float(fields[o[1]])
-            x = float(fields[o[2]])
-            p1 = float(fields[o[3]])
-            p2 = float(fields[o[4]])
+            try:
+                t, u, x, p1, p2 = (float(fields[o[0]]), float(fields[o[1]]), float(fields[o[2]]),
+                                   float(fields[o[3]]), float(fields[o[4]]))
+            except ValueError:  # an empty field is a missing (NaN) value
+                t, u, x, p1, p2 = (_float(fields[i]) for i in o)
         except (ValueError, IndexError):
             raise ConfigError(self.source, f"line {self.line_no}", f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
+        if self.trial_at is not None:
+            tid = fields[self.trial_at].strip() if self.trial_at < len(fields) else ""
+            if tid != self.trial:
+                self._next_trial(tid)
+        stream = self.stream
         try:
-            alarm, iso, stat = self.stream.step(t, u, x, p1, p2)
+            alarm, iso, stat = stream.step(t, u, x, p1, p2)
         except ValueError as e:
             raise ConfigError(self.source, f"line {self.line_no}", str(e)) from None
-        if alarm != self.alarm or iso != self.iso:
+        if stream.last_bad:
+            self.bad += 1
+            j = stream.n_samples - 1
+            self._write(t if math.isfinite(t) else stream.slot_time(j), alarm, iso, stat,
+                        event="bad_sample", reason=stream.why_bad(t, u, x, p1, p2))
+        elif alarm != self.alarm or iso != self.iso:
             self.alarm, self.iso = alarm, iso
             self.events += 1
-            self.out.write(json.dumps({"t_s": t, "sample": self.stream.n_samples - 1, "alarm": bool(alarm),
-                                       "isolated_kind": KINDS[iso] if iso >= 0 else None,
-                                       "statistic": [_number(v) for v in stat]}) + "\n")
-            self.out.flush()
+            self._write(t, alarm, iso, stat)
+
+    def _write(self, t, alarm, iso, stat, **extra) -> None:
+        rec = {"t_s": t, "sample": self.stream.n_samples - 1, "alarm": bool(alarm),
+               "isolated_kind": KINDS[iso] if iso >= 0 else None,
+               "statistic": [_number(v) for v in stat]}
+        if self.trial_at is not None:
+            rec["trial"] = self.trial
+        rec.update(extra)
+        self.out.write(json.dumps(rec) + "\n")
+        self.out.flush()
+
+    def summary(self) -> str:
+        """One line: samples, events, bad samples and status (per trial when several)."""
+        streams = self.streams
+        n = sum(s.n_samples for _, s in streams)
+        status = sorted({s.status for _, s in streams})
+        head = f"{len(streams)} trials, " if len(streams) > 1 else ""
+        return (f"{head}{n} samples, {self.events} events, {self.bad} bad samples skipped, "
+                f"status {'/'.join(status)}")
 
 
 def _number(v):
@@ -138,17 +239,22 @@ def run_monitor(job):
     # here, not at the top: the numba steps of every stream, which only this task needs
     from methods.streaming import start
 
-    detector, meta = load_fitted(job.raw.get("detector"))
+    given = job.raw.get("detector")
+    path = resolve_detector(given)
+    if str(given) == LATEST:
+        print(f"detector=latest: {path}", file=sys.stderr, flush=True)
+    detector, meta = load_fitted(path)
     entry = registry.methods(include_plugins=True).get((meta.get("method") or {}).get("name"))
     if entry is not None and not entry.streams:
-        raise ConfigError("detector", str(job.raw.get("detector")),
+        raise ConfigError("detector", str(path),
                           f"method {entry.name} has no streaming form (tags.streams: false)")
     try:
         stream = start(detector)
     except NotImplementedError as e:
-        raise ConfigError("detector", str(job.raw.get("detector")), str(e)) from None
+        raise ConfigError("detector", str(path), str(e)) from None
     follow = job.raw.get("follow")
-    mon = Monitor(stream, sys.stdout, source=str(follow) if follow else "stdin")
+    mon = Monitor(stream, sys.stdout, source=str(follow) if follow else "stdin",
+                  restart=lambda: start(detector))
     stopping = {"now": False, "why": "end of input"}
 
     def on_signal(signum, frame):  # noqa: ARG001
@@ -171,6 +277,6 @@ def run_monitor(job):
         for s, h in old.items():
             signal.signal(s, h)
     el = time.perf_counter() - t0
-    print(f"monitor: {stream.n_samples} samples, {mon.events} events, status {stream.status}, "
-          f"stopped at {stopping['why']} ({el:.2f} s)", file=sys.stderr, flush=True)
-    return stream.n_samples
+    print(f"monitor: {mon.summary()}, stopped at {stopping['why']} ({el:.2f} s)",
+          file=sys.stderr, flush=True)
+    return sum(s.n_samples for _, s in mon.streams)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmark.config import recording_mode
 from benchmark.digests import config_hash, methods_digest
 from benchmark.evaluation import Evaluation, timed_run
 from benchmark.figures import pyplot
@@ -44,7 +45,10 @@ def min_duration_s(job) -> float:
 
 
 def load_job_recordings(job, paths, key="data"):
-    return load_recordings(list(paths), job.plant, job.scenario.sample_rate_hz, min_duration_s(job), key=key)
+    """The recordings ``paths`` of config key ``key``: those task=evaluate monitors keep their
+    bad samples for the detector to skip (`benchmark.config.recording_mode`)."""
+    return load_recordings(list(paths), job.plant, job.scenario.sample_rate_hz, min_duration_s(job),
+                           key=key, bad_samples=recording_mode(job.task, key))
 
 
 def _files_digest(paths) -> str:
@@ -141,6 +145,7 @@ def evaluate_recordings(job, choices: dict, cache):
         "method": detector.name, "fault_kind": fault_kind, "level": "custom",
         "coefficient_m3pspa": float(coefficient.iloc[0]) if len(coefficient.unique()) == 1 else None,
         **agg, "n_unlabelled": int((~labelled).sum()),
+        "n_bad_samples": int(tr["n_bad_samples"].sum()),  # skipped (methods.bad_samples)
         "fit_s": fit_s, "fit_from_cache": from_cache, "run_s": run_s,
         "us_per_sample_per_trial": us_per_sample_per_trial(run_s, data.n_trials, data.n_samples),
         "calibrated_on": ("recordings: " + ",".join(map(str, job.calibration_data))

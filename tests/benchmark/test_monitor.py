@@ -138,3 +138,96 @@ def test_missing_detector_exits_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={tmp_path / 'x.npz'}"],
                        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("error: detector=")
+
+
+def _rows_csv(path, b, trials=(0,), trial_column=False, nan_line_at=None):
+    """trials of b as CSV lines (float64 values); a whole line of NaN at t = nan_line_at s."""
+    frames = []
+    for i in trials:
+        df = pd.DataFrame({"t_s": b.t_s.astype(np.float64),
+                           **{c: getattr(b, c)[i].astype(np.float64)
+                              for c in ("u_v", "x_m", "p1_pa", "p2_pa")}})
+        if trial_column:
+            df.insert(0, "trial", f"run{i}")
+        frames.append(df)
+    df = pd.concat(frames, ignore_index=True)
+    if nan_line_at is not None:
+        j = int(np.flatnonzero(np.isclose(df["t_s"], nan_line_at))[0])
+        df.loc[j, ["t_s", "u_v", "x_m", "p1_pa", "p2_pa"]] = np.nan
+    df.to_csv(path, index=False)
+    return path
+
+
+def test_a_nan_line_is_one_bad_sample_event_and_the_leak_after_it_is_detected(tmp_path):
+    """A 40 s leak recording with a line of NaN at 5 s and an internal leak from 18 s: one
+    bad_sample event at 5 s (the slot of the NaN line), then the leak is detected and
+    isolated. The job directory is named as Hydra names them (with = and ,) and the detector
+    path is given unquoted."""
+    env = {**os.environ, "LEAKBENCH_CACHE": str(tmp_path / "c")}
+    run = tmp_path / "outputs" / "2025-01-01" / "12-00-00_fault=internal,fault.level=high"
+    case = ["fault=internal", "fault.level=high"]
+    long = ["calibration_trials=6", "trials=1", "metrics.settle_s=1"]
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=evaluate", *case, *long,
+                        f"hydra.run.dir={run}"], capture_output=True, text=True, timeout=900,
+                       cwd=ROOT, env=env)
+    assert r.returncode == 0, r.stderr
+    job, _ = compose_job(case + long)
+    b = simulate(job.scenario, 0, 2, range(1))
+    assert b.t_s[-1] > 39.9 and b.trials["onset_s"][0] == 18.0
+    csv = _rows_csv(tmp_path / "rec.csv", b, nan_line_at=5.0)
+    events = _monitor_piped(tmp_path, run / "detector.npz", csv, env, "mon")
+    bad = [e for e in events if e.get("event") == "bad_sample"]
+    assert len(bad) == 1 and bad[0]["t_s"] == pytest.approx(5.0) and bad[0]["sample"] == 5000
+    assert "not finite" in bad[0]["reason"] and bad[0]["alarm"] is False
+    alarms = [e for e in events if e.get("event") is None and e["alarm"]]
+    assert alarms and 18.0 < alarms[0]["t_s"] < 23.0
+    assert alarms[-1]["isolated_kind"] == "internal"
+
+
+def test_a_multi_trial_file_is_monitored_trial_by_trial(fitted, tmp_path):
+    tmp, npz, _, _, env = fitted
+    job, _ = compose_job(["fault=internal", "fault.level=high", "fault.onset_s=11"] + SHORT)
+    b = simulate(job.scenario, 0, 2, range(2))
+    csv = _rows_csv(tmp_path / "two.csv", b, trials=(0, 1), trial_column=True)
+    events = _monitor_piped(tmp_path, npz, csv, env, "mon2")
+    for i in (0, 1):
+        got = [(e["t_s"], e["alarm"], e["isolated_kind"]) for e in events if e["trial"] == f"run{i}"]
+        assert got == expected_events(npz, b.select([i])) and any(a for _, a, _ in got)
+
+
+def test_a_trial_that_resumes_after_another_is_refused_naming_the_trial_column(fitted, tmp_path):
+    tmp, npz, b, _, env = fitted
+    lines = ["trial,t_s,u_v,x_m,p1_pa,p2_pa"]
+    for tid, t in (("a", 0.0), ("b", 0.0), ("a", 0.001)):
+        lines.append(f"{tid},{t},0.0,0.21,6.9e6,6.9e6")
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={npz}",
+                        f"hydra.run.dir={tmp_path / 'res'}"], input="\n".join(lines) + "\n",
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert r.returncode == 2 and r.stderr.startswith("error: stdin=line 4")
+    assert "column trial" in r.stderr and "'a' resumes" in r.stderr
+
+
+def test_detector_latest_takes_the_newest_job_directory(fitted, tmp_path):
+    import shutil
+
+    tmp, npz, b, csv, env = fitted
+    for name, age in (("old", 100), ("new", 0)):
+        d = tmp_path / "outputs" / "2025-01-01" / f"12-00-00_{name}=1,x=2"
+        d.mkdir(parents=True)
+        for suffix in (".npz", ".json"):
+            shutil.copy(npz.with_suffix(suffix), d / f"detector{suffix}")
+            os.utime(d / f"detector{suffix}", (time.time() - age, time.time() - age))
+    with open(csv) as fh:
+        r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", "detector=latest",
+                            f"hydra.run.dir={tmp_path / 'mon'}"], stdin=fh, capture_output=True,
+                           text=True, timeout=600, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "detector=latest: outputs/2025-01-01/12-00-00_new=1,x=2/detector.npz" in r.stderr
+    want = expected_events(npz, b)
+    assert [(e["t_s"], e["alarm"], e["isolated_kind"]) for e in map(json.loads, r.stdout.splitlines())] == want
+
+
+def test_detector_latest_without_a_job_directory_exits_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", "detector=latest"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.startswith("error: detector=latest: no job directory")

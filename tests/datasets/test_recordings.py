@@ -171,3 +171,36 @@ def test_export_round_trip(tmp_path):
         for c in ("fault_kind", "onset_s", "coefficient_m3pspa", "index", "seed"):
             assert list(b.trials[c]) == list(sim.trials[c])
         np.testing.assert_allclose(b.trials["mean_leak_lpm"], sim.trials["mean_leak_lpm"], rtol=1e-12)
+
+
+def test_keep_mode_stores_bad_samples_as_nan_and_counts_them(tmp_path):
+    """bad_samples='keep' (recordings to monitor): a NaN line, an impossible pressure and a
+    row whose time is not finite are kept as NaN samples in their grid slots; the refusing
+    default still refuses them."""
+    df = good()
+    df.loc[100, ["t_s", "u_v", "x_m", "p1_pa", "p2_pa"]] = np.nan  # a whole line of NaN
+    df.loc[200, "p1_pa"] = 1e12
+    df.loc[300, "t_s"] = np.nan
+    df.loc[400, "u_v"] = np.inf
+    p = write(tmp_path, df)
+    b = load_recording(p, PLANT, FS, 0.5, bad_samples="keep")
+    assert b.n_samples == 1000 and not b.trials["resampled"][0]
+    nan = np.isnan(b.p1_pa[0])
+    np.testing.assert_array_equal(np.flatnonzero(nan), [100, 200, 300, 400])
+    assert np.isnan(b.u_v[0, nan]).all() and np.isnan(b.x_m[0, nan]).all()
+    assert b.trials["n_bad_samples"][0] == 4
+    np.testing.assert_array_equal(b.p2_pa[0, ~nan], df["p2_pa"].to_numpy(np.float32)[~nan])
+    with pytest.raises(ConfigError, match="row 101"):
+        load(p)
+
+
+def test_keep_mode_refuses_a_trial_without_a_good_sample_and_still_checks_units(tmp_path):
+    df = good()
+    df["p1_pa"] = np.nan
+    with pytest.raises(ConfigError, match="no good sample"):
+        load(write(tmp_path, df), bad_samples="keep")
+    df = good()
+    df["p1_pa"] *= 1e-5
+    df.loc[5, "p1_pa"] = np.nan
+    with pytest.raises(ConfigError, match="looks like bar"):
+        load(write(tmp_path, df), bad_samples="keep")
