@@ -11,12 +11,14 @@ Policy: the sample is skipped.
 
 1. The generator makes no measurement update at it and predicts through it with the input of
    the last good sample held (`skip_measurements`: its x, p1, p2 become NaN, which every
-   per-sample step reads as "no measurement"; an ARX model also holds the position and takes
-   its own prediction as the missing pressure). Its residual is NaN; the trial's status is
-   not affected.
-2. The decision rule holds its state: it never sees the sample (`apply_holding` applies it to
-   each trial's good samples only, with their own times), and the alarm, the isolated kind and
-   the statistic at a bad sample are those of the last good sample (`hold_last`).
+   per-sample step reads as "no measurement"). Its residual is NaN; an ARX model, whose
+   one-step prediction needs the last max(na, nb) samples measured, gives no residual either
+   for the samples whose regressors hold the skipped one (4 samples on the default orders).
+   The trial's status is not affected.
+2. The decision rule holds its state: it never sees a sample without a residual
+   (`apply_holding` applies it to each trial's other samples only, with their own times), and
+   the alarm, the isolated kind and the statistic there are those of the last sample it saw
+   (`hold_last`).
 3. Before a trial's first good sample nothing runs: the generator starts at that sample as if
    the trial began there (`generator_outputs`); until then there is no alarm, no decision and
    a NaN statistic. A trial with no good sample raises no alarm.

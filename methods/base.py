@@ -273,7 +273,10 @@ class ResidualDetector(BaseDetector):
                 residual, estimates, status, context = generator_outputs(
                     lambda d: self._residuals_chunked(d, needs), skip_measurements(data, skipped),
                     skipped)
-            out = apply_holding(self.decision_, residual, data.t_s, skipped,
+            # the rule also skips what a generator cannot give a residual for on an ok trial
+            # (an ARX model's samples whose regressors hold a skipped one)
+            unresolved = np.isnan(residual).any(axis=2) & (status == "ok")[:, None]
+            out = apply_holding(self.decision_, residual, data.t_s, skipped | unresolved,
                                 context if needs else None)
         elif needs:
             residual, estimates, status, context = self._residuals_chunked(data, needs)

@@ -118,6 +118,11 @@ def composed_step(generator_step, rule_step):
             st, e1, e2, nis = generator_step(buf, H_SIZE, gj, u, x, p1, p2)
             buf[H_STATUS] = st
             buf[H_GJ] = gj + 1
+            if st == ST_OK and (math.isnan(e1) or math.isnan(e2)):
+                # no residual on an ok generator (an ARX model's regressors hold a skipped
+                # sample): the rule holds, as for a bad sample
+                buf[H_J] = j + 1
+                return int(buf[H_ALARM]), int(buf[H_ISO])
         dp = p1 - p2
         sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
         alarm, iso = rule_step(buf, int(buf[H_ROFF]), t, e1, e2, sgn, nis, int(buf[H_SO]))

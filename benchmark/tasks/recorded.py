@@ -22,7 +22,8 @@ from benchmark.config import recording_mode
 from benchmark.digests import config_hash, methods_digest
 from benchmark.evaluation import Evaluation, timed_run
 from benchmark.figures import pyplot
-from benchmark.fitted import build_detector, fitted_detector, load_state, save_state, takes_decision
+from benchmark.fitted import (build_detector, decision_key, fitted_detector, load_state, save_state,
+                              takes_decision)
 from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import BENCHMARK_VERSION, decision_windows
 from benchmark.rows import summarize, trial_rows

@@ -64,7 +64,6 @@ from methods.arx.identify import (MPA, QR_BLOCK_TRIALS, check_orders, choose_ord
                                   signals, solve_subset, sse_subset, subset, tsqr)
 from methods.arx.kernel import predict
 from methods.arx.stream import arx_step, pack_state
-from methods.bad_samples import hold_last
 from methods.base import ResidualDetector
 
 __all__ = ["ARXDetector"]
@@ -173,12 +172,9 @@ class ARXDetector(ResidualDetector):
 
     def residuals(self, data: Measurements):
         """(residual (k, n, 2) Pa, estimates, status). A skipped sample (NaN measurements,
-        `methods.bad_samples`) has a NaN residual; its position is held and its pressures
-        enter the later regressors as `methods.arx.kernel.arx_fill` says."""
+        `methods.bad_samples`) leaves no residual (NaN) at itself and at the max(na, nb)
+        samples whose regressors hold it; the trial's status is that of the other samples."""
         u, x, ps = signals(data)
-        skipped = np.isnan(ps[0]) | np.isnan(ps[1]) | np.isnan(x)
-        if skipped.any():
-            x = hold_last(x, ~np.isnan(x))
         k, n = data.n_trials, data.n_samples
         residual = np.zeros((k, n, 2))
         estimates = {}
@@ -190,8 +186,14 @@ class ARXDetector(ResidualDetector):
             hat = pred * MPA
             hat[:, :L] = ps[ch][:, :L] * MPA
             estimates[f"p{ch + 1}_hat_pa"] = hat.astype(np.float32)
-        residual[skipped] = np.nan
-        finite = (np.isfinite(residual).all(axis=2) | skipped).all(axis=1)
-        status = np.where(finite, "ok", "error").astype(object)
+        skipped = np.isnan(ps[0]) | np.isnan(ps[1]) | np.isnan(x)
+        finite = np.isfinite(residual).all(axis=2)
+        if skipped.any():
+            residual[skipped] = np.nan
+            reach = int(self.orders_.max())
+            affected = skipped.copy()
+            for d in range(1, min(reach, n - 1) + 1):
+                affected[:, d:] |= skipped[:, :-d]
+            finite |= affected
+        status = np.where(finite.all(axis=1), "ok", "error").astype(object)
         return residual, estimates, status
-

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from methods.arx.identify import MM, MPA
-from methods.arx.kernel import arx_fill, arx_one_step
+from methods.arx.kernel import arx_one_step
 from methods.stream_common import ST_ERROR, ST_OK
 
 __all__ = ["pack_state", "arx_step"]
@@ -40,7 +40,9 @@ def arx_step(buf, o, j, u, x, p1, p2):
     """`arx_one_step` per chamber on doubled rings of the last R = max(na, nb) + 1 samples
     of p1, p2 (MPa), u (V), x (mm): each sample at rows r and r + R, so that r + R - a never
     wraps. Returns (status, e1, e2, NaN): e = (p - p_hat) * 1e6 (Pa), 0 for j < max(na, nb)
-    (as `ARXDetector.residuals`); status ST_ERROR from a non-finite residual on."""
+    (as `ARXDetector.residuals`); NaN while a skipped sample (NaN measurements,
+    `methods.bad_samples`) is among the regressors; status ST_ERROR from any other non-finite
+    residual on."""
     R = int(buf[o + A_R])
     m1 = int(buf[o + A_M1])
     na1, nb1, na2, nb2 = (int(buf[o + A_ORD]), int(buf[o + A_ORD + 1]), int(buf[o + A_ORD + 2]),
@@ -53,30 +55,22 @@ def arx_step(buf, o, j, u, x, p1, p2):
     ru = buf[rings + 4 * R:rings + 6 * R]
     rx = buf[rings + 6 * R:rings + 8 * R]
     slot = j % R
-    now = slot + R
-    vx = x / MM
-    if math.isnan(vx):  # a skipped sample: the position is held (as the batch's residuals)
-        vx = rx[now - 1]
+    v1, v2, vx = p1 / MPA, p2 / MPA, x / MM
+    rp1[slot] = rp1[slot + R] = v1
+    rp2[slot] = rp2[slot + R] = v2
     ru[slot] = ru[slot + R] = u
     rx[slot] = rx[slot + R] = vx
-    e1 = _chamber(buf[th1:th2], na1, nb1, rp1, ru, rx, slot, R, j, p1 / MPA)
-    e2 = _chamber(buf[th2:rings], na2, nb2, rp2, ru, rx, slot, R, j, p2 / MPA)
-    skipped = math.isnan(p1) or math.isnan(p2) or math.isnan(x)
-    st = ST_OK if (skipped or (math.isfinite(e1) and math.isfinite(e2))) else ST_ERROR
-    return st, e1, e2, np.float64(np.nan)
-
-
-@njit(cache=True, inline="always")
-def _chamber(theta, na, nb, rp, ru, rx, slot, R, j, v):
-    """One chamber's residual (Pa) at sample j with measured v (MPa): 0 for j < max(na, nb),
-    NaN at a skipped sample (NaN v), whose ring slot then takes `arx_fill`'s value."""
     now = slot + R
-    L = max(na, nb)
-    pred = np.nan
-    if j >= L:
-        pred = arx_one_step(theta, na, nb, rp, ru, rx, now)
-    if math.isnan(v):
-        rp[slot] = rp[slot + R] = arx_fill(rp[now - 1], pred, j, L) if j > 0 else v
-        return np.nan
-    rp[slot] = rp[slot + R] = v
-    return (v - pred) * MPA if j >= L else 0.0
+    e1 = 0.0
+    if j >= max(na1, nb1):
+        e1 = (v1 - arx_one_step(buf[th1:th2], na1, nb1, rp1, ru, rx, now)) * MPA
+    e2 = 0.0
+    if j >= max(na2, nb2):
+        e2 = (v2 - arx_one_step(buf[th2:rings], na2, nb2, rp2, ru, rx, now)) * MPA
+    if math.isfinite(e1) and math.isfinite(e2):
+        return ST_OK, e1, e2, np.float64(np.nan)
+    # a skipped sample (NaN measurements) in the regressors gives no residual, not an error
+    skipped = False
+    for b in range(R):
+        skipped = skipped or math.isnan(rp1[b]) or math.isnan(rp2[b]) or math.isnan(rx[b])
+    return (ST_OK if skipped else ST_ERROR), e1, e2, np.float64(np.nan)

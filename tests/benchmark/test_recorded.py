@@ -99,3 +99,45 @@ def test_bad_recording_exits_2_without_output(tmp_path):
     assert "\n" not in line and line.startswith("error: ") and str(data) in line
     assert "column p1_pa" in line and "bar" in line
     assert not out.exists()
+
+
+@pytest.mark.parametrize("method,rule", [("ekf", "ma"), ("arx", "cusum")])
+def test_bad_samples_in_a_recording_are_skipped_as_the_stream_skips_them(tmp_path, method, rule):
+    """task=evaluate data=REC with a line of NaN, an impossible pressure and an empty field:
+    the recording loads, the leak after them is detected, and the batch's alarms, isolated
+    kinds and statistics are the stream's on the same lines, sample for sample."""
+    from benchmark.fitted import fitted_detector
+    from benchmark.tasks.monitor import _float
+    from methods.streaming import start
+
+    cache = TrialCache(tmp_path / "c")
+    case = [f"method={method}", f"decision={rule}", "fault=external_1", "fault.level=high"]
+    job, choices = compose_job(case + ONSET + SHORT)
+    sim = evaluate(job, choices, cache)
+    df = recording_frame(sim.batch.select([0]), labelled=True)
+    df.loc[5000, ["t_s", "u_v", "x_m", "p1_pa", "p2_pa"]] = np.nan
+    df.loc[11000, "p1_pa"] = 1e12
+    path = tmp_path / "rec.csv"
+    df.to_csv(path, index=False)
+    text = path.read_text().splitlines()
+    cells = text[8001].split(",")
+    cells[4] = ""  # an empty x_m field
+    text[8001] = ",".join(cells)
+    path.write_text("\n".join(text) + "\n")
+    job2, choices2 = compose_job([f"method={method}", f"decision={rule}", f"data={path}"] + SHORT)
+    rec = evaluate(job2, choices2, cache)
+    assert rec.summary["n_bad_samples"] == 3
+    D = rec.detections
+    np.testing.assert_array_equal(np.flatnonzero(D.bad_sample[0]), [5000, 8000, 11000])
+    # as on the clean trial (the EKF detects and isolates the high external leak)
+    for col in ("detected", "isolated_kind"):
+        assert rec.rows[col][0] == sim.rows[col][0]
+    if method == "ekf":
+        assert bool(rec.rows["detected"][0]) and rec.rows["isolated_kind"][0] == "external_1"
+    det, *_ = fitted_detector(job2, cache)
+    s = start(det)
+    for j, line in enumerate(text[1:]):
+        f = line.split(",")[1:6]
+        alarm, iso, stat = s.step(*(_float(v) for v in f))
+        assert s.last_bad == D.bad_sample[0, j]
+        assert (alarm, iso) == (D.alarm[0, j], D.isolated[0, j]), j
