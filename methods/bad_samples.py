@@ -25,6 +25,11 @@ Policy: the sample is skipped.
 
 A trial whose reference window holds no good sample cannot be compared with its own healthy
 level: it raises no alarm (the batch gives it a NaN statistic).
+
+The MLP (no plant model, no per-sample step, no stream) takes the non-finite samples as bad
+(a recording to evaluate already holds its impossible samples as NaN,
+`datasets.recordings`): its windows see the last good sample in their place
+(`hold_measurements`) and its decision at a bad sample is the last good sample's.
 """
 from __future__ import annotations
 
@@ -34,7 +39,8 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.sample_bounds import bad_sample_mask, sample_bounds
 
-__all__ = ["apply_holding", "bad_samples", "generator_outputs", "hold_last", "skip_measurements"]
+__all__ = ["apply_holding", "bad_samples", "generator_outputs", "hold_last", "hold_measurements",
+           "skip_measurements"]
 
 
 def bad_samples(plant, data: Measurements) -> np.ndarray:
@@ -68,6 +74,21 @@ def skip_measurements(data: Measurements, bad) -> Measurements:
 
     return Measurements(data.t_s, data.dt_s, hold_last(data.u_v, ~bad), nan_at_bad(data.x_m),
                         nan_at_bad(data.p1_pa), nan_at_bad(data.p2_pa))
+
+
+def hold_measurements(data: Measurements, bad) -> Measurements:
+    """``data`` with every bad sample's four values those of the last good sample (of the
+    first good one before it): for a method that reads windows of samples and has no
+    per-sample step to skip (the MLP), its windows see the good sample repeated."""
+    first = np.argmax(~bad, axis=1)
+
+    def held(a):
+        a = hold_last(np.asarray(a), ~bad)
+        lead = np.arange(bad.shape[1])[None, :] < first[:, None]
+        return np.where(lead, np.take_along_axis(a, first[:, None], axis=1), a)
+
+    return Measurements(data.t_s, data.dt_s, held(data.u_v), held(data.x_m), held(data.p1_pa),
+                        held(data.p2_pa))
 
 
 def _fill_value(a):

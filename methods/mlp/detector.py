@@ -84,6 +84,7 @@ the network with `load_state_dict` (no pickle, no torch.load).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import sys
 import time
@@ -93,6 +94,7 @@ from scipy.special import logsumexp
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
+from methods.bad_samples import hold_last, hold_measurements
 from methods.base import BaseDetector, Detections
 from methods.decision import NO_DECISION, MonitorWindows, ScoreThreshold, moving_average
 from methods.mlp.features import FEATURE_SETS, log_moving_mean, window_features, window_layout
@@ -365,8 +367,20 @@ class MLPDetector(BaseDetector):
 
     # ---- run --------------------------------------------------------------------------------
     def run(self, data: Measurements) -> Detections:
+        """Detections on ``data``; a non-finite sample is held over (`methods.bad_samples`)."""
         if not hasattr(self, "decision_"):
             raise RuntimeError(f"{self.name}.run before fit")
+        skipped = ~(np.isfinite(data.u_v) & np.isfinite(data.x_m) & np.isfinite(data.p1_pa)
+                    & np.isfinite(data.p2_pa))
+        if not skipped.any():
+            return self._run(data)
+        d = self._run(hold_measurements(data, skipped))
+        keep = ~skipped
+        return dataclasses.replace(
+            d, alarm=hold_last(d.alarm, keep, False), isolated=hold_last(d.isolated, keep, -1),
+            statistic=hold_last(d.statistic, keep, np.nan), bad_sample=skipped)
+
+    def _run(self, data: Measurements) -> Detections:
         lay = self.layout(data.t_s, data.n_samples)
         rule, win = self.decision_, self.monitor_windows(lay)
         self._check_dt(lay["dt"])
