@@ -40,3 +40,28 @@ def test_documented_python_m_commands_name_existing_modules():
     assert "benchmark.reports.curve" in mods and "benchmark.perf" in mods
     for mod in sorted(mods):
         assert importlib.util.find_spec(mod) is not None, f"README: python -m {mod}: no such module"
+
+
+def python_api_example() -> str:
+    """The code block of the README's `## Python API` section."""
+    section = README.split("## Python API", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert len(blocks) == 1, "## Python API holds one python block"
+    return blocks[0]
+
+
+def test_python_api_example_runs_and_its_stream_matches_its_batch_run(tmp_path, monkeypatch,
+                                                                      capsys):
+    """The README's Python API example, run as it stands (in a scratch directory, with its own
+    cache): simulate, fit, run, score, save/load `detector.npz`, stream."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("LEAKBENCH_CACHE", str(tmp_path / "cache"))
+    code = python_api_example()
+    for name in ("simulate(", ".fit(", ".run(", "metrics.", "load_fitted(", "start("):
+        assert name in code, f"the example no longer shows {name}"
+    scope: dict = {"__name__": "readme_example"}
+    exec(compile(code, "README.md#python-api", "exec"), scope)  # noqa: S102
+    out = capsys.readouterr().out
+    assert "detected within 5 s: 100%" in out and "internal" in out
+    assert (tmp_path / "detector.npz").is_file() and (tmp_path / "detector.json").is_file()
+    assert len(scope["alarms"]) == scope["leaking"].n_samples and any(scope["alarms"])
