@@ -1,73 +1,392 @@
-"""Figures in the style of the paper's Figs. 6-8: per chamber, the measured and estimated
-pressure, the residual, and its moving average with the onset and the alarm level marked."""
+"""Trial figures of a job (`figures/trial_<kind>_<index>.png`), in the manner of the paper's
+Figs. 6-8: per chamber, the measured and the estimated pressure, the residual, and the
+decision statistic with its alarm level, the leak onset and the counted alarm runs marked.
+
+What a figure says, so that it agrees with the console and `trials.csv`:
+
+- the title names the method and rule, the fault, its size (the trial's true mean leak flow in
+  L/min and its coefficient) and the trial's outcome as `trials.csv` has it (detected at, delay,
+  isolated kind; or false/early alarms);
+- alarms are drawn as *counted runs* (`benchmark.metrics.counted_runs`: a run of raw alarm
+  samples from the monitoring start that held ``metrics.hold_s``), never as raw alarm samples,
+  so a figure shows an alarm before the onset exactly when the trial has an early alarm;
+- each run is marked on the statistic channel that is above its own alarm level during it
+  (`StatisticView`), not on every panel;
+- units follow the statistic: a moving average of |e| in kPa, CUSUM, GLR, chi-square and
+  z-score statistics as dimensionless numbers, probabilities as probabilities.
+
+matplotlib is imported inside the functions (`pyplot`, Agg backend): a job without figures
+does not pay its start-up. Long trials are drawn decimated to at most `MAX_POINTS` points per
+line, which keeps two trial figures of 40 s at 1 kHz well under a second to render.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["paper_style", "pyplot"]
+from benchmark.metrics import counted_runs
+from benchmark.protocol import decision_windows
+
+__all__ = ["DPI", "MAX_POINTS", "STYLE", "StatisticView", "counted_run_mask", "paper_style",
+           "pyplot", "residual_channels", "spans", "statistic_view", "trial_figure", "trial_title"]
+
+DPI = 100
+MAX_POINTS = 2000  # points per drawn line: enough for the eye at 100 dpi, cheap to render
+STYLE = {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 9.5, "legend.fontsize": 8.5,
+         "xtick.labelsize": 8.5, "ytick.labelsize": 8.5, "figure.titlesize": 11,
+         "savefig.dpi": DPI, "figure.dpi": DPI, "axes.grid": True, "grid.alpha": 0.25,
+         "legend.framealpha": 0.85, "path.simplify": True}
+KPA = 1e-3  # kPa per Pa
+MPA = 1e-6  # MPa per Pa
+# the estimate a broad pale band, the measurement a thin dark line on it: both stay visible
+MEASURED = dict(color="0.1", lw=0.45, alpha=0.85, zorder=3)
+ESTIMATED = dict(color="C1", lw=2.4, alpha=0.6, zorder=2)
+ONSET = dict(color="k", lw=0.9, ls=":")
+LEVEL = dict(color="C3", lw=1.0, ls="--")
+RUN = dict(color="C3", alpha=0.18, lw=0)
+CAP_LEVELS = 8.0  # a statistic's axis stops at this many alarm levels (a CUSUM grows on)
 
 
 def pyplot():
-    """matplotlib.pyplot on the Agg backend (imported here, not at the top: matplotlib costs a
-    second of start-up that a job without figures does not pay)."""
+    """matplotlib.pyplot on the Agg backend with the benchmark's figure style (imported here,
+    not at the top: matplotlib costs a second of start-up that a job without figures does not
+    pay)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    plt.rcParams.update(STYLE)
     return plt
 
 
-def paper_style(batch, det, out_dir: Path, rule: dict, metrics_cfg: dict, max_trials: int = 1) -> list:
-    """One PNG per shown trial (the first faulty and the first healthy trial)."""
+@dataclass(frozen=True)
+class StatisticView:
+    """How to draw a detector's statistic: ``panels`` is one list of (channel, label) per
+    panel (two panels: chamber 1 and chamber 2; one: a full-width panel), ``unit`` the axis
+    label's unit and ``scale`` the factor from the statistic's own unit to it; with
+    ``relative`` a channel's alarm level is its mean over the reference window plus its
+    threshold (a change from the trial's own level), else the threshold itself; ``alarm``
+    (channel, label) is the combined alarm statistic when it is not one of the panels' own
+    channels (drawn in a full-width panel of its own)."""
+
+    name: str
+    unit: str
+    scale: float
+    panels: list
+    relative: bool = False
+    alarm: tuple | None = None
+    alarm_unit: str = ""
+    notes: dict = field(default_factory=dict)
+
+
+def statistic_view(rule: str | None, method: str | None, n_channels: int) -> StatisticView:
+    """The `StatisticView` of a detector's statistic (k, n, ``n_channels``) by its decision
+    rule's name (``ma``, ``cusum``, ``glr``, ``chi2``; ``none``/None for a method that decides
+    on its own score) and its method's name."""
+    signed = [[(0, "e1"), (2, "s1 = e1 sgn(p1 - p2)")], [(1, "e2"), (3, "s2 = e2 sgn(p1 - p2)")]]
+    if rule == "ma":
+        return StatisticView("moving average of |e|", "kPa", KPA,
+                             [[(0, "moving average of |e1|")], [(1, "moving average of |e2|")]],
+                             relative=True)
+    if rule == "cusum":
+        return StatisticView("CUSUM max(S+, S-)", "-", 1.0, signed,
+                             alarm=(4, "largest CUSUM (alarm statistic)"), alarm_unit="-")
+    if rule == "glr":
+        return StatisticView("GLR", "-", 1.0, signed,
+                             alarm=(4, "largest GLR (alarm statistic)"), alarm_unit="-")
+    if rule == "chi2":
+        return StatisticView("window mean of z", "-", 1.0, signed,
+                             alarm=(4, "windowed NIS - its reference level (alarm statistic)"),
+                             alarm_unit="-")
+    if method == "ekf_aug" or (n_channels == 4 and method and "aug" in method):
+        return StatisticView("z = k / sd(k)", "-", 1.0,
+                             [[(0, "z of k_el1 (external_1)"), (1, "z of k_el2 (external_2)"),
+                               (2, "z of k_i (internal)")]])
+    if method == "mlp":
+        return StatisticView("probability", "-", 1.0,
+                             [[(0, "P(not healthy), smoothed")] +
+                              [(2 + j, f"P({kind})") for j, kind in
+                               enumerate(("external_1", "external_2", "internal"))
+                               if 2 + j < n_channels]])
+    return StatisticView("statistic", "-", 1.0, [[(c, f"channel {c}") for c in range(n_channels)]])
+
+
+def residual_channels(method: str | None) -> tuple:
+    """The names of a registered method's `Detections.residual` channels (its tags), e.g.
+    ('e1', 'e2') for the pressure residuals (Pa); () for an unknown method."""
+    from benchmark import registry
+
+    entry = registry.methods(include_plugins=True).get(method or "")
+    return tuple(entry.channels) if entry is not None else ()
+
+
+def counted_run_mask(alarm, t_s, hold_s: float, monitor_from_s: float) -> np.ndarray:
+    """(n,) bool: the samples of one trial's counted alarm runs (`benchmark.metrics.counted_runs`
+    of ``alarm (n,)``: from its start to its end, for every run confirmed after hold_s)."""
+    runs = counted_runs(np.asarray(alarm, bool)[None, :], t_s, hold_s, monitor_from_s)
+    start = runs.start[0]
+    counted = np.unique(start[runs.confirmed[0]])
+    return (start >= 0) & np.isin(start, counted)
+
+
+def trial_title(row, method: str, rule: str | None) -> str:
+    """The figure's title: method/rule, the fault and its size, trial index and outcome."""
+    who = method if rule in (None, "none", "") else f"{method} / {rule}"
+    kind = row.get("fault_kind", "none")
+    onset = float(row.get("onset_s", np.nan))
+    if kind == "none":
+        what = "healthy trial"
+    else:
+        what = f"{kind}"
+        lpm = float(row.get("mean_leak_lpm", np.nan))
+        coef = float(row.get("coefficient_m3pspa", np.nan))
+        if np.isfinite(lpm) and lpm > 0:
+            what += f" leak of {lpm:.3g} L/min"
+        if np.isfinite(coef) and coef > 0:
+            what += f" (k = {coef:.3g} m³/(s·Pa))"
+        if np.isfinite(onset):
+            what += f" from {onset:g} s"
+    head = f"{who}: {what}, trial {row.get('index', '?')}"
+    status = row.get("status", "ok")
+    if status not in (None, "ok"):
+        return f"{head} (status {status}: no alarm)"
+    if kind == "none":
+        n = int(row.get("false_alarm") or 0)
+        first = row.get("first_alarm_s")
+        return head + (f": {n} false alarm{'s' if n > 1 else ''}, first at {float(first):.2f} s"
+                       if n else ": no false alarm")
+    out = []
+    if bool(row.get("early_alarm")):
+        out.append("early alarm before the onset")
+    delay = float(row.get("detection_delay_s", np.nan))
+    if np.isfinite(delay):
+        iso = row.get("isolated_kind") or "no kind"
+        out.append(f"detected at {onset + delay:.2f} s (delay {delay:.2f} s), isolated {iso}")
+    else:
+        out.append("not detected")
+    return f"{head}: {'; '.join(out)}"
+
+
+def _decimate(n: int) -> slice:
+    return slice(None, None, max(1, int(np.ceil(n / MAX_POINTS))))
+
+
+def _mark_onset(axes, onset: float, label_axes=()) -> None:
+    if not np.isfinite(onset):
+        return
+    for a in axes:
+        a.axvline(onset, **ONSET)
+    for a in label_axes:
+        a.annotate(f"onset {onset:g} s", xy=(onset, 1.0), xycoords=("data", "axes fraction"),
+                   xytext=(3, -3), textcoords="offset points", ha="left", va="top", fontsize=8.5)
+
+
+def spans(mask) -> list:
+    """(first, last) sample indices of each run of True in ``mask`` (n,)."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return list(zip(edges[::2], edges[1::2] - 1))
+
+
+def _shade(ax, t, mask, color="C3", label=None) -> None:
+    """Shade ``mask`` (decimated like the lines) over the whole height of ``ax``: one
+    collection however many runs there are."""
+    if mask.any():
+        ax.fill_between(t, 0, 1, where=mask, transform=ax.get_xaxis_transform(), color=color,
+                        alpha=RUN["alpha"], lw=0, label=label)
+
+
+def _channel_level(stat, c, threshold, relative, ref_mask) -> float:
+    """A channel's alarm level in the statistic's unit (NaN if it has none)."""
+    if threshold is None or c >= len(threshold) or not np.isfinite(threshold[c]):
+        return np.nan
+    if not relative:
+        return float(threshold[c])
+    ref = stat[ref_mask, c]
+    ref = ref[np.isfinite(ref)]
+    return float(ref.mean() + threshold[c]) if ref.size else np.nan
+
+
+def _statistic_panel(ax, t, sl, stat, channels, levels, runs, ylabel, scale) -> list:
+    """Draw one trial's statistic ``channels`` [(channel, label)] on ``ax`` with their alarm
+    ``levels`` (NaN: none) and the counted runs: shaded where a channel of the panel is above
+    its level during a run (every run if no channel has a level) and, with several channels,
+    a bar in the colour of each channel that is. Returns the values drawn (for the limits)."""
+    channels = [(c, label) for c, label in channels if c < stat.shape[1]]
+    colors = [f"C{j}" for j in range(len(channels))] if len(channels) > 1 else ["C0"]
+    finite = [lv for lv in levels if np.isfinite(lv)]
+    over_any = np.zeros(t.size, bool)
+    bars = []
+    for (c, label), color, level in zip(channels, colors, levels):
+        ax.plot(t[sl], stat[sl, c] * scale, lw=0.9, color=color, label=label)
+        if np.isfinite(level):
+            with np.errstate(invalid="ignore"):
+                over = runs & (stat[:, c] > level)
+            over_any |= over
+            bars.append((over, color))
+    if finite and np.allclose(finite, finite[0]):  # one level for every channel
+        ax.axhline(finite[0] * scale, label="alarm level", **LEVEL)
+    else:
+        for (c, label), color, level in zip(channels, colors, levels):
+            if np.isfinite(level):
+                ax.axhline(level * scale, color=color, lw=LEVEL["lw"], ls=LEVEL["ls"],
+                           label=f"alarm level of {label}")
+    _shade(ax, t[sl], (over_any if finite else runs)[sl], label="counted alarm run")
+    if len(channels) > 1:
+        for j, (over, color) in enumerate(bars):
+            if over.any():
+                y = np.where(over[sl], 0.015 + 0.035 * j, np.nan)
+                ax.plot(t[sl], y, color=color, lw=4, solid_capstyle="butt",
+                        transform=ax.get_xaxis_transform())
+    ax.set_ylabel(ylabel)
+    return [lv * scale for lv in finite]
+
+
+def _legend_above(ax, ncol=5) -> None:
+    """The panel's legend in a row above it, outside the data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol,
+                  frameon=False, borderaxespad=0.1, handlelength=1.6, columnspacing=1.2)
+
+
+def _limits(ax, values, keep=(), cap=CAP_LEVELS) -> None:
+    """y-limits from the finite ``values`` (the monitored part: the start-up transient of a
+    filter would squash the rest) and the levels ``keep``, with a margin; a statistic that
+    grows far past its level (a CUSUM) is cut at ``cap`` times the level, so that the
+    crossing stays readable, and its peak is written in the corner."""
+    v = np.ravel(values)
+    v = v[np.isfinite(v)]
+    levels = np.asarray([k for k in keep if np.isfinite(k)], float)
+    if not (v.size or levels.size):
+        return
+    lo = float(min(v.min() if v.size else np.inf, levels.min() if levels.size else np.inf))
+    hi = float(max(v.max() if v.size else -np.inf, levels.max() if levels.size else -np.inf))
+    top = levels.max() if levels.size else np.nan
+    if np.isfinite(top) and top > 0 and hi > cap * top:
+        ax.annotate(f"cut at {cap:g}x the alarm level; peak {hi:.3g}", xy=(1.0, 1.0),
+                    xycoords="axes fraction", xytext=(-3, -3), textcoords="offset points",
+                    ha="right", va="top", fontsize=8.5)
+        hi = cap * top
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    ax.set_ylim(lo - pad, hi + 2.0 * pad)
+
+
+def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
+                 decision: dict, metrics_cfg: dict):
+    """The figure of trial i (see the module doc); returns the matplotlib Figure."""
+    n = t.size
+    sl = _decimate(n)
+    stat = np.asarray(det.statistic[i], dtype=np.float64)
+    view = statistic_view(rule, method, stat.shape[1])
+    _, r0, r1, t_mon = decision_windows(decision) if decision else (0.0, t[0], t[0], t[0])
+    ref_mask = (t >= r0) & (t < r1)
+    monitored = t >= t_mon
+    runs = counted_run_mask(det.alarm[i], t, float(metrics_cfg.get("hold_s", 0.0)), t_mon)
+    pressure_residual = residual_channels(method)[:2] == ("e1", "e2")
+    wide = len(view.panels) == 1
+    # pressures, the residuals, the statistic (per chamber, or one wide panel), the alarm's
+    n_rows = 2 + int(pressure_residual) + int(not wide and view.alarm is not None)
+    height = 2.4 * n_rows + 0.9
+    fig = plt.figure(figsize=(11.5, height))
+    grid = fig.add_gridspec(n_rows, 2, left=0.08, right=0.985, bottom=0.5 / height,
+                            top=1.0 - 0.72 / height, hspace=0.45, wspace=0.2)
+    axes = []
+
+    def add(r, c=None):
+        ax = fig.add_subplot(grid[r, :] if c is None else grid[r, c],
+                             sharex=axes[0] if axes else None)
+        axes.append(ax)
+        return ax
+
+    top = []
+    for c, name in enumerate(("p1", "p2")):
+        ax = add(0, c)
+        top.append(ax)
+        est = (det.estimates or {}).get(f"{name}_hat_pa")
+        ax.plot(t[sl], getattr(batch, f"{name}_pa")[i][sl] * MPA, label="measured", **MEASURED)
+        if est is not None:
+            ax.plot(t[sl], np.asarray(est[i])[sl] * MPA, label="estimated", **ESTIMATED)
+        ax.set_ylabel(f"chamber {c + 1}: {name} (MPa)")
+    r = 1
+    if pressure_residual:
+        for c in range(2):
+            ax = add(r, c)
+            e = det.residual[i, :, c] * KPA
+            ax.plot(t[sl], e[sl], lw=0.5, color="C0",
+                    label=f"residual e{c + 1} = measured - estimated")
+            _limits(ax, e[t >= r0])
+            ax.set_ylabel(f"e{c + 1} (kPa)")
+        r += 1
+    ylabel = f"{view.name} ({view.unit})"
+    panels = [(add(r), view.panels[0])] if wide else [(add(r, c), ch)
+                                                      for c, ch in enumerate(view.panels)]
+    for ax, channels in panels:
+        levels = [_channel_level(stat, c, det.threshold, view.relative, ref_mask)
+                  for c, _ in channels]
+        drawn = _statistic_panel(ax, t, sl, stat, channels, levels, runs, ylabel, view.scale)
+        cols = [c for c, _ in channels if c < stat.shape[1]]
+        _limits(ax, stat[monitored][:, cols] * view.scale, drawn)
+    if not wide and view.alarm is not None:
+        ax = add(r + 1)
+        c, label = view.alarm
+        level = _channel_level(stat, c, det.threshold, False, ref_mask)
+        drawn = _statistic_panel(ax, t, sl, stat, [(c, label)], [level], runs,
+                                 f"alarm statistic ({view.alarm_unit})", 1.0)
+        _limits(ax, stat[monitored, c], drawn)
+    bottom = axes[-1:] if (wide or view.alarm is not None) else axes[-2:]
+    for ax in axes:
+        if np.isfinite(t_mon):
+            ax.axvspan(t[0], t_mon, color="0.5", alpha=0.08, lw=0,
+                       label="not monitored (warm-up, reference)" if ax is axes[0] else None)
+        if ax not in bottom:
+            ax.tick_params(labelbottom=False)
+    for ax in bottom:
+        ax.set_xlabel("t (s)")
+    _mark_onset(axes, float(row.get("onset_s", np.nan)), top)
+    bad = getattr(det, "bad_sample", None)
+    if bad is not None and bad[i].any():
+        for ax in top:
+            ax.plot(t[bad[i]], np.full(int(bad[i].sum()), ax.get_ylim()[0]), "x", color="C4",
+                    ms=5, label="bad sample (skipped)", zorder=4)
+    for ax in axes:
+        # few ticks: each costs a line and a text to draw, and two figures must render fast
+        ax.locator_params(axis="y", nbins=4)
+        _legend_above(ax)
+    ax.locator_params(axis="x", nbins=8)
+    ax.set_xlim(t[0], t[-1])
+    fig.suptitle(trial_title(row, method, rule), y=1.0 - 0.12 / height, va="top")
+    return fig
+
+
+def paper_style(batch, det, out_dir: Path, rule: dict, metrics_cfg: dict, max_trials: int = 1,
+                rows=None) -> list:
+    """One PNG per shown trial (the first faulty and the first healthy trial) into
+    ``out_dir``; ``rows`` are the job's `trials.csv` rows (method, decision and outcome of each
+    trial; without them the title names the fault only). The grey band is the time before
+    monitoring starts (warm-up and reference window)."""
     plt = pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    t = batch.t_s
+    t = np.asarray(batch.t_s, dtype=np.float64)
     tr = batch.trials
     shown = []
     for kind_is_faulty in (True, False):
         idx = np.flatnonzero((tr["fault_kind"] != "none").to_numpy() == kind_is_faulty)[:max_trials]
         shown.extend(idx.tolist())
     written = []
-    ref = rule.get("reference_s") or [t[0], t[0]]
-    ref_mask = (t >= ref[0]) & (t < ref[1])
     for i in shown:
-        row = tr.iloc[i]
-        fig, ax = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
-        for c, name in enumerate(("p1", "p2")):
-            meas = getattr(batch, f"{name}_pa")[i] / 1e6
-            ax[0, c].plot(t, meas, lw=0.4, label="measured")
-            est = det.estimates.get(f"{name}_hat_pa")
-            if est is not None:
-                ax[0, c].plot(t, est[i] / 1e6, lw=0.6, label="estimated")
-            ax[0, c].set_ylabel(f"{name} (MPa)")
-            ax[0, c].legend(loc="upper right", fontsize=7)
-            ax[1, c].plot(t, det.residual[i, :, c] / 1e5, lw=0.3)
-            ax[1, c].set_ylabel(f"residual e_{name} (1e5 Pa)")
-            stat = det.statistic[i, :, c]
-            ax[2, c].plot(t, stat / 1e5, lw=0.8, label="statistic")
-            if det.threshold is not None and ref_mask.any() and np.isfinite(stat[ref_mask]).any():
-                level = np.nanmean(stat[ref_mask]) + det.threshold[c]
-                ax[2, c].axhline(level / 1e5, color="r", lw=0.8, ls="--", label="alarm level")
-            alarm_t = t[det.alarm[i]]
-            if alarm_t.size:
-                ax[2, c].plot(alarm_t, np.full(alarm_t.size, np.nanmin(stat) / 1e5), "|", ms=3,
-                              color="r", alpha=0.3, label="raw alarm")
-            ax[2, c].set_ylabel(f"statistic {name} (1e5 Pa)")
-            ax[2, c].set_xlabel("t (s)")
-            ax[2, c].legend(loc="upper left", fontsize=7)
-            if np.isfinite(row["onset_s"]):
-                for a in ax[:, c]:
-                    a.axvline(row["onset_s"], color="k", lw=0.6, ls=":")
-        coef = row["coefficient_m3pspa"]
-        fig.suptitle(f"{det.status[i] if det.status is not None else ''} trial {row['index']}: "
-                     f"{row['fault_kind']}" + (f", k = {coef:.3g} m^3/(s Pa)" if row["fault_kind"] != "none" else ""))
-        fig.tight_layout()
-        path = out_dir / f"trial_{row['fault_kind']}_{row['index']}.png"
-        fig.savefig(path, dpi=70)
+        row = dict(tr.iloc[i])
+        if rows is not None:
+            row.update({k: v for k, v in dict(rows.iloc[i]).items()})
+        method = str(row.get("method", "detector"))
+        decision = row.get("decision")
+        fig = trial_figure(plt, t, batch, det, i, row, method, decision, rule, metrics_cfg)
+        path = out_dir / f"trial_{tr['fault_kind'].iloc[i]}_{tr['index'].iloc[i]}.png"
+        fig.savefig(path, dpi=DPI)
         plt.close(fig)
         written.append(path)
     return written

@@ -92,7 +92,8 @@ def run_evaluate(job, choices: dict, hydra_cfg):
     if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
         write_timelines(ev, out_dir)
     if job.raw.get("figures", True):
-        figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {}, job.metrics)
+        figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {},
+                            job.metrics, rows=ev.rows)
     tmp = summary_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(ev.summary, indent=2, default=str))
     tmp.replace(summary_path)  # written last: its presence marks a finished job
