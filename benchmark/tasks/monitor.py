@@ -53,7 +53,7 @@ import time
 from pathlib import Path
 
 from benchmark import registry
-from benchmark.fitted import build_detector, load_state
+from benchmark.detector_config import load_detector_file
 from datasets.errors import ConfigError
 from datasets.faults import KINDS
 
@@ -85,19 +85,13 @@ def resolve_detector(value) -> Path:
 
 
 def load_fitted(npz_path):
-    """The fitted detector of `detector.npz` and the `detector.json` beside it."""
+    """The fitted detector of `detector.npz` and the `detector.json` beside it, rebuilt as data
+    from the registry's method and rule (`benchmark.detector_config.load_detector_file`);
+    ``latest`` names the newest job directory's (`latest_detector`)."""
     npz = resolve_detector(npz_path)
-    side = npz.with_suffix(".json")
     if not npz.is_file():
         raise ConfigError("detector", str(npz), "no such file")
-    if not side.is_file():
-        raise ConfigError("detector", str(npz), f"needs {side.name} beside it (written by task=evaluate)")
-    meta = json.loads(side.read_text())
-    det = build_detector(meta["method"], meta.get("decision"))
-    try:
-        return type(det).from_state(det.get_params(), load_state(npz)), meta
-    except Exception as e:  # noqa: BLE001
-        raise ConfigError("detector", str(npz), f"cannot load: {e}") from None
+    return load_detector_file(npz)
 
 
 def _float(field: str) -> float:

@@ -85,7 +85,7 @@ def _level_kernel(nis, n_w, level):
  CH_C, CH_RING) = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13, 14
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _chi2_level(buf, p, t, r0, r1, nis):
     """The moving average c of NIS (rounded to float32, as the batch's context) over the last
     window_s, and the running sum of c over the reference window."""
@@ -101,7 +101,7 @@ def _chi2_level(buf, p, t, r0, r1, nis):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window_means(buf, p, z0, z1, z2, z3):
     """`window_means_sample` over a ring of the last n_mean z rows: the row that leaves the
     window is read before the new one takes its slot."""
@@ -184,7 +184,7 @@ class Chi2(SignedRule):
 
     def __init__(self, window_s=1.0, relative=True, warmup_s=4.0, reference_s=(4.0, 10.0),
                  target_fa_per_h=1.0, isolation="signed", isolation_ratio=3.0,
-                 mean_window_s=4.0, hold_s=0.5, tail="gumbel"):
+                 mean_window_s=4.0, hold_s=0.5, tail="gev"):
         self.window_s = window_s
         self.relative = relative
         self._init_signed(warmup_s, reference_s, target_fa_per_h, isolation, isolation_ratio,

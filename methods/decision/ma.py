@@ -49,7 +49,7 @@ def ma_sample(buf, i_total, i_slot, full, count, a, i_refsum, in_reference):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ma_core_step(buf, o, t, r0, r1, a1, a2):
     """(st1, st2): `ma_sample` of a1, a2 over the last n_w samples (state at buf[o:]), the
     reference sums over r0 <= t < r1; the reference level buf[o + MC_REF:o + MC_REF + 2] is
@@ -175,7 +175,7 @@ class MovingAverage(DecisionRule):
 
     def __init__(self, window_s=4.0, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
                  isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True,
-                 tail="gumbel"):
+                 tail="gev"):
         self.window_s = window_s
         self.isolation = isolation
         self.isolation_ratio = isolation_ratio
