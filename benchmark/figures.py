@@ -28,9 +28,11 @@ import numpy as np
 
 from benchmark.metrics import counted_runs
 from benchmark.protocol import decision_windows
+from datasets.faults import KINDS
 
 __all__ = ["DPI", "MAX_POINTS", "STYLE", "StatisticView", "counted_run_mask", "paper_style",
-           "pyplot", "residual_channels", "spans", "statistic_view", "trial_figure", "trial_title"]
+           "pyplot", "residual_channels", "spans", "statistic_view", "timeline_figure",
+           "trial_figure", "trial_title"]
 
 DPI = 100
 MAX_POINTS = 2000  # points per drawn line: enough for the eye at 100 dpi, cheap to render
@@ -132,36 +134,50 @@ def counted_run_mask(alarm, t_s, hold_s: float, monitor_from_s: float) -> np.nda
     return (start >= 0) & np.isin(start, counted)
 
 
+def _num(v) -> float:
+    """A row's value as a float: NaN for an empty cell (None, '', an unlabelled recording's)."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def trial_title(row, method: str, rule: str | None) -> str:
     """The figure's title: method/rule, the fault and its size, trial index and outcome."""
     who = method if rule in (None, "none", "") else f"{method} / {rule}"
-    kind = row.get("fault_kind", "none")
-    onset = float(row.get("onset_s", np.nan))
-    if kind == "none":
+    kind = row.get("fault_kind")
+    onset = _num(row.get("onset_s"))
+    if kind in (None, ""):
+        what = f"unlabelled recording {row.get('trial', '')}".rstrip()
+    elif kind == "none":
         what = "healthy trial"
     else:
         what = f"{kind}"
-        lpm = float(row.get("mean_leak_lpm", np.nan))
-        coef = float(row.get("coefficient_m3pspa", np.nan))
+        lpm = _num(row.get("mean_leak_lpm"))
+        coef = _num(row.get("coefficient_m3pspa"))
         if np.isfinite(lpm) and lpm > 0:
             what += f" leak of {lpm:.3g} L/min"
         if np.isfinite(coef) and coef > 0:
             what += f" (k = {coef:.3g} m³/(s·Pa))"
         if np.isfinite(onset):
             what += f" from {onset:g} s"
-    head = f"{who}: {what}, trial {row.get('index', '?')}"
+    head = f"{who}: {what}" + (f", trial {row['index']}" if kind not in (None, "") else "")
     status = row.get("status", "ok")
     if status not in (None, "ok"):
         return f"{head} (status {status}: no alarm)"
+    first = _num(row.get("first_alarm_s"))
+    if kind in (None, ""):
+        iso = row.get("isolated_kind") or "no kind"
+        return head + (f": first counted alarm at {first:.2f} s, isolated {iso}"
+                       if np.isfinite(first) else ": no counted alarm")
     if kind == "none":
-        n = int(row.get("false_alarm") or 0)
-        first = row.get("first_alarm_s")
-        return head + (f": {n} false alarm{'s' if n > 1 else ''}, first at {float(first):.2f} s"
+        n = int(_num(row.get("false_alarm")) if np.isfinite(_num(row.get("false_alarm"))) else 0)
+        return head + (f": {n} false alarm{'s' if n > 1 else ''}, first at {first:.2f} s"
                        if n else ": no false alarm")
     out = []
-    if bool(row.get("early_alarm")):
+    if str(row.get("early_alarm")).lower() == "true":
         out.append("early alarm before the onset")
-    delay = float(row.get("detection_delay_s", np.nan))
+    delay = _num(row.get("detection_delay_s"))
     if np.isfinite(delay):
         iso = row.get("isolated_kind") or "no kind"
         out.append(f"detected at {onset + delay:.2f} s (delay {delay:.2f} s), isolated {iso}")
@@ -346,7 +362,7 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
             ax.tick_params(labelbottom=False)
     for ax in bottom:
         ax.set_xlabel("t (s)")
-    _mark_onset(axes, float(row.get("onset_s", np.nan)), top)
+    _mark_onset(axes, _num(row.get("onset_s")), top)
     bad = getattr(det, "bad_sample", None)
     if bad is not None and bad[i].any():
         for ax in top:
@@ -359,6 +375,44 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
     ax.locator_params(axis="x", nbins=8)
     ax.set_xlim(t[0], t[-1])
     fig.suptitle(trial_title(row, method, rule), y=1.0 - 0.12 / height, va="top")
+    return fig
+
+
+def timeline_figure(plt, t, det, i: int, title: str, method: str, rule: str | None,
+                    decision: dict, metrics_cfg: dict):
+    """An unlabelled recording's alarm timeline: the statistic of every channel with its alarm
+    level and the counted runs (as `trial_figure`), then the isolated kind per sample."""
+    stat = np.asarray(det.statistic[i], dtype=np.float64)
+    view = statistic_view(rule, method, stat.shape[1])
+    _, r0, r1, t_mon = decision_windows(decision) if decision else (0.0, t[0], t[0], t[0])
+    ref_mask = (t >= r0) & (t < r1)
+    runs = counted_run_mask(det.alarm[i], t, float(metrics_cfg.get("hold_s", 0.0)), t_mon)
+    sl = _decimate(t.size)
+    fig = plt.figure(figsize=(11.5, 5.6))
+    grid = fig.add_gridspec(2, 1, left=0.08, right=0.985, bottom=0.09, top=0.86, hspace=0.35,
+                            height_ratios=[2.0, 1.0])
+    ax = fig.add_subplot(grid[0])
+    channels = [ch for panel in view.panels for ch in panel]
+    levels = [_channel_level(stat, c, det.threshold, view.relative, ref_mask) for c, _ in channels]
+    drawn = _statistic_panel(ax, t, sl, stat, channels, levels, runs,
+                             f"{view.name} ({view.unit})", view.scale)
+    monitored = t >= t_mon
+    _limits(ax, stat[monitored][:, [c for c, _ in channels if c < stat.shape[1]]] * view.scale,
+            drawn)
+    ax2 = fig.add_subplot(grid[1], sharex=ax)
+    ax2.plot(t[sl], det.isolated[i][sl], drawstyle="steps-post", lw=1.0, color="C0",
+             label="isolated kind")
+    _shade(ax2, t[sl], runs[sl], label="counted alarm run")
+    ax2.set_yticks(range(-1, len(KINDS)), ["-"] + list(KINDS))
+    ax2.set_xlabel("t (s)")
+    for a in (ax, ax2):
+        if np.isfinite(t_mon):
+            a.axvspan(t[0], t_mon, color="0.5", alpha=0.08, lw=0,
+                      label="not monitored (warm-up, reference)" if a is ax else None)
+        _legend_above(a, ncol=3)
+    ax.tick_params(labelbottom=False)
+    ax.set_xlim(t[0], t[-1])
+    fig.suptitle(title, y=0.985, va="top")
     return fig
 
 

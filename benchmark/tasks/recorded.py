@@ -21,7 +21,7 @@ import pandas as pd
 from benchmark.config import recording_mode
 from benchmark.digests import config_hash, methods_digest
 from benchmark.evaluation import Evaluation, timed_run
-from benchmark.figures import pyplot
+from benchmark.figures import DPI, pyplot, timeline_figure
 from benchmark.fitted import (build_detector, decision_key, fitted_detector, load_state, save_state,
                               takes_decision)
 from benchmark.metrics import us_per_sample_per_trial
@@ -178,27 +178,21 @@ def write_timelines(ev, out_dir: Path) -> list:
     det = ev.detections
     t = ev.batch.t_s
     written = []
+    cfg = ev.summary.get("config") or {}
     for i in np.flatnonzero(~tr["labelled"].to_numpy(bool)):
         name = str(tr["trial"].iloc[i]).replace("/", "_")
         csv = out_dir / f"timeline_{name}.csv"
         timeline(det, t, i).to_csv(csv, index=False, float_format="%.10g")
         plt = pyplot()
-        step = max(1, t.size // 20000)
-        fig, ax = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
-        for c in range(min(2, det.statistic.shape[2])):
-            ax[0].plot(t[::step], det.statistic[i, ::step, c] / 1e5, lw=0.7, label=f"statistic {c}")
-        ax[0].set_ylabel("statistic (1e5)")
-        ax[0].legend(loc="upper left", fontsize=7)
-        ax[1].fill_between(t[::step], 0, det.alarm[i, ::step], step="post", alpha=0.3, color="r", label="alarm")
-        ax[1].plot(t[::step], det.isolated[i, ::step], drawstyle="steps-post", lw=0.8, label="isolated code")
-        ax[1].set_yticks(range(-1, len(KINDS)), ["-"] + list(KINDS))
-        ax[1].set_xlabel("t (s)")
-        ax[1].legend(loc="upper left", fontsize=7)
-        fig.suptitle(f"{ev.summary['method']} on {tr['source'].iloc[i]}, trial {tr['trial'].iloc[i]} (unlabelled)")
-        fig.tight_layout()
+        method = ev.summary["method"]
+        rule = str(ev.rows["decision"].iloc[i]) if "decision" in ev.rows else None
+        who = method if rule in (None, "none") else f"{method} / {rule}"
+        title = f"{who} on {tr['source'].iloc[i]}, trial {tr['trial'].iloc[i]} (unlabelled)"
+        fig = timeline_figure(plt, np.asarray(t, np.float64), det, i, title, method, rule,
+                              cfg.get("decision") or {}, cfg.get("metrics") or {})
         (out_dir / "figures").mkdir(parents=True, exist_ok=True)
         png = out_dir / "figures" / f"timeline_{name}.png"
-        fig.savefig(png, dpi=70)
+        fig.savefig(png, dpi=DPI)
         plt.close(fig)
         written += [csv, png]
     return written

@@ -83,7 +83,8 @@ def _monitor_piped(tmp, npz, csv, env, name):
 
 
 @pytest.mark.parametrize("method,rule,n_stat", [("arx", "cusum", 5), ("linear_kf", "chi2", 5),
-                                                ("observer", "glr", 5), ("ekf_aug", "ma", 4)])
+                                                ("observer", "ma", 2), ("ekf", "glr", 5),
+                                                ("ekf_aug", "ma", 4)])
 def test_piped_csv_prints_run_alarm_times_for_other_methods_and_rules(tmp_path, method, rule,
                                                                        n_stat):
     tmp, npz, b, csv, env = _evaluate_and_record(tmp_path, [f"method={method}", f"decision={rule}"])
