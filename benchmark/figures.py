@@ -31,7 +31,7 @@ from benchmark.protocol import decision_windows
 from datasets.faults import KINDS
 
 __all__ = ["DPI", "MAX_POINTS", "STYLE", "StatisticView", "counted_run_mask", "paper_style",
-           "pyplot", "residual_channels", "spans", "statistic_view", "timeline_figure",
+           "pyplot", "residual_channels", "save_small_png", "spans", "statistic_view", "timeline_figure",
            "trial_figure", "trial_title"]
 
 DPI = 100
@@ -49,6 +49,22 @@ ONSET = dict(color="k", lw=0.9, ls=":")
 LEVEL = dict(color="C3", lw=1.0, ls="--")
 RUN = dict(color="C3", alpha=0.18, lw=0)
 CAP_LEVELS = 8.0  # a statistic's axis stops at this many alarm levels (a CUSUM grows on)
+
+
+def save_small_png(fig, path) -> Path:
+    """``fig`` as a PNG of 256 colours at `DPI` (a third of the full-colour size; for the
+    figures committed under results/, which stay small)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, format="png")
+    buf.seek(0)
+    with Image.open(buf) as im:
+        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(
+            path, format="PNG", optimize=True)
+    return Path(path)
 
 
 def pyplot():
