@@ -2,6 +2,7 @@
 
     python -m benchmark.reports.curve                 # runs sweep=curve, writes results/detection_curve.*
     python -m benchmark.reports.curve --table-only    # the tables again from multirun/curve
+    python -m benchmark.reports.curve --figures-only  # the PNGs again from results/detection_curve.csv
 
 `python -m benchmark sweep=curve` (conf/sweep/curve.yaml) is the run: for each leak kind nine
 coefficients on one log grid (eight of each kind's nominal mean flows in 0.01-2 L/min; the
@@ -31,17 +32,18 @@ from scipy import stats
 from benchmark import metrics as M
 from benchmark import registry
 from benchmark.compose import compose_job
-from benchmark.figures import pyplot
+from benchmark.figures import pyplot, save_small_png
 from benchmark.provenance import stamp, write_below_head
 from benchmark.protocol import decision_windows
 from benchmark.sweep_grid import run_named_sweep, sweep_jobs
 from benchmark.tasks.evaluate import evaluate
 from methods.decision import trial_alarm_probability
 
-__all__ = ["COMMAND", "condition_label", "CONDITION_ORDER", "curve_table", "fa_table", "from_sweep",
-           "job_overrides", "jobs", "LITERATURE", "main", "markdown", "mdl_table", "ordered",
-           "plot", "ramp_lag", "ramp_lags", "ROOT", "RULE_ORDER", "run_jobs", "SWEEP_DIR",
-           "target_per_trial", "write_sweep_tables", "write_tables"]
+__all__ = ["COMMAND", "condition_label", "CONDITION_ORDER", "curve_figure", "curve_rows",
+           "curve_table", "fa_table", "from_sweep", "job_overrides", "jobs", "KINDS",
+           "LITERATURE", "main", "markdown", "MAX_SERIES", "mdl_table", "ordered", "plot",
+           "ramp_lag", "ramp_lags", "ROOT", "RULE_ORDER", "run_jobs", "SWEEP_DIR",
+           "target_per_trial", "write_figures", "write_sweep_tables", "write_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMAND = "python -m benchmark.reports.curve"
@@ -212,30 +214,106 @@ def fa_table(rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def plot(curve: pd.DataFrame, path: Path, condition: str) -> None:
+KINDS = ("external_1", "external_2", "internal")
+MAX_SERIES = 8  # series per panel: more are not told apart
+
+
+def _method_styles(methods) -> dict:
+    """method -> (colour, marker), distinct for up to 20 methods, the same in every panel."""
+    from matplotlib import colormaps
+
+    names = sorted(set(methods))
+    cmap = colormaps["tab10" if len(names) <= 10 else "tab20"]
+    markers = "osD^v<>phX*"
+    return {m: (cmap(i % cmap.N), markers[i % len(markers)]) for i, m in enumerate(names)}
+
+
+def curve_rows(c: pd.DataFrame) -> list:
+    """The figure's rows: (rule, [methods]) for each rule in `RULE_ORDER` (then any other),
+    each with at most MAX_SERIES methods (a rule with more takes several rows)."""
+    rules = [r for r in RULE_ORDER if (c.rule == r).any()] + sorted(set(c.rule) - set(RULE_ORDER))
+    out = []
+    for r in rules:
+        methods = sorted(set(c.loc[c.rule == r, "method"]))
+        for i in range(0, len(methods), MAX_SERIES):
+            out.append((r, methods[i:i + MAX_SERIES]))
+    return out
+
+
+def curve_figure(curve: pd.DataFrame, condition: str):
+    """The detection curve of one condition: a row per rule (`curve_rows`), in it one panel per
+    leak kind of P(detected within 5 s) and one of the median delay against the measured mean
+    leak flow (L/min, log), each method in its own colour and marker with its bootstrap 95 %
+    band, the row's legend outside the panels on the right. Returns the Figure."""
     plt = pyplot()
     c = curve[curve.condition == condition]
-    kinds = ("external_1", "external_2", "internal")
-    fig, ax = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
-    for j, kind in enumerate(kinds):
-        for (m, r), g in c[c.kind == kind].groupby(["method", "rule"], sort=False):
-            g = g.sort_values("mean_leak_lpm")
-            lab = m if r == "own" else f"{m}/{r}"
-            ls = "-" if m in ("ekf", "ekf_aug") else "--"
-            ax[0, j].plot(g["mean_leak_lpm"], g["p_detect_within"], ls, marker=".", lw=1, label=lab)
-            ax[1, j].plot(g["mean_leak_lpm"], g["median_delay_s"], ls, marker=".", lw=1, label=lab)
-        ax[0, j].set_title(kind)
-        ax[0, j].set_ylim(-0.03, 1.03)
-        ax[1, j].set_yscale("log")
-        ax[1, j].set_xscale("log")
-        ax[1, j].set_xlabel("mean leak flow (L/min)")
-    ax[0, 0].set_ylabel("P(detected within 5 s)")
-    ax[1, 0].set_ylabel("median delay (s)")
-    ax[0, 2].legend(fontsize=6, ncol=2, loc="lower right")
-    fig.suptitle(f"Detection curve, {condition}, 1 false alarm per hour")
-    fig.tight_layout()
-    fig.savefig(path, dpi=60)
+    rows = curve_rows(c)
+    styles = _method_styles(c.method)
+    n_rows = max(1, len(rows))
+    height = 2.55 * n_rows + 1.0
+    fig = plt.figure(figsize=(17.0, height))
+    # a narrow empty column parts the P(detect) panels from the delay panels
+    grid = fig.add_gridspec(n_rows, 7, left=0.05, right=0.865, bottom=0.55 / height,
+                            top=1.0 - 0.85 / height, hspace=0.32, wspace=0.3,
+                            width_ratios=[1, 1, 1, 0.12, 1, 1, 1])
+    first = {}
+    for i, (rule, methods) in enumerate(rows):
+        axes = []
+        for j in range(6):
+            share = first.get(j % 3)
+            ax = fig.add_subplot(grid[i, j if j < 3 else j + 1], sharex=share)
+            first.setdefault(j % 3, ax)
+            axes.append(ax)
+        for m in methods:
+            color, marker = styles[m]
+            lab = m if rule == "own" else f"{m} / {rule}"
+            for j, kind in enumerate(KINDS):
+                g = c[(c.kind == kind) & (c.method == m) & (c.rule == rule)].sort_values("mean_leak_lpm")
+                if g.empty:
+                    continue
+                x = g["mean_leak_lpm"].to_numpy(float)
+                axes[j].plot(x, g["p_detect_within"], marker=marker, ms=4, lw=1.2, color=color,
+                             label=lab if j == 0 else None)
+                axes[j].fill_between(x, g["p_lo"], g["p_hi"], color=color, alpha=0.12, lw=0)
+                d = g["median_delay_s"].to_numpy(float)
+                axes[3 + j].plot(x, d, marker=marker, ms=4, lw=1.2, color=color)
+                axes[3 + j].fill_between(x, g["delay_lo"], g["delay_hi"], color=color, alpha=0.12,
+                                         lw=0)
+        for j, kind in enumerate(KINDS):
+            ax, ad = axes[j], axes[3 + j]
+            ax.set_ylim(-0.03, 1.03)
+            for a in (ax, ad):
+                a.set_xscale("log")
+                if i == 0:
+                    a.set_title(kind)
+                if i == n_rows - 1:
+                    a.set_xlabel("mean leak flow (L/min)")
+            ad.set_yscale("log")
+        name = "own score" if rule == "own" else f"rule {rule}"
+        axes[0].set_ylabel(f"{name}\nP(detected within 5 s)")
+        axes[3].set_ylabel("median delay (s)")
+        handles, labels = axes[0].get_legend_handles_labels()
+        axes[5].legend(handles, labels, loc="center left", bbox_to_anchor=(1.04, 0.5),
+                       frameon=False, title=name)
+    fig.suptitle(f"Detection curve, {condition}: P(detected within 5 s) and median delay; "
+                 "thresholds at 1 false alarm per hour; bands: bootstrap 95 %",
+                 y=1.0 - 0.2 / height, va="top")
+    return fig
+
+
+def plot(curve: pd.DataFrame, path: Path, condition: str) -> None:
+    """`curve_figure` of ``condition`` written to ``path`` (a 256-colour PNG at 100 dpi)."""
+    plt = pyplot()
+    fig = curve_figure(curve, condition)
+    save_small_png(fig, path)
     plt.close(fig)
+
+
+def write_figures(curve: pd.DataFrame, out: Path) -> None:
+    """`out`_paper.png and `out`_rig.png: `plot` of the curve table's two variability curves."""
+    out = Path(out)
+    for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
+        plot(curve, out.parent / f"{out.name}_{name}.png", cond)
 
 
 def _f(v, d=3):
@@ -317,8 +395,7 @@ def write_tables(rows: pd.DataFrame, lags: pd.DataFrame, out: Path, command: str
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     curve.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
-    for cond, name in (("variability=paper", "paper"), ("variability=rig", "rig")):
-        plot(curve, out.parent / f"{out.name}_{name}.png", cond)
+    write_figures(curve, out)
     write_below_head(out.with_suffix(".md"), markdown(curve, mdl, fa, lags, trials, command),
                      "# Detection curve against leak size\n\n")
 
@@ -336,8 +413,15 @@ def main(argv=None):
     ap.add_argument("--table-only", action="store_true", help="only rebuild the tables from the sweep dir")
     ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
     ap.add_argument("--out", default=str(ROOT / "results" / "detection_curve"))
+    ap.add_argument("--figures-only", action="store_true",
+                    help="only redraw the PNGs from the committed OUT.csv (one row per curve point)")
     ap.add_argument("overrides", nargs="*", help="extra arguments for the sweep (e.g. hydra/launcher=joblib)")
     args = ap.parse_args(argv)
+    if args.figures_only:
+        out = Path(args.out)
+        write_figures(pd.read_csv(out.with_suffix(".csv")), out)
+        print(f"wrote {out}_paper.png, {out}_rig.png", file=sys.stderr)
+        return
     if not args.table_only:
         run_named_sweep("curve", args.overrides, args.sweep_dir)
     write_sweep_tables(Path(args.sweep_dir), Path(args.out), COMMAND)

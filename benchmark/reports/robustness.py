@@ -6,8 +6,8 @@
 runs `python -m benchmark sweep=robustness` (conf/sweep/robustness.yaml: every method x every
 leak at the low level and each confounder with fault=none, under the default scenario and each
 condition in turn, detectors calibrated under the default conditions) into
-multirun/robustness/, then reads every job's trials.csv and writes results/ROBUSTNESS.csv and
-results/ROBUSTNESS.md.
+multirun/robustness/, then reads every job's trials.csv and writes results/ROBUSTNESS.csv, results/ROBUSTNESS.md and
+the same rates as heatmaps, results/ROBUSTNESS.png (`--figure-only` redraws it from the CSV).
 
 Metrics per method and condition, each with a 95 % percentile bootstrap interval
 (`benchmark.metrics.bootstrap_ci`, over trials) and its change from the `default` condition
@@ -37,9 +37,9 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import CONFOUNDER_KINDS
 
-__all__ = ["collect", "CONDITIONS", "delta_ci", "LEAK_KINDS", "main", "markdown", "METRICS",
-           "N_BOOT", "RESULTS", "ROOT", "SWEEP_DIR", "table", "trial_values", "write",
-           "write_sweep_tables"]
+__all__ = ["collect", "CONDITIONS", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
+           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SWEEP_DIR",
+           "table", "trial_values", "write", "write_heatmaps", "write_sweep_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_DIR = ROOT / "multirun" / "robustness"
@@ -138,7 +138,8 @@ def markdown(t: pd.DataFrame, command: str) -> str:
              "low level; confounders (`sensor_bias`, `supply_drop`) with fault=none. Detectors are "
              "calibrated (and the MLP trained) under the default conditions only "
              "(`calibration_conditions: nominal`): they meet the load, the loop and the drift for the "
-             "first time on the evaluation trials, and no model knows them.", ""]
+             "first time on the evaluation trials, and no model knows them.", "",
+             f"![the rates as heatmaps]({FIGURE})", ""]
     for m in METRICS:
         sub = t[t["metric"] == m]
         lines += [f"## {m}", "", "| method | " + " | ".join(conds) + " |",
@@ -151,15 +152,86 @@ def markdown(t: pd.DataFrame, command: str) -> str:
     return "\n".join(lines)
 
 
+# a rate where more is better is drawn in greens, one where more is worse in reds
+HIGHER_IS_BETTER = {"detection_rate": True, "false_alarm_rate": False, "isolation_accuracy": True,
+                    "confounder_alarm_rate": False, "false_isolation_rate": False}
+FIGURE = "ROBUSTNESS.png"
+
+
+def heatmap_figure(t: pd.DataFrame):
+    """One heatmap per metric of the table `t` (`table`): a row per method, a column per
+    condition (`CONDITIONS` order), the colour the rate (0 to 1), each cell written as the rate
+    and, where its change from the `default` condition is significant (its bootstrap 95 %
+    interval excludes 0), that change. Returns the Figure."""
+    from benchmark.figures import pyplot
+
+    plt = pyplot()
+    conds = [c for c in CONDITIONS if c in set(t["conditions"])] + \
+        sorted(set(t["conditions"]) - set(CONDITIONS))
+    methods = sorted(set(t["method"]))
+    metrics = [m for m in METRICS if (t["metric"] == m).any()]
+    ncol = min(2, len(metrics))
+    nrow = -(-len(metrics) // ncol)
+    cell_w, cell_h = 0.85, 0.4  # inches per cell
+    w = ncol * (len(conds) * cell_w + 2.4)
+    h = nrow * (len(methods) * cell_h + 1.9) + 0.5
+    fig = plt.figure(figsize=(w, h))
+    grid = fig.add_gridspec(nrow, ncol, left=1.0 / w, right=1 - 0.2 / w, bottom=0.95 / h,
+                            top=1 - 0.7 / h, hspace=1.55 / (len(methods) * cell_h),
+                            wspace=2.1 / (len(conds) * cell_w))
+    for k, metric in enumerate(metrics):
+        ax = fig.add_subplot(grid[k // ncol, k % ncol])
+        sub = t[t["metric"] == metric].set_index(["method", "conditions"])
+        value = np.full((len(methods), len(conds)), np.nan)
+        for i, m in enumerate(methods):
+            for j, c in enumerate(conds):
+                if (m, c) in sub.index:
+                    value[i, j] = sub.loc[(m, c), "value"]
+        cmap = "Greens" if HIGHER_IS_BETTER.get(metric, True) else "Reds"
+        im = ax.imshow(np.ma.masked_invalid(value), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
+        for i, m in enumerate(methods):
+            for j, c in enumerate(conds):
+                v = value[i, j]
+                if not np.isfinite(v):
+                    ax.text(j, i, "-", ha="center", va="center", color="0.5")
+                    continue
+                r = sub.loc[(m, c)]
+                text = f"{v:.2f}"
+                lo, hi = r["delta_lo"], r["delta_hi"]
+                if np.isfinite(r["delta"]) and np.isfinite(lo) and (lo > 0 or hi < 0):
+                    text += f"\n({r['delta']:+.2f})"
+                ax.text(j, i, text, ha="center", va="center", fontsize=8,
+                        color="white" if v > 0.6 else "black")
+        ax.set_xticks(range(len(conds)), conds, rotation=30, ha="right")
+        ax.set_yticks(range(len(methods)), methods)
+        ax.set_title(metric.replace("_", " "))
+        ax.grid(False)
+        fig.colorbar(im, ax=ax, fraction=0.05, pad=0.03)
+    fig.suptitle("Robustness: each method's rates under each condition (in brackets: the change "
+                 "from default where its 95 % interval excludes 0)", y=1 - 0.15 / h, va="top")
+    return fig
+
+
+def write_heatmaps(t: pd.DataFrame, path: Path) -> Path:
+    """`heatmap_figure` of `t` written to ``path`` (a 256-colour PNG at 100 dpi)."""
+    from benchmark.figures import pyplot, save_small_png
+
+    fig = heatmap_figure(t)
+    save_small_png(fig, path)
+    pyplot().close(fig)
+    return Path(path)
+
+
 def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
           command: str = "python -m benchmark.reports.robustness") -> pd.DataFrame:
     t = table(collect(sweep_dir))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
+    write_heatmaps(t, out_dir / FIGURE)
     write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
-    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md", file=sys.stderr)
+    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}", file=sys.stderr)
     return t
 
 
@@ -171,10 +243,17 @@ def write_sweep_tables(sweep_dir) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table-only", action="store_true", help="only rebuild the table")
+    ap.add_argument("--figure-only", action="store_true",
+                    help=f"only redraw {FIGURE} from the committed ROBUSTNESS.csv in --out-dir")
     ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
     ap.add_argument("--out-dir", default=str(RESULTS))
     ap.add_argument("overrides", nargs="*", help="extra overrides for the sweep (e.g. trials=5)")
     a = ap.parse_args(argv)
+    if a.figure_only:
+        out = write_heatmaps(pd.read_csv(Path(a.out_dir) / "ROBUSTNESS.csv"),
+                             Path(a.out_dir) / FIGURE)
+        print(f"wrote {out}", file=sys.stderr)
+        return
     if not a.table_only:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)
     write(Path(a.sweep_dir), Path(a.out_dir))

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
+from matplotlib.colors import to_rgba
 
 from benchmark import registry
 from benchmark.reports import curve as C
@@ -72,3 +74,58 @@ def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir
     assert (fa["n_healthy"] == 1).all()
     table = C.curve_table(rows, 5.0)
     assert set(table["rule"]) == set(rows.loc[rows.fault_kind != "none", "rule"])
+
+
+def _synthetic_curve(n_methods=10):
+    """A curve table: n_methods methods with rule ma and two with their own score, 4 sizes per
+    kind, P(detect) rising with the size."""
+    recs = []
+    pairs = [(f"m{i}", "ma") for i in range(n_methods)] + [("s0", "own"), ("s1", "own")]
+    for m, r in pairs:
+        for kind in KINDS:
+            for j, lpm in enumerate((0.01, 0.05, 0.2, 1.0)):
+                p = min(1.0, j / 3 + 0.01 * len(m))
+                recs.append({"condition": "variability=paper", "method": m, "rule": r,
+                             "kind": kind, "coefficient_m3pspa": lpm * 1e-12, "n": 10,
+                             "mean_leak_lpm": lpm, "p_detect_within": p, "p_lo": p * 0.8,
+                             "p_hi": min(1.0, p * 1.2), "median_delay_s": 5.0 / (j + 1),
+                             "delay_lo": 4.0 / (j + 1), "delay_hi": 6.0 / (j + 1)})
+    return pd.DataFrame(recs)
+
+
+def test_curve_figure_has_a_panel_per_kind_at_most_8_distinct_series_and_legends_outside():
+    from benchmark.figures import pyplot
+
+    curve = _synthetic_curve()
+    rows = C.curve_rows(curve)
+    assert [(r, len(m)) for r, m in rows] == [("ma", 8), ("ma", 2), ("own", 2)]
+    fig = C.curve_figure(curve, "variability=paper")
+    try:
+        fig.canvas.draw()
+        axes = fig.axes
+        assert len(axes) == 6 * len(rows)
+        assert [a.get_title() for a in axes[:6]] == list(KINDS) * 2
+        boxes = [a.get_window_extent() for a in axes]
+        for a in axes:
+            lines = [ln for ln in a.get_lines() if len(ln.get_xdata()) > 1]
+            assert 1 <= len(lines) <= C.MAX_SERIES
+            colours = {tuple(np.round(to_rgba(ln.get_color()), 4)) for ln in lines}
+            assert len(colours) == len(lines)  # distinct colours within a panel
+        legends = [a.get_legend() for a in axes if a.get_legend() is not None]
+        assert len(legends) == len(rows)
+        for leg in legends:
+            box = leg.get_window_extent()
+            assert not any(box.overlaps(b) for b in boxes)  # outside every panel's data
+    finally:
+        pyplot().close(fig)
+
+
+def test_write_figures_writes_both_variability_curves_at_100_dpi(tmp_path):
+    from PIL import Image
+
+    curve = _synthetic_curve(3)
+    rig = curve.assign(condition="variability=rig")
+    C.write_figures(pd.concat([curve, rig]), tmp_path / "detection_curve")
+    for name in ("paper", "rig"):
+        with Image.open(tmp_path / f"detection_curve_{name}.png") as im:
+            assert im.size[0] >= 1700  # 17 in at 100 dpi

@@ -83,3 +83,28 @@ def test_robustness_calibrates_under_the_default_conditions():
     assert job.scenario.conditions.label == "load=spring"
     assert job.healthy.conditions.label == "load=spring"       # healthy evaluation trials: the condition's
     assert job.calibration.conditions.label == "default"       # calibration: the nominal conditions
+
+
+def test_heatmaps_one_per_metric_every_cell_written_and_a_100_dpi_png(tmp_path):
+    from PIL import Image
+
+    from benchmark.figures import pyplot
+
+    rows = pd.concat([_rows(), _rows().assign(method="n")], ignore_index=True)
+    t = R.table(rows)
+    fig = R.heatmap_figure(t)
+    try:
+        images = [a for a in fig.axes if a.images]
+        assert [a.get_title() for a in images] == [m.replace("_", " ") for m in R.METRICS]
+        for a in images:
+            assert a.images[0].get_array().shape == (2, 2)  # methods x conditions
+            assert len(a.texts) == 4
+            assert [tk.get_text() for tk in a.get_xticklabels()] == ["default", "control=position"]
+        # the change from default is written where its interval excludes 0
+        assert sum("(-0.50)" in tx.get_text() for tx in images[0].texts) == 2  # both methods
+    finally:
+        pyplot().close(fig)
+    path = R.write_heatmaps(t, tmp_path / R.FIGURE)
+    with Image.open(path) as im:
+        assert im.size[0] >= 800
+    assert f"]({R.FIGURE})" in R.markdown(t, "cmd")
