@@ -349,7 +349,7 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
             ax = add(r, c)
             e = det.residual[i, :, c] * KPA
             ax.plot(t[sl], e[sl], lw=0.5, color="C0",
-                    label=f"residual e{c + 1} = measured - estimated")
+                    label="residual e = measured - estimated")
             _limits(ax, e[t >= r0])
             ax.set_ylabel(f"e{c + 1} (kPa)")
         r += 1
@@ -384,10 +384,13 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
         for ax in top:
             ax.plot(t[bad[i]], np.full(int(bad[i].sum()), ax.get_ylim()[0]), "x", color="C4",
                     ms=5, label="bad sample (skipped)", zorder=4)
+    right = {ax for ax in axes if ax.get_subplotspec().colspan.start == 1}
     for ax in axes:
-        # few ticks: each costs a line and a text to draw, and two figures must render fast
+        # few ticks and legends: each costs lines and texts to draw, and two figures must
+        # render fast; a right-hand (chamber 2) panel repeats its left neighbour's entries
         ax.locator_params(axis="y", nbins=4)
-        _legend_above(ax)
+        if ax not in right:
+            _legend_above(ax)
     ax.locator_params(axis="x", nbins=8)
     ax.set_xlim(t[0], t[-1])
     fig.suptitle(trial_title(row, method, rule), y=1.0 - 0.12 / height, va="top")
