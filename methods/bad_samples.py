@@ -12,20 +12,27 @@ Policy: the sample is skipped.
 1. The generator steps through it with the input of the last good sample held. A generator
    whose class sets ``predicts_missing = True`` gets no measurement there
    (`skip_measurements`: its x, p1, p2 become NaN, which its per-sample step reads as "no
-   measurement": a filter makes no update and predicts through it, an ARX model holds the
-   position and takes its own prediction as the missing pressure); any other generator gets
+   measurement": a filter makes no update and predicts through it); any other generator gets
    the last good sample's measurements again (`hold_measurements`), so that a method that
-   knows nothing of bad samples still never sees one. The residual there is NaN; the trial's
-   status is not affected.
-2. The decision rule holds its state: it never sees the sample (`apply_holding` applies it to
-   each trial's good samples only, with their own times), and the alarm, the isolated kind and
-   the statistic at a bad sample are those of the last good sample (`hold_last`).
+   knows nothing of bad samples still never sees one. The residual there is NaN; an ARX model,
+   whose one-step prediction needs the last max(na, nb) samples measured, gives no residual
+   either for the samples whose regressors hold the skipped one (4 samples on the default
+   orders). The trial's status is not affected.
+2. The decision rule holds its state: it never sees a sample without a residual
+   (`apply_holding` applies it to each trial's other samples only, with their own times), and
+   the alarm, the isolated kind and the statistic there are those of the last sample it saw
+   (`hold_last`).
 3. Before a trial's first good sample nothing runs: the generator starts at that sample as if
    the trial began there (`generator_outputs`); until then there is no alarm, no decision and
    a NaN statistic. A trial with no good sample raises no alarm.
 
 A trial whose reference window holds no good sample cannot be compared with its own healthy
 level: it raises no alarm (the batch gives it a NaN statistic).
+
+The MLP (no plant model, no per-sample step, no stream) takes the non-finite samples as bad
+(a recording to evaluate already holds its impossible samples as NaN,
+`datasets.recordings`): its windows see the last good sample in their place
+(`hold_measurements`) and its decision at a bad sample is the last good sample's.
 """
 from __future__ import annotations
 
@@ -73,12 +80,18 @@ def skip_measurements(data: Measurements, bad) -> Measurements:
 
 
 def hold_measurements(data: Measurements, bad) -> Measurements:
-    """``data`` with every bad sample replaced by the trial's last good one (u_v, x_m, p1_pa,
-    p2_pa; samples before a trial's first good one are left as they are: the generator starts
-    after them, policy 3)."""
-    keep = ~np.asarray(bad, dtype=bool)
-    return Measurements(data.t_s, data.dt_s, *(hold_last(a, keep) for a in
-                                              (data.u_v, data.x_m, data.p1_pa, data.p2_pa)))
+    """``data`` with every bad sample's four values those of the last good sample (of the
+    first good one before it): for a method that reads windows of samples and has no
+    per-sample step to skip (the MLP), its windows see the good sample repeated."""
+    first = np.argmax(~bad, axis=1)
+
+    def held(a):
+        a = hold_last(np.asarray(a), ~bad)
+        lead = np.arange(bad.shape[1])[None, :] < first[:, None]
+        return np.where(lead, np.take_along_axis(a, first[:, None], axis=1), a)
+
+    return Measurements(data.t_s, data.dt_s, held(data.u_v), held(data.x_m), held(data.p1_pa),
+                        held(data.p2_pa))
 
 
 def _fill_value(a):

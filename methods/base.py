@@ -279,7 +279,10 @@ class ResidualDetector(BaseDetector):
                     lambda d: self._residuals_chunked(d, needs), given, skipped)
             residual = np.array(residual)
             residual[skipped] = np.nan  # policy 1: a skipped sample has no residual
-            out = apply_holding(self.decision_, residual, data.t_s, skipped,
+            # the rule also skips what a generator cannot give a residual for on an ok trial
+            # (an ARX model's samples whose regressors hold a skipped one)
+            unresolved = np.isnan(residual).any(axis=2) & (status == "ok")[:, None]
+            out = apply_holding(self.decision_, residual, data.t_s, skipped | unresolved,
                                 context if needs else None)
         elif needs:
             residual, estimates, status, context = self._residuals_chunked(data, needs)
