@@ -6,6 +6,7 @@ imports this module to unpickle the task function.
 """
 from __future__ import annotations
 
+import importlib
 import sys
 
 import hydra
@@ -15,17 +16,18 @@ from omegaconf import DictConfig, OmegaConf
 from benchmark.compose import CONF_DIR
 from benchmark.config import validate
 from benchmark.registry import register_resolvers
-from benchmark.tasks import export, identify, monitor
-from benchmark.tasks.evaluate import run_evaluate
 from datasets.errors import ConfigError
 
-__all__ = ["RUNNERS", "hydra_entry"]
+__all__ = ["hydra_entry", "runner"]
 
 register_resolvers()
 
-# task name -> runner(job); evaluate also takes Hydra's choices and the job's Hydra config
-RUNNERS = {"export": export.run_export, "identify": identify.run_identify,
-           "monitor": monitor.run_monitor}
+
+def runner(task: str):
+    """`benchmark.tasks.<task>.run_<task>`, imported when the job runs: each task imports only
+    what it uses (identify scipy.optimize, structure faultdiagnosistoolbox), so a job pays for
+    its own task alone. evaluate's runner also takes Hydra's choices and the job's Hydra config."""
+    return getattr(importlib.import_module(f"benchmark.tasks.{task}"), f"run_{task}")
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
@@ -37,9 +39,9 @@ def hydra_entry(cfg: DictConfig):
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     if job.task == "evaluate":  # a failure is the job's (a multirun reports it and goes on)
-        return run_evaluate(job, choices, HydraConfig.get())
+        return runner("evaluate")(job, choices, HydraConfig.get())
     try:  # a configuration error found while running (a recording, a detector file) exits 2
-        return RUNNERS[job.task](job)
+        return runner(job.task)(job)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

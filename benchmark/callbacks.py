@@ -30,7 +30,6 @@ from hydra.types import RunMode
 from hydra.utils import get_method
 from omegaconf import DictConfig, OmegaConf
 
-from benchmark import leaderboard
 from benchmark.sweep_dir import JOB_ERROR_FILE
 
 __all__ = ["LeaderboardCallback", "SweepTablesCallback"]
@@ -74,6 +73,8 @@ class LeaderboardCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         try:
             sweep_dir = Path(str(config.hydra.sweep.dir))
+            from benchmark import leaderboard  # the launching process only, at the sweep's end
+
             board = leaderboard.build(sweep_dir, multirun_cfg=config)
             if board is None:  # not an evaluation sweep (e.g. task=export)
                 return

@@ -4,7 +4,9 @@ Hydra writes its job directory before the task function runs, so a bad key or va
 caught before Hydra starts: each override (and each value of a sweep, including the grids of a
 named `sweep=`) is composed and checked by the one validator the job itself uses,
 `benchmark.config.validate`. Errors print one line, `error: KEY=VALUE: why`, and exit with
-status 2.
+status 2. A single run's config, composed here once, is the one Hydra then runs
+(`benchmark.compose.reuse_composition`); the Hydra app (`benchmark.app`, which imports the
+tasks) is imported only once the command line is valid.
 """
 from __future__ import annotations
 
@@ -15,8 +17,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
 from benchmark import registry
-from benchmark.app import hydra_entry
-from benchmark.compose import CONF_DIR, composer, job_config
+from benchmark.compose import CONF_DIR, composer, job_config, reuse_composition
 from benchmark.config import validate
 from benchmark.sweep_grid import sweep_axes, sweep_values
 from datasets.errors import ConfigError
@@ -70,11 +71,12 @@ def _explain(override: str, exc: Exception) -> ConfigError:
     return ConfigError(key, value, text.splitlines()[0] if text else type(exc).__name__)
 
 
-def check_command_line(argv) -> None:
+def check_command_line(argv):
     """Compose and validate every job the command line would run (each value of each
     override, and each alternative of each axis of a named sweep); raise ConfigError or
-    UsageError."""
-    overrides, _ = _split_argv(argv)
+    UsageError. Returns the composed config (with its `hydra` node) of a single run, composed
+    from the command line's overrides exactly as Hydra receives them, else None."""
+    overrides, multirun = _split_argv(argv)
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except Exception as e:  # noqa: BLE001 - Hydra's grammar errors
@@ -82,6 +84,11 @@ def check_command_line(argv) -> None:
     hydra_free = [o for o in parsed if not o.get_key_element().startswith("hydra")]
     choices = sweep_values(hydra_free)
     base = [c[0] for c in choices]
+    # one job (no -m, no sweep values, no named sweep) and no Hydra flag that changes which
+    # config is composed: compose it as Hydra will, its `hydra.*` overrides included
+    single = (not multirun and not any(a.startswith("-") for a in argv)
+              and not any(o.is_sweep_override() or o.get_key_element() in ("sweep", "hydra.mode")
+                          for o in parsed))
 
     with composer() as compose:
         def check(ovs):
@@ -98,10 +105,10 @@ def check_command_line(argv) -> None:
             sweeper = OmegaConf.to_container(cfg.hydra.sweeper, resolve=True)
             job_cfg, choice_map = job_config(cfg)
             validate(job_cfg, choice_map)
-            return sweeper, choice_map.get("sweep")
+            return sweeper, choice_map.get("sweep"), cfg
 
         try:
-            sweeper, sweep_name = check(base)
+            sweeper, sweep_name, composed = check(overrides if single else base)
         except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
             raise UsageError(str(e)) from None
         for i, vals in enumerate(choices):
@@ -117,6 +124,7 @@ def check_command_line(argv) -> None:
             for i, alts in enumerate(axes):
                 for alt in alts:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
+        return composed if single and not axes and composed.hydra.mode is None else None
 
 
 def main(argv=None) -> None:
@@ -126,11 +134,15 @@ def main(argv=None) -> None:
     argv = [f"plant_file={a.split('=', 1)[1]}"
             if a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a) else a
             for a in argv]
+    composed = None
     if not any(a in INFO_FLAGS for a in argv):
         try:
-            check_command_line(argv)
+            composed = check_command_line(argv)
         except (ConfigError, UsageError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
     sys.argv = [sys.argv[0]] + argv
-    hydra_entry()
+    from benchmark.app import hydra_entry
+
+    with reuse_composition(composed, _split_argv(argv)[0]):
+        hydra_entry()

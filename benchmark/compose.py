@@ -2,10 +2,12 @@
 
 The registry's resolvers (`benchmark.registry.register_resolvers`) are registered before any
 composition, so the named sweeps' `${leakbench.methods:...}` and `${leakbench.cases:...}`
-resolve.
+resolve. `reuse_composition` lets a single run's Hydra reuse the config the command line
+already composed and validated, instead of composing it twice more.
 """
 from __future__ import annotations
 
+import copy
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -17,7 +19,8 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from benchmark.config import Job, validate
 from benchmark.registry import register_resolvers
 
-__all__ = ["CONF_DIR", "compose_config", "compose_job", "composer", "job_config"]
+__all__ = ["CONF_DIR", "RUN_MODE_OVERRIDE", "compose_config", "compose_job", "composer",
+           "job_config", "reuse_composition"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -52,3 +55,49 @@ def compose_job(overrides=()) -> tuple[Job, dict]:
     """(Job, choices) for `python -m benchmark <overrides>`, validated as the command line does."""
     cfg, choices = job_config(compose_config(overrides))
     return validate(cfg, choices), choices
+
+
+RUN_MODE_OVERRIDE = "hydra.mode=RUN"  # what Hydra appends to a run whose config sets no mode
+
+
+@contextmanager
+def reuse_composition(cfg: DictConfig | None, overrides):
+    """For the block, Hydra's config loader answers a composition of the root config with
+    exactly ``overrides`` (or ``overrides`` + `RUN_MODE_OVERRIDE`) with a copy of ``cfg``,
+    which the command line composed from them (with its `hydra` node, in run mode).
+
+    Why: `hydra.main` composes a single run's config twice (once to read `hydra.mode`, once to
+    run it), after the command line composed it once to validate it before any file is
+    written; each composition costs more than the whole evaluation of a warm job. The copy is
+    what Hydra would compose: the same loader, config and overrides; for the second form, the
+    mode override applied and recorded as Hydra records it. Any other composition (a sweep's
+    jobs, another config) goes through unchanged, and so does everything when ``cfg`` is None
+    or Hydra's loader is not where this Hydra version keeps it.
+    """
+    try:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    except ImportError:  # another Hydra layout: compose as Hydra does
+        cfg = None
+    if cfg is None:
+        yield
+        return
+    original = ConfigLoaderImpl.load_configuration
+    key = list(overrides)
+
+    def load_configuration(self, config_name, overrides, run_mode, *args, **kwargs):
+        given = list(overrides)
+        if config_name == "config" and given in (key, key + [RUN_MODE_OVERRIDE]):
+            out = copy.deepcopy(cfg)
+            # as composed: the command line's validation (HydraConfig) made the node read-only
+            OmegaConf.set_readonly(out.hydra, False)
+            if len(given) > len(key):
+                out.hydra.mode = "RUN"
+                out.hydra.overrides.hydra.append(RUN_MODE_OVERRIDE)
+            return out
+        return original(self, config_name, overrides, run_mode, *args, **kwargs)
+
+    ConfigLoaderImpl.load_configuration = load_configuration
+    try:
+        yield
+    finally:
+        ConfigLoaderImpl.load_configuration = original

@@ -20,8 +20,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
-from sklearn.metrics import confusion_matrix, roc_auc_score
+
+# scipy.stats and sklearn.metrics are imported by the few functions that use them: together
+# they cost more start-up than a warm evaluation job's whole run, which needs neither.
 
 __all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "counted_runs", "CountedRuns",
            "detected_within", "detection_delay", "detection_rate", "detection_time",
@@ -208,6 +209,8 @@ def poisson_interval(count: int, exposure: float, alpha: float = 0.05) -> tuple[
     """Exact (Garwood) two-sided 1 - alpha interval of a Poisson rate: ``count`` events over
     ``exposure`` (e.g. monitored hours), from the chi-square quantiles
     chi2(alpha/2; 2c)/2 and chi2(1 - alpha/2; 2c + 2)/2, divided by the exposure."""
+    from scipy import stats
+
     c = int(count)
     lo = 0.0 if c == 0 else stats.chi2.ppf(alpha / 2.0, 2 * c) / 2.0
     hi = stats.chi2.ppf(1.0 - alpha / 2.0, 2 * c + 2) / 2.0
@@ -328,6 +331,8 @@ def confusion_matrix_4x4(true_codes, predicted_codes, detected=None):
     predicted = np.where(predicted < 0, 0, predicted)
     extra = sorted(set(np.unique(np.concatenate([true_codes, predicted])).tolist()) - set(LABELS))
     labels = list(LABELS) + [int(c) for c in extra]
+    from sklearn.metrics import confusion_matrix
+
     return confusion_matrix(true_codes, predicted, labels=labels), labels
 
 
@@ -396,6 +401,8 @@ def level_monotonicity(coefficients, indicators, delays, min_levels: int = 4) ->
                     for d in (delays[coefficients == c] for c in levels)])
     if levels.size < min_levels:
         return LevelTrend(levels, float("nan"), med, None)
+    from scipy import stats
+
     ok = np.isfinite(coefficients) & np.isfinite(indicators)
     rho = float(stats.spearmanr(coefficients[ok], indicators[ok]).statistic) \
         if np.unique(coefficients[ok]).size >= min_levels else float("nan")
@@ -441,6 +448,9 @@ def auroc(scores_healthy, scores_faulty) -> float:
     h, f = h[~np.isnan(h)], f[~np.isnan(f)]
     if h.size == 0 or f.size == 0:
         return float("nan")
+    from scipy import stats
+    from sklearn.metrics import roc_auc_score
+
     ranks = stats.rankdata(np.concatenate([h, f]))
     labels = np.concatenate([np.zeros(h.size), np.ones(f.size)])
     return float(roc_auc_score(labels, ranks))

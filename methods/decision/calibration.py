@@ -18,8 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
-from scipy.ndimage import minimum_filter1d
 
 __all__ = ["CALIBRATION_METHODS", "MIN_EXCEEDANCES", "TAILS", "Threshold", "calibrate_threshold",
            "held_minimum", "held_peak", "threshold_at_rate", "trial_alarm_probability"]
@@ -37,13 +35,27 @@ def held_minimum(z, n_hold: int) -> np.ndarray:
     h > lambda exactly where z has exceeded lambda for the last n_hold samples, i.e. where
     `benchmark.metrics.held_alarm` of (z > lambda) is True; max_t h is the highest threshold that
     a trial would still cross with a counted alarm. NaN counts as -inf (never an alarm).
+
+    Computed exactly (a minimum rounds nothing) by the van Herk / Gil-Werman scheme in numpy:
+    the series, led by n_hold - 1 samples of -inf, is cut into blocks of n_hold samples; the
+    window ending at i is the union of a suffix of one block and a prefix of the next, so h is
+    the smaller of a running minimum from each block's end and one from its start (the same
+    numbers as `scipy.ndimage.minimum_filter1d` with a trailing window and cval -inf, without
+    importing scipy.ndimage on every job's path).
     """
     z = np.where(np.isnan(z), -np.inf, np.asarray(z, dtype=np.float64))
     if n_hold <= 1:
         return z
-    # origin (n_hold - 1) // 2 shifts scipy's centred window to the trailing one [i - m + 1, i]
-    return minimum_filter1d(z, n_hold, axis=-1, mode="constant", cval=-np.inf,
-                            origin=(n_hold - 1) // 2)
+    m = int(n_hold)
+    lead, n = z.shape[:-1], z.shape[-1]
+    blocks = -(-(n + m - 1) // m)
+    y = np.full(lead + (blocks * m,), np.inf)
+    y[..., :m - 1] = -np.inf
+    y[..., m - 1:m - 1 + n] = z
+    y = y.reshape(lead + (blocks, m))
+    from_start = np.minimum.accumulate(y, axis=-1).reshape(lead + (blocks * m,))
+    from_end = np.minimum.accumulate(y[..., ::-1], axis=-1)[..., ::-1].reshape(lead + (blocks * m,))
+    return np.minimum(from_end[..., :n], from_start[..., m - 1:m - 1 + n])
 
 
 def held_peak(z, monitored, n_hold: int) -> np.ndarray:
@@ -96,6 +108,10 @@ def calibrate_threshold(maxima, p: float, tail: str = "gumbel",
         return float(np.quantile(maxima, 1.0 - p, method="higher")), "empirical"
     if np.ptp(maxima) == 0.0:  # a degenerate (constant) sample has no tail to extrapolate
         return float(maxima[0]), tail
+    # here, not at the top: scipy.stats costs about a second of start-up, and a job whose
+    # threshold is empirical (or loaded from the fit cache) never needs it
+    from scipy import stats
+
     if tail == "gev":
         try:
             with np.errstate(all="ignore"):
