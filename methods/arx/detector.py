@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from datasets.batch import Measurements
 from datasets.errors import ConfigError
@@ -64,6 +65,7 @@ from methods.arx.identify import (MPA, QR_BLOCK_TRIALS, check_orders, choose_ord
                                   signals, solve_subset, sse_subset, subset, tsqr)
 from methods.arx.kernel import predict
 from methods.arx.stream import arx_step, pack_state
+from methods.bad_samples import hold_last
 from methods.base import ResidualDetector
 
 __all__ = ["ARXDetector"]
@@ -114,6 +116,13 @@ class ARXDetector(ResidualDetector):
         return na, nb
 
     def _fit_generator(self, calibration: Measurements) -> None:
+        # One BLAS thread: a threaded QR or least squares sums in an order that depends on the
+        # thread count, which changes the fitted coefficients in their last bits; the fit must
+        # be the same whatever the launcher (joblib, serial) or the machine's cores.
+        with threadpool_limits(limits=1, user_api="blas"):
+            self._fit_generator_serial(calibration)
+
+    def _fit_generator_serial(self, calibration: Measurements) -> None:
         na_grid, nb_grid = self._validate()
         na_max, nb_max = max(na_grid), max(nb_grid)
         start = max(na_max, nb_max)
@@ -171,7 +180,13 @@ class ARXDetector(ResidualDetector):
         return pack_state(self.orders_, self.theta_p1_, self.theta_p2_)
 
     def residuals(self, data: Measurements):
+        """(residual (k, n, 2) Pa, estimates, status). A skipped sample (NaN measurements,
+        `methods.bad_samples`) has a NaN residual; its position is held and its pressures
+        enter the later regressors as `methods.arx.kernel.arx_fill` says."""
         u, x, ps = signals(data)
+        skipped = np.isnan(ps[0]) | np.isnan(ps[1]) | np.isnan(x)
+        if skipped.any():
+            x = hold_last(x, ~np.isnan(x))
         k, n = data.n_trials, data.n_samples
         residual = np.zeros((k, n, 2))
         estimates = {}
@@ -183,6 +198,8 @@ class ARXDetector(ResidualDetector):
             hat = pred * MPA
             hat[:, :L] = ps[ch][:, :L] * MPA
             estimates[f"p{ch + 1}_hat_pa"] = hat.astype(np.float32)
-        finite = np.isfinite(residual).all(axis=(1, 2))
+        residual[skipped] = np.nan
+        finite = (np.isfinite(residual).all(axis=2) | skipped).all(axis=1)
         status = np.where(finite, "ok", "error").astype(object)
         return residual, estimates, status
+

@@ -20,7 +20,7 @@ from methods.decision.calibration import held_peak
 from methods.decision.isolation import (NO_DECISION, isolate_paper, isolate_ratio, paper_code,
                                             ratio_code)
 from methods.decision.windows import (MonitorWindows, moving_mean_step, sample_period,
-                                          samples_in, trial_blocks)
+                                          held_samples, samples_in, trial_blocks)
 
 __all__ = ["ISOLATION_RULES", "MovingAverage", "ma_core_state", "ma_core_step",
            "ma_sample", "ma_stream_step", "moving_average_of_abs", "MC_REF", "MC_REFDONE"]
@@ -49,7 +49,7 @@ def ma_sample(buf, i_total, i_slot, full, count, a, i_refsum, in_reference):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ma_core_step(buf, o, t, r0, r1, a1, a2):
     """(st1, st2): `ma_sample` of a1, a2 over the last n_w samples (state at buf[o:]), the
     reference sums over r0 <= t < r1; the reference level buf[o + MC_REF:o + MC_REF + 2] is
@@ -175,7 +175,7 @@ class MovingAverage(DecisionRule):
 
     def __init__(self, window_s=4.0, warmup_s=4.0, reference_s=(4.0, 10.0), target_fa_per_h=1.0,
                  isolation="default", isolation_ratio=3.0, hold_s=0.5, two_sided=True,
-                 tail="gumbel"):
+                 tail="gev"):
         self.window_s = window_s
         self.isolation = isolation
         self.isolation_ratio = isolation_ratio
@@ -221,7 +221,7 @@ class MovingAverage(DecisionRule):
         return (np.abs(ratio) if self.two_sided else ratio).max(axis=-1)
 
     def _held_peak(self, z, win: MonitorWindows) -> np.ndarray:
-        return held_peak(z, win.monitored, samples_in(self.hold_s, win.dt_s))
+        return held_peak(z, win.monitored, held_samples(self.hold_s, win.dt_s))
 
     def _isolate(self, change) -> np.ndarray:
         if self.isolation == "paper":
