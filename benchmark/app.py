@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from benchmark.compose import CONF_DIR
 from benchmark.config import validate
+from benchmark.progress import compile_notices
 from benchmark.registry import register_resolvers
 from benchmark.setup_checks import end_stop_warning
 from datasets.errors import ConfigError
@@ -87,11 +88,12 @@ def hydra_entry(cfg: DictConfig):
         _warn(job.warnings)
         if job.plant_label:  # plant_file=PATH: the rows and summary name that plant
             choices["plant"] = job.plant_label
-        if job.task == "evaluate":  # another failure is the job's (a multirun reports it and goes on)
-            result = runner("evaluate")(job, choices, hc)
-            _warn([_end_stops(hc)])
-            return result
-        return runner(job.task)(job)
+        with compile_notices(job.progress):  # a kernel numba's cache lacks says so
+            if job.task == "evaluate":  # another failure is the job's (a multirun reports it and goes on)
+                result = runner("evaluate")(job, choices, hc)
+                _warn([_end_stops(hc)])
+                return result
+            return runner(job.task)(job)
     except ConfigError as e:
         if hc.mode == RunMode.MULTIRUN:
             raise  # the sweep's callback reports the job as failed

@@ -7,6 +7,9 @@
   failure and `on_multirun_end` still runs: the failure is reported there instead (the job shows
   `status=error` in the leaderboard and the process exits with status 1). A previous run's
   `job_error.txt` is removed when the job starts again.
+- `on_multirun_start` counts the sweep's jobs; with a launcher that runs them in the launching
+  process (Hydra's basic one), each job's start prints "sweep: job i/N" with the time left
+  (`benchmark.progress.JobLines`; off with `progress=false`).
 - `on_multirun_end` (the launching process) aggregates every job of the sweep into
   `leaderboard.csv`, `leaderboard_cases.csv`, `leaderboard_jobs.csv` and `leaderboard.md` in the
   sweep directory (`benchmark.leaderboard`), prints the Markdown on stdout, and exits with
@@ -30,6 +33,7 @@ from hydra.types import RunMode
 from hydra.utils import get_method
 from omegaconf import DictConfig, OmegaConf
 
+from benchmark.progress import JobLines
 from benchmark.sweep_dir import JOB_ERROR_FILE
 
 __all__ = ["LeaderboardCallback", "SweepTablesCallback"]
@@ -45,13 +49,24 @@ def _job_dir(config: DictConfig) -> Path | None:
 class LeaderboardCallback(Callback):
     def __init__(self, fail_on_error: bool = True) -> None:
         self.fail_on_error = fail_on_error
+        self.jobs = None  # JobLines, in the launching process of a multirun
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from benchmark.sweep_grid import multirun_job_count
+
+        self.jobs = JobLines(multirun_job_count(config),
+                             enabled=bool(OmegaConf.select(config, "progress", default=True)))
 
     def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
         d = _job_dir(config)
         if d is not None:
             (d / JOB_ERROR_FILE).unlink(missing_ok=True)
+        if self.jobs is not None:
+            self.jobs.started()
 
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        if self.jobs is not None:
+            self.jobs.finished()
         if job_return.status != JobStatus.FAILED:
             return
         # JobReturn.return_value re-raises a failed job's exception; read the stored one

@@ -1,5 +1,9 @@
 """Build a detector from its config, and fit it once: fitted state is cached by a hash of the
-method's parameters and of the data it was fitted on, as `.npz` of `state()` (no pickle)."""
+method's parameters and of the data it was fitted on, as `.npz` of `state()` (no pickle).
+
+The calibration trials reach the detector as `benchmark.chunked_trials.ChunkedMeasurements`:
+simulated (or loaded from the trial cache) a chunk at a time as the detector walks over them, so
+a calibration's memory does not grow with its number of trials."""
 from __future__ import annotations
 
 import hashlib
@@ -14,12 +18,12 @@ from pathlib import Path
 import numpy as np
 from hydra.utils import get_class, instantiate
 
+from benchmark.chunked_trials import ChunkedMeasurements
 from benchmark.digests import methods_digest
 from benchmark.protocol import ROLE_CALIBRATION
 from benchmark.training import table2_low_levels
 from benchmark.training import training_specs as default_training_specs
 from datasets.errors import ConfigError
-from datasets.simulator import simulate
 
 __all__ = ["FIT_VERSION", "NOT_KEYED", "build_detector", "fitted_detector", "load_state",
            "save_state", "takes_decision"]
@@ -144,11 +148,13 @@ def fitted_detector(job, cache, training_specs=None):
         training, validation = (training_specs or default_training_specs)(job, cache)
     log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
         f"({job.calibration_trials * job.calibration.duration_s / 3600:.2f} h)")
-    cal = simulate(job.calibration, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
-                   cache=cache, progress=job.progress)
     t0 = time.perf_counter()
-    detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
-    fit_s = time.perf_counter() - t0
-    del cal
+    cal = ChunkedMeasurements(job.calibration, job.seed, ROLE_CALIBRATION, job.calibration_trials,
+                              cache=cache, progress=job.progress, desc="calibration trials")
+    try:
+        detector.fit(cal, job.plant, training=training, validation=validation)
+    finally:
+        cal.close()
+    fit_s = time.perf_counter() - t0 - cal.source_s  # the fit's own time, not the simulation's
     save_state(path, detector.state())
     return detector, fit_s, False, path

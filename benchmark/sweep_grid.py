@@ -23,7 +23,8 @@ from omegaconf import OmegaConf
 from benchmark.compose import compose_config
 from datasets.errors import ConfigError
 
-__all__ = ["ROOT", "run_named_sweep", "sweep_axes", "sweep_jobs", "sweep_values", "sweeper_config"]
+__all__ = ["ROOT", "multirun_job_count", "run_named_sweep", "sweep_axes", "sweep_jobs",
+           "sweep_values", "sweeper_config"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -99,6 +100,28 @@ def sweep_jobs(name: str, overrides=()) -> list[list[str]]:
         keys = {c.split("=", 1)[0] for c in change}
         out += [[o for o in j if o.split("=", 1)[0] not in keys] + change for j in jobs]
     return out
+
+
+def multirun_job_count(config) -> int | None:
+    """The number of jobs a multirun's config (with its `hydra` node, as a callback gets it)
+    launches: the product of the command line's sweep values and of its sweep's grid (the
+    axes `sweep_axes` gives, a command-line key replacing the basic sweeper's). None when it
+    cannot be told (a sweeper this module does not know)."""
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(config.hydra.overrides.task))
+        values = sweep_values(parsed)
+        sweeper = OmegaConf.to_container(config.hydra.sweeper, resolve=True)
+        given = {o.get_key_element(): ",".join(v.split("=", 1)[1] for v in vals)
+                 for o, vals in zip(parsed, values)}
+        axes = sweep_axes(sweeper, given, OmegaConf.select(config, "hydra.runtime.choices.sweep"))
+    except Exception:  # noqa: BLE001 - progress only: an unknown count shows no ETA
+        return None
+    n = 1
+    for vals in values:
+        n *= len(vals)
+    for axis in axes:
+        n *= len(axis)
+    return n
 
 
 def run_named_sweep(name: str, overrides=(), sweep_dir=None, cwd=ROOT) -> None:

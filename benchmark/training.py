@@ -31,13 +31,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-import time
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 from omegaconf import OmegaConf
 
+from benchmark.progress import bar
 from benchmark.protocol import ROLE_NAMES, ROLE_TRAINING, ROLE_VALIDATION
 from datasets.batch import TrialBatch
 from datasets.errors import ConfigError
@@ -127,23 +127,21 @@ def trial_scenario(job, role: int, index: int, cfg: dict):
     return dataclasses.replace(job.calibration, leaks=(leak,))
 
 
-def split(job, cache, role: int, n: int, cfg: dict, log=lambda m: None) -> TrialBatch:
-    """Trials 0..n-1 of `role`, each simulated (or loaded from `cache`) on its own scenario."""
-    t0 = time.perf_counter()
+def split(job, cache, role: int, n: int, cfg: dict, progress: bool = False) -> TrialBatch:
+    """Trials 0..n-1 of `role`, each simulated (or loaded from `cache`) on its own scenario;
+    ``progress``: a bar over them on stderr."""
     healthy = [i for i in range(n) if KINDS[i % len(KINDS)] == "none"]
     parts = {}
-    if healthy:  # one call for the healthy trials (they share a scenario)
-        hb = simulate(job.calibration, job.seed, role, healthy, cache=cache)
-        parts.update({i: hb.select(j) for j, i in enumerate(healthy)})
-    step = max(1, n // 10)
-    for i in range(n):
-        if i not in parts:
-            parts[i] = simulate(trial_scenario(job, role, i, cfg), job.seed, role, [i], cache=cache)
-        if (i + 1) % step == 0 or i + 1 == n:
-            log(f"  {ROLE_NAMES.get(role, role)} trials {i + 1}/{n} ({time.perf_counter() - t0:.1f} s)")
+    with bar(n, f"{ROLE_NAMES.get(role, role)} trials", enabled=progress) as shown:
+        if healthy:  # one call for the healthy trials (they share a scenario)
+            hb = simulate(job.calibration, job.seed, role, healthy, cache=cache)
+            parts.update({i: hb.select(j) for j, i in enumerate(healthy)})
+            shown.update(len(healthy))
+        for i in range(n):
+            if i not in parts:
+                parts[i] = simulate(trial_scenario(job, role, i, cfg), job.seed, role, [i], cache=cache)
+                shown.update(1)
     return TrialBatch.concat([parts[i] for i in range(n)])
-
-
 
 
 def training_specs(job, cache):
@@ -154,6 +152,6 @@ def training_specs(job, cache):
     log(f"simulating {cfg['trials']} training and {cfg['validation_trials']} validation trials "
         f"(coefficients {cfg['coefficient_range'][0]:g}-{cfg['coefficient_range'][1]:g} x Table 2 "
         f"low, onsets {cfg['onset_range_s'][0]:g}-{cfg['onset_range_s'][1]:g} s)")
-    training = split(job, cache, ROLE_TRAINING, cfg["trials"], cfg, log)
-    validation = split(job, cache, ROLE_VALIDATION, cfg["validation_trials"], cfg, log)
+    training = split(job, cache, ROLE_TRAINING, cfg["trials"], cfg, progress)
+    validation = split(job, cache, ROLE_VALIDATION, cfg["validation_trials"], cfg, progress)
     return training, validation

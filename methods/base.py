@@ -22,13 +22,21 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.bad_samples import apply_holding, bad_samples, generator_outputs, skip_measurements
 
-__all__ = ["STATUS", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections", "Detector", "BaseDetector",
-           "ResidualDetector"]
+__all__ = ["STATUS", "CALIBRATION_BLOCK", "CALIBRATION_MEMO_ENTRIES", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections",
+           "Detector", "BaseDetector", "ResidualDetector"]
 
 STATUS = ("ok", "diverged", "error")
 CHUNK_TRIALS = 64  # trials per residual-generator call: bounds memory on long calibrations
-MEMO_ENTRIES = 4  # residual sets kept per process (a calibration set and an evaluation set, twice)
+MEMO_ENTRIES = 4  # residual sets kept per process (evaluation sets)
+# calibration inputs of a rule's fit kept per process: a sweep that fits several rules on one
+# method's calibration runs its generator once; each entry is the set's float32 residuals
+CALIBRATION_MEMO_ENTRIES = 2
+# trials per generator call on a calibration set: its float64 temporaries beside the set's
+# float32 residuals are what bounds a long calibration's memory (a generator's output for a
+# trial does not depend on the other trials of its call, so the block changes no number)
+CALIBRATION_BLOCK = 32
 _RESIDUAL_MEMO: "OrderedDict" = OrderedDict()
+_CALIBRATION_MEMO: "OrderedDict" = OrderedDict()
 
 
 @dataclass
@@ -184,11 +192,18 @@ class ResidualDetector(BaseDetector):
         return out
 
     def _memo_key(self, data: Measurements, needs: tuple):
+        """The memo's key of this generator's output on ``data``: the data's ``digest`` when it
+        carries one (a set that names its trials exactly, e.g. a chunked calibration set, whose
+        bytes are never all in memory), else a hash of its bytes."""
         h = hashlib.sha1()
-        for a in (data.t_s, data.u_v, data.x_m, data.p1_pa, data.p2_pa):
-            a = np.ascontiguousarray(a)
-            h.update(str((a.dtype, a.shape)).encode())
-            h.update(a.data)
+        digest = getattr(data, "digest", None)
+        if digest is not None:
+            h.update(f"digest:{digest}".encode())
+        else:
+            for a in (data.t_s, data.u_v, data.x_m, data.p1_pa, data.p2_pa):
+                a = np.ascontiguousarray(a)
+                h.update(str((a.dtype, a.shape)).encode())
+                h.update(a.data)
         params = {k: v for k, v in self.get_params().items() if k not in ("decision", "name")}
         gen = repr(sorted(self._generator_state().items(), key=lambda kv: kv[0])) \
             if hasattr(self, "plant_") else ""
@@ -244,22 +259,65 @@ class ResidualDetector(BaseDetector):
         self._set_generator_state(part("generator."))
         self.n_calibration_ok_ = int(state["n_calibration_ok"])
 
+    def _calibration_inputs(self, calibration: Measurements, needs: tuple):
+        """(residual (k_ok, n, c) float32, context {key: (k_ok, n)}, k_ok): what the rule's fit
+        takes from the healthy calibration trials whose generator stayed ok, in trial order.
+
+        Made `CALIBRATION_BLOCK` trials at a time (`calibration.select`) and kept as float32
+        only (the rule's fit input): the float64 residuals, the estimates and the measurements
+        of one block at a time are all that is ever in memory beside it. Memoised per process
+        (`CALIBRATION_MEMO_ENTRIES`) like `_residuals_chunked`."""
+        key = self._memo_key(calibration, needs)
+        hit = _CALIBRATION_MEMO.get(key)
+        if hit is not None:
+            _CALIBRATION_MEMO.move_to_end(key)
+            return hit
+        gen_needs = tuple(k for k in needs if k != "dp_sign")
+        k = calibration.n_trials
+        residual, context, n_ok = None, {}, 0
+        for i in range(0, k, CALIBRATION_BLOCK):
+            part = calibration.select(np.arange(i, min(i + CALIBRATION_BLOCK, k)))
+            res, _, status, ctx = self.residuals_with_context(part, gen_needs)
+            for name in gen_needs:
+                if name not in ctx:
+                    raise ConfigError("decision", _rule_name(self.decision),
+                                      f"needs {name}, which {type(self).__name__} did not give")
+            if "dp_sign" in needs:
+                # in the measurements' own dtype: a float difference never flips its sign
+                ctx = {**ctx, "dp_sign": np.sign(np.asarray(part.p1_pa)
+                                                 - np.asarray(part.p2_pa)).astype(np.int8)}
+            ok = np.asarray(status) == "ok"
+            if residual is None:
+                residual = np.empty((k,) + res.shape[1:], dtype=np.float32)
+                context = {name: np.empty((k,) + np.shape(ctx[name])[1:],
+                                          dtype=np.asarray(ctx[name]).dtype) for name in needs}
+            m = int(ok.sum())
+            every = m == ok.size  # the usual case: no boolean-indexed copy of the block
+            residual[n_ok:n_ok + m] = res if every else res[ok]  # the cast of astype(float32)
+            for name in needs:
+                context[name][n_ok:n_ok + m] = ctx[name] if every else np.asarray(ctx[name])[ok]
+            n_ok += m
+            del res, ctx, part
+        out = (residual[:n_ok], {name: v[:n_ok] for name, v in context.items()}, n_ok)
+        _CALIBRATION_MEMO[key] = out
+        while len(_CALIBRATION_MEMO) > CALIBRATION_MEMO_ENTRIES:
+            _CALIBRATION_MEMO.popitem(last=False)
+        return out
+
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
         self._check_rule(self.decision)
         self.plant_ = plant
         self._fit_generator(calibration)
-        needs = self._context_needs()
-        residual, _, status, context = self._residuals_chunked(calibration, needs)
-        ok = status == "ok"
-        if not ok.any():
+        needs = tuple(self._context_needs())
+        residual, context, n_ok = self._calibration_inputs(calibration, needs)
+        if n_ok == 0:
             raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
         rule = copy.deepcopy(self.decision)
         if needs:  # a rule without needs is called exactly as before contexts existed
-            self.decision_ = rule.fit(residual[ok].astype(np.float32), calibration.t_s,
-                                      context={k: v[ok] for k, v in context.items()})
+            self.decision_ = rule.fit(residual, calibration.t_s, context=context)
         else:
-            self.decision_ = rule.fit(residual[ok].astype(np.float32), calibration.t_s)
-        self.n_calibration_ok_ = int(ok.sum())
+            self.decision_ = rule.fit(residual, calibration.t_s)
+        self.n_calibration_ok_ = n_ok
         return self
 
     def run(self, data: Measurements) -> Detections:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmark import figures
+from benchmark.chunked_trials import simulate_with_progress
 from benchmark.digests import config_hash
 from benchmark.evaluation import Evaluation, timed_run
 from benchmark.fitted import fitted_detector, takes_decision
@@ -21,7 +22,6 @@ from benchmark.tasks.recorded import evaluate_recordings, write_timelines
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.scenario import SIMULATOR_VERSION
-from datasets.simulator import simulate
 
 __all__ = ["PAPER_METHODS", "evaluate", "print_summary", "run_evaluate", "write_detector_json"]
 
@@ -43,8 +43,10 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
         fault_kind = confounder.kind
     parts = []
     if fault_kind != "none":
-        parts.append(simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), cache=cache))
-    parts.append(simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(job.trials), cache=cache))
+        parts.append(simulate_with_progress(job.scenario, job.seed, ROLE_EVAL_FAULTY, job.trials,
+                                            cache, job.progress, "faulty trials"))
+    parts.append(simulate_with_progress(job.healthy, job.seed, ROLE_EVAL_HEALTHY, job.trials,
+                                        cache, job.progress, "healthy trials"))
     batch = TrialBatch.concat(parts) if len(parts) > 1 else parts[0]
     data = batch.measurements()
     det, run_s = timed_run(detector, data)
