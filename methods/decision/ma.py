@@ -216,9 +216,19 @@ class MovingAverage(DecisionRule):
         return stat, ref, stat - ref[:, None, :]
 
     def _normalised(self, change, scale) -> np.ndarray:
-        """z (k, n): the combined normalised change max_c |d_c| / s_c (or max_c d_c / s_c)."""
-        ratio = change / scale
-        return (np.abs(ratio) if self.two_sided else ratio).max(axis=-1)
+        """z (k, n): the combined normalised change max_c |d_c| / s_c (or max_c d_c / s_c).
+
+        Channel by channel (the same divisions and the same maximum as a reduction over the
+        channel axis, without a (k, n, c) temporary or numpy's slow reduction over an axis of
+        two)."""
+        scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), change.shape[-1:])
+        z = None
+        for c in range(change.shape[-1]):
+            r = change[..., c] / scale[c]
+            if self.two_sided:
+                np.abs(r, out=r)
+            z = r if z is None else np.maximum(z, r, out=z)
+        return z
 
     def _held_peak(self, z, win: MonitorWindows) -> np.ndarray:
         return held_peak(z, win.monitored, held_samples(self.hold_s, win.dt_s))
@@ -256,9 +266,13 @@ class MovingAverage(DecisionRule):
         blocks = trial_blocks(k, n, c)
         mon = win.monitored
 
+        # the monitored samples are a suffix t >= t_mon: a slice (a view) picks the same ones
+        first = int(np.argmax(mon)) if mon.any() else mon.size
+        mon = slice(first, None) if mon[first:].all() else mon
         peaks = np.empty((k, c))
         for b in blocks:
-            peaks[b] = np.abs(self._change(residual[b], win)[2][:, mon, :]).max(axis=1)
+            d = self._change(residual[b], win)[2]
+            peaks[b] = np.abs(d, out=d)[:, mon, :].max(axis=1)
         finite = np.isfinite(peaks).all(axis=1)
         if not finite.any():
             raise ValueError("every calibration trial has a non-finite residual")
