@@ -4,10 +4,11 @@ A calibration set is hundreds of 40 s trials (500 by default, 4 bytes x 4 signal
 samples each: 320 MB of measurements, and a residual generator's output is larger still). A
 detector fits by walking over it a chunk of trials at a time (`select`), so nothing needs the
 whole set in memory at once: `ChunkedMeasurements` simulates each chunk (or loads it from the
-trial cache) when it is first selected, keeps the last `KEPT_CHUNKS` in memory, and reloads an
-older one from the cache. The chunks are the simulator's own (`datasets.simulator.CHUNK`
-trials from index 0), so they are the cache's files whether a set is simulated here or in one
-`simulate` call, and the numbers are the same either way.
+trial cache) when it is first selected, keeps the last `KEPT_CHUNKS` in memory (one: a walk
+over the set in order reloads nothing, and a selection spread over chunks visits each once),
+and reloads an older one from the cache. The chunks are the simulator's own
+(`datasets.simulator.CHUNK` trials from index 0), so they are the cache's files whether a set
+is simulated here or in one `simulate` call, and the numbers are the same either way.
 
 It offers what a detector reads of a `datasets.batch.Measurements` (``t_s, dt_s, n_trials,
 n_samples, select``); the whole arrays (``u_v, x_m, p1_pa, p2_pa``) are assembled on first use,
@@ -29,7 +30,7 @@ from datasets.simulator import CHUNK, simulate
 
 __all__ = ["ChunkedMeasurements", "KEPT_CHUNKS", "simulate_with_progress"]
 
-KEPT_CHUNKS = 2  # chunks held in memory (a block of selected trials may straddle two)
+KEPT_CHUNKS = 1  # chunks held in memory: a walk over the set in order reloads none
 
 
 def simulate_with_progress(scenario, seed: int, role: int, n_trials: int, cache=None,
