@@ -8,6 +8,8 @@ already composed and validated, instead of composing it twice more.
 from __future__ import annotations
 
 import copy
+import os
+from collections import OrderedDict
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -19,21 +21,43 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from benchmark.config import Job, validate
 from benchmark.registry import register_resolvers
 
-__all__ = ["CONF_DIR", "RUN_MODE_OVERRIDE", "compose_config", "compose_job", "composer",
+__all__ = ["COMPOSED_ENTRIES", "CONF_DIR", "RUN_MODE_OVERRIDE", "compose_config", "compose_job", "composer",
            "job_config", "reuse_composition"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
+# Compositions kept per process, by their overrides and working directory (the only inputs a
+# composition of the root config reads besides the config files): validating a named sweep
+# composes each alternative of each axis, and the tests and tables compose the same sweeps again
+# and again; a composition costs about 0.15-0.5 s of CPU, a copy of one a few milliseconds.
+# Interpolations (the registry's resolvers, `now`) are resolved later, on each copy.
+COMPOSED_ENTRIES = 256
+_COMPOSED: "OrderedDict[tuple, DictConfig]" = OrderedDict()
+
+
+def _compose(overrides) -> DictConfig:
+    key = (tuple(overrides), os.getcwd())
+    hit = _COMPOSED.get(key)
+    if hit is None:
+        hit = hydra_compose("config", overrides=list(overrides), return_hydra_config=True)
+        _COMPOSED[key] = copy.deepcopy(hit)
+        while len(_COMPOSED) > COMPOSED_ENTRIES:
+            _COMPOSED.popitem(last=False)
+        return hit
+    _COMPOSED.move_to_end(key)
+    return copy.deepcopy(hit)
+
+
 @contextmanager
 def composer():
     """A function `overrides -> DictConfig` (with its `hydra` node) for the duration of the
-    block: Hydra is initialised once for many compositions."""
+    block: Hydra is initialised once for many compositions, and a composition made before in
+    this process is copied, not made again (`COMPOSED_ENTRIES`)."""
     register_resolvers()
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        yield lambda overrides: hydra_compose("config", overrides=list(overrides),
-                                              return_hydra_config=True)
+        yield _compose
 
 
 def compose_config(overrides=()) -> DictConfig:

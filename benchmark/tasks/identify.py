@@ -36,6 +36,7 @@ from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
 from benchmark.io_checks import make_parent
+from benchmark.progress import bar
 from benchmark.tasks.recorded import load_job_recordings
 from datasets import kernel as K
 from datasets.errors import ConfigError
@@ -76,8 +77,9 @@ class Identification:
 def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
              horizon_s: float = 0.2, skip_s: float = 0.02, v_half: int = 10,
              pressure_sigma_pa: float = 2.0e4, encoder_step_m: float = 3.0e-5,
-             max_nfev: int = 200, t_from_s: float = 0.0) -> Identification:
-    """Fit `params` (names of `PARAMS`) of `plant` to the healthy recording `batch`."""
+             max_nfev: int = 200, t_from_s: float = 0.0, progress: bool = False) -> Identification:
+    """Fit `params` (names of `PARAMS`) of `plant` to the healthy recording `batch`
+    (``progress``: a bar over the model's simulations on stderr)."""
     t0 = time.perf_counter()
     for p in params:
         if p not in PARAMS:
@@ -128,7 +130,13 @@ def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
         K.simulate_batch(u, dt, substep_s, P, leaks, y0, rec, flows, state)
         return rec
 
+    # each least-squares iteration simulates the model once, and once more per parameter for
+    # its finite-difference Jacobian: at most max_nfev * (1 + len(params)) simulations
+    shown = bar(max_nfev * (1 + len(params)), "identification: model simulations (at most)",
+                enabled=progress, unit="sim")
+
     def residual(theta):
+        shown.update(1)
         r = simulate(theta)
         parts = [(r[:, 1, skip:] - meas["p1_pa"][:, skip:]) * w[0],
                  (r[:, 2, skip:] - meas["p2_pa"][:, skip:]) * w[1],
@@ -142,6 +150,7 @@ def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
     with threadpool_limits(limits=1, user_api="blas"):
         fit = least_squares(residual, theta0, method="trf", x_scale=1.0, diff_step=1e-4,
                             max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
+    shown.close()
     est = np.exp(fit.x)
     m, q = fit.fun.size, fit.x.size
     s2 = float(fit.fun @ fit.fun) / max(1, m - q)
@@ -206,7 +215,7 @@ def run_identify(job):
     noise = job.scenario.noise
     res = identify(batch, job.plant, job.scenario.substep_s,
                    pressure_sigma_pa=noise.pressure_sigma_pa or 2e4,
-                   encoder_step_m=noise.encoder_step_m or 3e-5)
+                   encoder_step_m=noise.encoder_step_m or 3e-5, progress=job.progress)
     out = Path(job.out)
     make_parent(out)
     name = out.stem
