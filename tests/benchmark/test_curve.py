@@ -39,6 +39,9 @@ def test_orifice_and_ramp_curves_are_the_leak_estimators_only_and_every_curve_is
 
 
 SMOKE = ["trials=1", "calibration_trials=8", "scenario.duration_s=32.0"]
+# a supervised method trains on a handful of trials for two epochs: the rows are checked, not
+# the network (its own tests train it)
+SMOKE_TRAINING = ["method.training.trials=8", "method.training.validation_trials=4", "method.epochs=2"]
 
 
 def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir(tmp_path, monkeypatch):
@@ -47,6 +50,7 @@ def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir
     picked = [j for j in big if "variability=paper" in j and "fault.profile=step" in j
               and ("method=ekf" in j or "method=mlp" in j)][:5]
     picked += [j for j in big if "fault.profile=ramp" in j]
+    picked = [j + SMOKE_TRAINING if "method=mlp" in j else j for j in picked]
     assert {o for j in picked for o in j if o.startswith("decision=")} >= {"decision=ma", "decision=cusum"}
     rows, lags = C.run_jobs(picked)
     # ekf_aug's estimate behind the ramp: one lag per faulty trial of the ramp job, finite
