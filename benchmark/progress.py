@@ -103,6 +103,14 @@ class JobLines:
             self.done += 1
 
 
+def _write(line: str) -> None:
+    """A line on stderr that a bar being drawn there does not garble (`tqdm.write`)."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stderr)
+    sys.stderr.flush()
+
+
 @contextmanager
 def compile_notices(enabled: bool = True):
     """For the block, a stderr line per numba kernel compiled because its cache lacks it:
@@ -124,14 +132,12 @@ def compile_notices(enabled: bool = True):
                 name = getattr(getattr(d, "py_func", None), "__qualname__", "a kernel")
                 module = getattr(getattr(d, "py_func", None), "__module__", "")
                 self.t0 = time.perf_counter()
-                print(f"compiling {module}.{name} with numba (first use; cached afterwards)...",
-                      file=sys.stderr, flush=True)
+                _write(f"compiling {module}.{name} with numba (first use; cached afterwards)...")
 
         def on_end(self, ev):
             self.depth -= 1
             if self.depth == 0:
-                print(f"  compiled in {time.perf_counter() - self.t0:.1f} s", file=sys.stderr,
-                      flush=True)
+                _write(f"  compiled in {time.perf_counter() - self.t0:.1f} s")
 
     listener = Notices()
     event.register("numba:compile", listener)

@@ -97,7 +97,9 @@ def _ma_kernel(x, n_w, reference, stat, ref):
 def moving_average_of_abs(residual, n_w: int, reference):
     """(stat (k, n, c) float64, ref (k, c)): the causal moving average of |residual| over n_w
     samples (`windows.moving_average` of np.abs, bit for bit) and its mean over ``reference``."""
-    a = np.ascontiguousarray(np.abs(residual))
+    # float64 whatever the residual's dtype: the kernel reads each sample as float64 anyway,
+    # and one signature is one compilation (and one cache load) instead of two
+    a = np.ascontiguousarray(np.abs(residual), dtype=np.float64)
     k, n, c = a.shape
     stat = np.empty((k, n, c))
     ref = np.empty((k, c))

@@ -337,7 +337,9 @@ class SignedRule(DecisionRule):
         z = np.empty((kb, n, 4))
         mean = np.empty((kb, 4))
         std = np.empty((kb, 4))
-        signed_z_kernel(np.ascontiguousarray(res[:, :, :2]), sgn, int(i_ref[0]),
+        # float64 whatever the residual's dtype: the kernel reads each sample as float64
+        # anyway, and one signature is one compilation (and one cache load) instead of two
+        signed_z_kernel(np.ascontiguousarray(res[:, :, :2], dtype=np.float64), sgn, int(i_ref[0]),
                         int(i_ref[-1]) + 1, z, mean, std)
         blk = {"residual": res, "z": z, "mean": mean, "std": std}
         for key in self.needs:
