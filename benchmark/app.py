@@ -13,6 +13,7 @@ fails that job, which the sweep reports.
 """
 from __future__ import annotations
 
+import importlib
 import shutil
 import sys
 from pathlib import Path
@@ -24,19 +25,21 @@ from omegaconf import DictConfig, OmegaConf
 
 from benchmark.compose import CONF_DIR
 from benchmark.config import validate
+from benchmark.progress import compile_notices
 from benchmark.registry import register_resolvers
 from benchmark.setup_checks import end_stop_warning
-from benchmark.tasks import export, identify, monitor
-from benchmark.tasks.evaluate import run_evaluate
 from datasets.errors import ConfigError
 
-__all__ = ["RUNNERS", "hydra_entry", "remove_job_dir"]
+__all__ = ["hydra_entry", "remove_job_dir", "runner"]
 
 register_resolvers()  # with the run directories' leakbench.dirname
 
-# task name -> runner(job); evaluate also takes Hydra's choices and the job's Hydra config
-RUNNERS = {"export": export.run_export, "identify": identify.run_identify,
-           "monitor": monitor.run_monitor}
+
+def runner(task: str):
+    """`benchmark.tasks.<task>.run_<task>`, imported when the job runs: each task imports only
+    what it uses (identify scipy.optimize, structure faultdiagnosistoolbox), so a job pays for
+    its own task alone. evaluate's runner also takes Hydra's choices and the job's Hydra config."""
+    return getattr(importlib.import_module(f"benchmark.tasks.{task}"), f"run_{task}")
 
 
 def remove_job_dir(hc, stop_at: Path | None = None) -> None:
@@ -85,11 +88,12 @@ def hydra_entry(cfg: DictConfig):
         _warn(job.warnings)
         if job.plant_label:  # plant_file=PATH: the rows and summary name that plant
             choices["plant"] = job.plant_label
-        if job.task == "evaluate":  # another failure is the job's (a multirun reports it and goes on)
-            result = run_evaluate(job, choices, hc)
-            _warn([_end_stops(hc)])
-            return result
-        return RUNNERS[job.task](job)
+        with compile_notices(job.progress):  # a kernel numba's cache lacks says so
+            if job.task == "evaluate":  # another failure is the job's (a multirun reports it and goes on)
+                result = runner("evaluate")(job, choices, hc)
+                _warn([_end_stops(hc)])
+                return result
+            return runner(job.task)(job)
     except ConfigError as e:
         if hc.mode == RunMode.MULTIRUN:
             raise  # the sweep's callback reports the job as failed

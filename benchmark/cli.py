@@ -5,7 +5,9 @@ caught before Hydra starts: each override (and each value of a sweep, including 
 named `sweep=`) is composed and checked by the one validator the job itself uses,
 `benchmark.config.validate`, and the run (or sweep) directory Hydra will write is checked to be
 creatable. Errors print one line, `error: KEY=VALUE: why`, and exit with status 2; Hydra's own
-override and composition errors are caught and named the same way.
+override and composition errors are caught and named the same way. A single run's config,
+composed here once, is the one Hydra then runs (`benchmark.compose.reuse_composition`); the
+Hydra app (`benchmark.app`, which imports the tasks) is imported once the command line is valid.
 """
 from __future__ import annotations
 
@@ -18,8 +20,7 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from benchmark import registry
-from benchmark.app import hydra_entry
-from benchmark.compose import CONF_DIR, composer, job_config
+from benchmark.compose import CONF_DIR, composer, job_config, reuse_composition
 from benchmark.config import validate
 from benchmark.io_checks import check_dir
 from benchmark.sweep_grid import sweep_axes, sweep_values
@@ -114,10 +115,11 @@ def check_job_dir(cfg, multirun: bool) -> None:
         check_dir(key, str(d))
 
 
-def check_command_line(argv) -> None:
+def check_command_line(argv):
     """Compose and validate every job the command line would run (each value of each
     override, and each alternative of each axis of a named sweep); raise ConfigError or
-    UsageError."""
+    UsageError. Returns the composed config (with its `hydra` node) of a single run, composed
+    from the overrides exactly as Hydra receives them, else None."""
     overrides, multirun = _split_argv(argv)
     parser = OverridesParser.create()
     try:
@@ -140,16 +142,22 @@ def check_command_line(argv) -> None:
     choices = sweep_values(hydra_free)
     base = [c[0] for c in choices]
     written = {o.get_key_element(): o.input_line.split("=", 1)[-1] for o in parsed}
+    # one job (no -m, no sweep values, no named sweep) and no flag that changes which config
+    # is composed: compose the overrides as Hydra will receive them
+    single = (not multirun and not any(a.startswith("-") for a in argv)
+              and not any(o.is_sweep_override() or o.get_key_element() in ("sweep", "hydra.mode")
+                          for o in parsed))
 
     with composer() as compose:
-        def check(ovs):
+        def check(ovs, exact=False):
+            full = list(ovs) if exact else list(ovs) + hydra_own
             try:
-                cfg = compose(list(ovs) + hydra_own)
+                cfg = compose(full)
             except Exception as exc:  # noqa: BLE001
-                named = _named_override(list(ovs) + hydra_own, exc)
+                named = _named_override(full, exc)
                 if named is not None:
                     raise _explain(named, exc) from None
-                for o in list(ovs) + hydra_own:  # pinpoint the composition error to one override
+                for o in full:  # pinpoint the composition error to one override
                     try:
                         compose([o])
                     except Exception as e:  # noqa: BLE001
@@ -163,10 +171,11 @@ def check_command_line(argv) -> None:
                 check_job_dir(cfg, multirun or cfg.hydra.mode == RunMode.MULTIRUN)
             except OmegaConfBaseException as e:
                 raise _resolve_error(e, written) from None
-            return sweeper, choice_map.get("sweep"), cfg.hydra.mode == RunMode.MULTIRUN
+            return sweeper, choice_map.get("sweep"), cfg.hydra.mode == RunMode.MULTIRUN, cfg
 
         try:
-            sweeper, sweep_name, sweep_mode = check(base)
+            sweeper, sweep_name, sweep_mode, composed = (check(overrides, exact=True) if single
+                                                         else check(base))
         except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
             raise UsageError(str(e)) from None
         for o in hydra_free:
@@ -186,6 +195,7 @@ def check_command_line(argv) -> None:
             for i, alts in enumerate(axes):
                 for alt in alts:
                     check(base + [o for j, f in enumerate(first) for o in (alt if j == i else f)])
+        return composed if single and not axes and composed.hydra.mode is None else None
 
 
 def grid_overrides(argv) -> list:
@@ -242,12 +252,16 @@ def main(argv=None) -> None:
     argv = [f"plant_file={a.split('=', 1)[1]}"
             if a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a) else a
             for a in argv]
+    composed = None
     if not any(a in INFO_FLAGS for a in argv):
         try:
-            check_command_line(argv)
+            composed = check_command_line(argv)
         except (ConfigError, UsageError, registry.RegistryError) as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         argv = grid_overrides(argv)
     sys.argv = [sys.argv[0]] + argv
-    hydra_entry()
+    from benchmark.app import hydra_entry
+
+    with reuse_composition(composed, _split_argv(argv)[0]):
+        hydra_entry()

@@ -18,8 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
-from scipy.ndimage import minimum_filter1d
+from numba import njit, prange
 
 __all__ = ["CALIBRATION_METHODS", "MIN_EXCEEDANCES", "TAILS", "Threshold", "calibrate_threshold",
            "held_minimum", "held_peak", "threshold_at_rate", "trial_alarm_probability"]
@@ -37,21 +36,72 @@ def held_minimum(z, n_hold: int) -> np.ndarray:
     h > lambda exactly where z has exceeded lambda for the last n_hold samples, i.e. where
     `benchmark.metrics.held_alarm` of (z > lambda) is True; max_t h is the highest threshold that
     a trial would still cross with a counted alarm. NaN counts as -inf (never an alarm).
+
+    Computed exactly (a minimum rounds nothing) by the van Herk / Gil-Werman scheme in numpy:
+    the series, led by n_hold - 1 samples of -inf, is cut into blocks of n_hold samples; the
+    window ending at i is the union of a suffix of one block and a prefix of the next, so h is
+    the smaller of a running minimum from each block's end and one from its start (the same
+    numbers as `scipy.ndimage.minimum_filter1d` with a trailing window and cval -inf, without
+    importing scipy.ndimage on every job's path).
     """
     z = np.where(np.isnan(z), -np.inf, np.asarray(z, dtype=np.float64))
     if n_hold <= 1:
         return z
-    # origin (n_hold - 1) // 2 shifts scipy's centred window to the trailing one [i - m + 1, i]
-    return minimum_filter1d(z, n_hold, axis=-1, mode="constant", cval=-np.inf,
-                            origin=(n_hold - 1) // 2)
+    m = int(n_hold)
+    lead, n = z.shape[:-1], z.shape[-1]
+    blocks = -(-(n + m - 1) // m)
+    y = np.full(lead + (blocks * m,), np.inf)
+    y[..., :m - 1] = -np.inf
+    y[..., m - 1:m - 1 + n] = z
+    y = y.reshape(lead + (blocks, m))
+    from_start = np.minimum.accumulate(y, axis=-1).reshape(lead + (blocks * m,))
+    from_end = np.minimum.accumulate(y[..., ::-1], axis=-1)[..., ::-1].reshape(lead + (blocks * m,))
+    return np.minimum(from_end[..., :n], from_start[..., m - 1:m - 1 + n])
+
+
+@njit(parallel=True, cache=True)
+def _held_peak_rows(z, monitored, m, out):
+    """out[r] = max over i of min(y[r, i - m + 1 : i + 1]), y = z where monitored and not NaN,
+    else -inf, and -inf for a window that starts before the first sample: `held_peak`, one
+    trial per thread, by a monotonic queue of the window's candidate minima (exact: only
+    comparisons)."""
+    k, n = z.shape
+    for r in prange(k):
+        queue = np.empty(n, dtype=np.int64)  # sample indices, their values increasing
+        vals = np.empty(n)
+        head = 0
+        tail = 0
+        best = -np.inf
+        for i in range(n):
+            v = z[r, i]
+            if not monitored[i] or v != v:
+                v = -np.inf
+            vals[i] = v
+            while tail > head and vals[queue[tail - 1]] >= v:
+                tail -= 1
+            queue[tail] = i
+            tail += 1
+            if queue[head] <= i - m:
+                head += 1
+            if i >= m - 1:
+                h = vals[queue[head]]
+                if h > best:
+                    best = h
+        out[r] = best
 
 
 def held_peak(z, monitored, n_hold: int) -> np.ndarray:
     """M (k,): max over the ``monitored (n,)`` samples of the held ``z (k, n)``
     (`held_minimum` over n_hold samples; -inf if never finite). A trial has a counted alarm
-    at lambda iff M > lambda."""
-    z = np.where(monitored, z, -np.inf)
-    return held_minimum(z, n_hold).max(axis=-1)
+    at lambda iff M > lambda. The max of `held_minimum` of z masked to the monitored samples,
+    computed per trial in one pass (numba, parallel over trials) without the held series."""
+    z = np.asarray(z, dtype=np.float64)
+    lead = z.shape[:-1]
+    z2 = np.ascontiguousarray(z.reshape(-1, z.shape[-1]))
+    mon = np.ascontiguousarray(np.broadcast_to(monitored, z.shape[-1:]), dtype=np.bool_)
+    out = np.empty(z2.shape[0])
+    _held_peak_rows(z2, mon, max(1, int(n_hold)), out)
+    return out.reshape(lead)
 
 
 def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float:
@@ -105,6 +155,10 @@ def calibrate_threshold(maxima, p: float, tail: str = "gev",
         return float(np.quantile(maxima, 1.0 - p, method="higher")), "empirical"
     if np.ptp(maxima) == 0.0:  # a degenerate (constant) sample has no tail to extrapolate
         return float(maxima[0]), tail
+    # here, not at the top: scipy.stats costs about a second of start-up, and a job whose
+    # threshold is empirical (or loaded from the fit cache) never needs it
+    from scipy import stats
+
     if tail == "gev":
         try:
             with np.errstate(all="ignore"):
