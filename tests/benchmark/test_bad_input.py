@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark import cli
+from benchmark import app, cli
 
 FS = 1000.0
 
@@ -166,7 +166,8 @@ def run_main(tmp_path, monkeypatch, capsys):
     def hydra_would_start():
         raise AssertionError("the command line was accepted: Hydra would start")
 
-    monkeypatch.setattr(cli, "hydra_entry", hydra_would_start)
+    # the command line imports Hydra's entry late (start-up time): replace it where it lives
+    monkeypatch.setattr(app, "hydra_entry", hydra_would_start)
 
     def run(argv):
         with pytest.raises(SystemExit) as e:
@@ -331,8 +332,12 @@ USES = {"data": lambda bad, good: [f"data={bad}"],
 
 
 # every recording as data=; a few as calibration_data= and to identify (the same checks)
-RECORDING_CASES = ([(n, "data") for n in RECORDING_NAMES]
-                   + [(n, "calibration_data") for n in ("nan", "gap", "mpa", "short", "binary", "missing")]
+# a non-finite or impossible sample in an evaluated recording is a bad sample, skipped by the
+# detector (methods.bad_samples) and no input error; calibration and identification refuse it
+SKIPPED_IN_DATA = ("nan", "inf", "pressure_range")
+RECORDING_CASES = ([(n, "data") for n in RECORDING_NAMES if n not in SKIPPED_IN_DATA]
+                   + [(n, "calibration_data") for n in SKIPPED_IN_DATA]
+                   + [(n, "calibration_data") for n in ("gap", "mpa", "short", "binary", "missing")]
                    + [(n, "identify") for n in ("inf", "rate_off", "nul_trial", "empty")])
 
 
