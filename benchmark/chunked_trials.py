@@ -63,9 +63,9 @@ class ChunkedMeasurements:
         if n_trials < 1 or chunk < 1:
             raise ValueError(f"n_trials and chunk must be >= 1, got {n_trials}, {chunk}")
         self.chunk = int(chunk)
-        self.scenario = scenario
-        self.seed = int(seed)
-        self.role = int(role)
+        self._scenario = scenario  # private: a detector sees measurements only
+        self._seed = int(seed)
+        self._role = int(role)
         self.n_trials = int(n_trials)
         self.cache = cache
         self.source_s = 0.0
@@ -74,7 +74,7 @@ class ChunkedMeasurements:
         self._whole = None
         self._bar = bar(self.n_trials, desc, enabled=progress)
         self.digest = hashlib.sha256(
-            f"{scenario.key(self.seed, self.role)}:{self.n_trials}".encode()).hexdigest()
+            f"{scenario.key(self._seed, self._role)}:{self.n_trials}".encode()).hexdigest()
         first = self._chunk(0)
         self.t_s = first.t_s
         self.dt_s = first.dt_s
@@ -89,7 +89,7 @@ class ChunkedMeasurements:
             return part
         t0 = time.perf_counter()
         lo = c * self.chunk
-        part = simulate(self.scenario, self.seed, self.role,
+        part = simulate(self._scenario, self._seed, self._role,
                         range(lo, min(lo + self.chunk, self.n_trials)), cache=self.cache)
         self.source_s += time.perf_counter() - t0
         self._kept[c] = part

@@ -207,8 +207,9 @@ def test_a_trial_that_resumes_after_another_is_refused_naming_the_trial_column(f
     r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={npz}",
                         f"hydra.run.dir={tmp_path / 'res'}"], input="\n".join(lines) + "\n",
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
-    assert r.returncode == 2 and r.stderr.startswith("error: stdin=line 4")
-    assert "column trial" in r.stderr and "'a' resumes" in r.stderr
+    last = r.stderr.strip().splitlines()[-1]  # progress (a kernel's first compilation) may precede it
+    assert r.returncode == 2 and last.startswith("error: stdin=line 4")
+    assert "column trial" in last and "'a' resumes" in last
 
 
 def test_detector_latest_takes_the_newest_job_directory(fitted, tmp_path):

@@ -59,11 +59,11 @@ def test_plant_path_is_recorded_as_that_plant(tmp_path):
 
 @pytest.fixture
 def in_process_job(tmp_path, monkeypatch):
-    """Run the Hydra task function in-process with `run_evaluate` replaced by `fake`."""
+    """Run the Hydra task function in-process with the evaluate task replaced by `fake`."""
     monkeypatch.chdir(tmp_path)
 
     def run(argv, fake):
-        monkeypatch.setattr(app, "run_evaluate", fake)
+        monkeypatch.setattr(app, "runner", lambda task: fake)  # tasks are imported when run
         monkeypatch.setattr(sys, "argv", ["benchmark", *argv])
         app.hydra_entry()
 

@@ -36,6 +36,7 @@ from benchmark.fitted import build_detector, fitted_detector, load_state, save_s
 from benchmark.protocol import ROLE_CALIBRATION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY
 from benchmark.training import training_specs
 from datasets import simulator
+from benchmark.chunked_trials import ChunkedMeasurements
 from datasets.batch import Measurements, TrialBatch
 from datasets.cache import TrialCache
 from datasets.errors import ConfigError
@@ -249,8 +250,9 @@ def fit_spied(name, tmp_path, monkeypatch):
         pytest.skip(f"{name}: cannot fit here ({e})")
     assert not from_cache and len(calls) == 1
     calibration = calls[0][0]
-    assert type(calibration) is Measurements  # no labels, truth or trial table
-    for attr in ("label", "truth", "trials", "onset_s"):
+    # measurements only, whole or a chunk at a time: no labels, truth, trial table or scenario
+    assert type(calibration) in (Measurements, ChunkedMeasurements)
+    for attr in ("label", "truth", "trials", "onset_s", "scenario", "role"):
         assert not hasattr(calibration, attr), f"calibration exposes {attr}"
     return roles, calls[0]
 

@@ -196,15 +196,26 @@ def test_size_head_orders_leaks(setup, held_out):
     assert ok / pairs >= 0.5
 
 
-def test_non_finite_trial_is_an_error_status_not_a_crash(setup):
+def test_a_non_finite_sample_is_held_over_not_a_crash(setup):
+    """A NaN sample is a bad sample (`methods.bad_samples`): the windows see the last good
+    sample there, the trial stays ok, and the other trials are unchanged."""
     data = setup["cal"].measurements().select(np.arange(3))
     bad = data.p1_pa.copy()
     bad[1, 5000] = np.nan
     from datasets.batch import Measurements
 
-    out = setup["det"].run(Measurements(data.t_s, data.dt_s, data.u_v, data.x_m, bad, data.p2_pa))
-    assert list(out.status) == ["ok", "error", "ok"]
-    assert not out.alarm[1].any() and np.isnan(out.score[1])
+    det = setup["det"]
+    out = det.run(Measurements(data.t_s, data.dt_s, data.u_v, data.x_m, bad, data.p2_pa))
+    clean = det.run(data)
+    assert list(out.status) == ["ok", "ok", "ok"]
+    assert np.isfinite(out.score).all()
+    np.testing.assert_array_equal(out.alarm[[0, 2]], clean.alarm[[0, 2]])
+    held = bad.copy()
+    held[1, 5000] = held[1, 4999]
+    again = det.run(Measurements(data.t_s, data.dt_s, data.u_v, data.x_m, held, data.p2_pa))
+    # the same windows as a trial whose sample 5000 repeats 4999; only the decision at the bad
+    # sample itself is the last good one's
+    np.testing.assert_array_equal(np.delete(out.alarm[1], 5000), np.delete(again.alarm[1], 5000))
 
 
 def test_fitted_detector_trains_through_the_default_specs_and_caches(setup):
