@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["cache_root", "configure", "kernel_digest"]
+__all__ = ["cache_root", "composed_dir", "configure", "kernel_digest"]
 
 ROOT = Path(__file__).resolve().parent.parent
 _OURS = "LEAKBENCH_NUMBA_CACHE_DIR"  # the directory configure chose (so a child recomputes it)
@@ -39,6 +39,16 @@ def kernel_digest() -> str:
     return h.hexdigest()[:16]
 
 
+def _default_base() -> Path:
+    return Path(os.environ.get("LEAKBENCH_NUMBA_CACHE") or Path.home() / ".cache" / "leakbench" / "numba")
+
+
+def composed_dir() -> Path:
+    """Where generated kernel modules go (`methods.streaming.composed_step`): beside numba's
+    cache of this version of the sources, ``<NUMBA_CACHE_DIR>/composed``."""
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or _default_base() / kernel_digest()) / "composed"
+
+
 def configure() -> None:
     """Set ``NUMBA_CACHE_DIR`` for this process (module doc); a no-op once numba is imported
     or when the user set the variable."""
@@ -47,7 +57,6 @@ def configure() -> None:
     current = os.environ.get("NUMBA_CACHE_DIR")
     if current is not None and current != os.environ.get(_OURS):
         return  # the user's choice
-    base = os.environ.get("LEAKBENCH_NUMBA_CACHE") or Path.home() / ".cache" / "leakbench" / "numba"
-    path = str(Path(base) / kernel_digest())
+    path = str(_default_base() / kernel_digest())
     os.environ["NUMBA_CACHE_DIR"] = path
     os.environ[_OURS] = path

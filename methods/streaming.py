@@ -47,11 +47,17 @@ still has to lie on the grid, one without takes the next slot of it.
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib.util
 import math
+import os
+import sys
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from datasets.numba_cache import composed_dir
 from datasets.sample_bounds import sample_bounds, why_bad
 from methods.decision.base import STREAM_BUFFER_FULL
 from methods.stream_common import ST_OK, STATUS
@@ -80,71 +86,44 @@ def sample_ok(buf, t, u, x, p1, p2):
 
 @functools.lru_cache(maxsize=None)
 def composed_step(generator_step, rule_step, predicts_missing=True):
-    """The numba function ``(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)`` of one
-    stream sample: the generator's step on its state at buf[H_SIZE:] while its status is ok,
-    then the rule's on its state at buf[buf[H_ROFF]:]; (0, ERR_GRID) for a sample off the grid
-    started at the first finite time, (0, code) for a rule's error code (< -1). A bad sample
-    (`methods.bad_samples`) is skipped: the generator, once started, steps through it with the
-    last good input and, as measurements, NaN (``predicts_missing``: it predicts through them)
-    or the last good sample's (else); the rule is not called and the last good sample's alarm
-    and code are returned."""
+    """The numba function ``(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)`` of one stream
+    sample, the generator's step composed with the rule's (`methods.stream_template` says what
+    it does): a copy of that template bound to this pair, written once per version of the
+    kernels' sources (`datasets.numba_cache.composed_dir`) and imported, so that numba caches
+    the composition on disk. Both steps must be module-level numba functions (ValueError)."""
+    lines = {"generator": f"from {_where(generator_step)} import {generator_step.__name__} as generator_step",
+             "rule": f"from {_where(rule_step)} import {rule_step.__name__} as rule_step",
+             "predicts_missing": f"PREDICTS_MISSING = {bool(predicts_missing)}"}
+    source = []
+    for line in _TEMPLATE.read_text().splitlines():
+        tag = line.rsplit("# @", 1)[1] if "# @" in line else None
+        source.append(lines[tag] + f"  # @{tag}" if tag in lines else line)
+    text = "\n".join(source) + "\n"
+    name = "leakbench_stream_" + hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = composed_dir() / f"{name}.py"
+    if not path.exists() or path.read_text() != text:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)  # atomic: another process may be writing the same text
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module.step
 
-    @njit
-    def step(buf, t, u, x, p1, p2):
-        j = int(buf[H_J])
-        if buf[H_T0SET] == 0.0:
-            if math.isfinite(t):
-                buf[H_T0] = t - j * buf[H_DT]
-                buf[H_T0SET] = 1.0
-        elif math.isfinite(t) and abs((t - buf[H_T0]) - j * buf[H_DT]) > buf[H_HALF]:
-            return 0, ERR_GRID
-        st = int(buf[H_STATUS])
-        gj = int(buf[H_GJ])
-        if not sample_ok(buf, t, u, x, p1, p2):
-            buf[H_BAD] = 1.0
-            buf[H_NBAD] += 1.0
-            buf[H_J] = j + 1
-            if gj > 0 and st == ST_OK:
-                if predicts_missing:  # no measurement: the prior is predicted through
-                    st = generator_step(buf, H_SIZE, gj, buf[H_U], np.nan, np.nan, np.nan)[0]
-                else:  # the last good sample again
-                    st = generator_step(buf, H_SIZE, gj, buf[H_U], buf[H_X], buf[H_P1],
-                                        buf[H_P2])[0]
-                buf[H_STATUS] = st
-                buf[H_GJ] = gj + 1
-            if st != ST_OK:
-                return 0, -1
-            return int(buf[H_ALARM]), int(buf[H_ISO])
-        buf[H_BAD] = 0.0
-        buf[H_U] = u
-        buf[H_X] = x
-        buf[H_P1] = p1
-        buf[H_P2] = p2
-        e1 = np.nan
-        e2 = np.nan
-        nis = np.nan
-        if st == ST_OK:
-            st, e1, e2, nis = generator_step(buf, H_SIZE, gj, u, x, p1, p2)
-            buf[H_STATUS] = st
-            buf[H_GJ] = gj + 1
-            if st == ST_OK and (math.isnan(e1) or math.isnan(e2)):
-                # no residual on an ok generator (an ARX model's regressors hold a skipped
-                # sample): the rule holds, as for a bad sample
-                buf[H_J] = j + 1
-                return int(buf[H_ALARM]), int(buf[H_ISO])
-        dp = p1 - p2
-        sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
-        alarm, iso = rule_step(buf, int(buf[H_ROFF]), t, e1, e2, sgn, nis, int(buf[H_SO]))
-        if iso < -1:
-            return 0, iso
-        buf[H_J] = j + 1
-        if st != ST_OK:
-            alarm, iso = 0, -1
-        buf[H_ALARM] = alarm
-        buf[H_ISO] = iso
-        return alarm, iso
 
-    return step
+_TEMPLATE = Path(__file__).with_name("stream_template.py")
+
+
+def _where(fn) -> str:
+    """The module that holds the numba function ``fn`` under its own name; ValueError else."""
+    py = getattr(fn, "py_func", None)
+    module = getattr(py, "__module__", None)
+    if py is None or module is None or "<locals>" in py.__qualname__ \
+            or getattr(sys.modules.get(module), py.__name__, None) is not fn:
+        raise ValueError(f"a stream step must be a module-level numba function, got {fn!r}")
+    return module
 
 
 def _stream_steps(detector):

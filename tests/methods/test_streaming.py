@@ -286,3 +286,36 @@ def test_a_leak_after_bad_samples_is_still_detected_and_clean_trials_are_unchang
     np.testing.assert_array_equal(D.alarm[3], C.alarm[3])
     np.testing.assert_array_equal(D.statistic[3], C.statistic[3])
     assert C.bad_sample is None
+
+
+
+def test_a_composition_is_a_generated_module_numba_caches_on_disk(cache):
+    """Each (generator, rule) pair's step is a module written from `methods.stream_template`
+    and compiled with numba's disk cache: a later process loads it instead of compiling it."""
+    import glob
+    import os
+
+    from datasets.numba_cache import composed_dir
+
+    det, _ = _fitted(cache, *PAIRS[0])
+    s = start(det)
+    s.step(0.0, 0.0, 0.21, 6.9e6, 6.9e6)  # compiled (or loaded) by its first call
+    module = s._step.py_func.__module__
+    assert module.startswith("leakbench_stream_")
+    assert (composed_dir() / f"{module}.py").is_file()
+    index = glob.glob(os.path.join(os.environ["NUMBA_CACHE_DIR"], "**", f"{module}.step-*.nbi"),
+                      recursive=True)
+    assert index, "numba wrote no cache index for the composition"
+
+
+def test_a_stream_step_that_is_not_a_module_level_numba_function_is_refused():
+    from numba import njit
+
+    from methods.streaming import composed_step
+
+    @njit
+    def local_step(buf, o, j, u, x, p1, p2):
+        return 0, 0.0, 0.0, 0.0
+
+    with pytest.raises(ValueError, match="module-level numba function"):
+        composed_step(local_step, local_step)
