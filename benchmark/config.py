@@ -30,12 +30,12 @@ from datasets.plant import PlantParams, load_plant
 from datasets.recordings import load_recordings
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.signals import make_input
-from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S
+from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S, SPLITS
 
 __all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "validate"]
 
 TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
-            "metrics", "task", "sweep", "seed", "trials", "calibration_trials", "out",
+            "metrics", "task", "sweep", "seed", "split", "trials", "calibration_trials", "out",
             "cache_dir", "progress", "figures", "include_plugins", "overwrite",
             # recordings from the user's rig, a plant file, identification, on-line monitoring
             "data", "calibration_data", "plant_file", "detector", "follow",
@@ -73,6 +73,8 @@ class Job:
     plant_label: str | None = None  # the plant's name when it came from plant_file=PATH
     calibration: Scenario | None = None  # calibration and training trials (see calibration_conditions)
     warnings: tuple = ()            # degenerate but valid setups, printed when the job starts
+    split: str = "dev"              # the seed namespace (datasets.simulator.SPLITS); validate sets
+                                    # it from the config, whose default is test
 
     def __post_init__(self):
         if self.calibration is None:  # frozen: the one place it is set after construction
@@ -203,7 +205,8 @@ def _plant(raw: dict) -> tuple[PlantParams, str | None]:
 
 def _conditions(raw: dict, fault: dict) -> Conditions:
     """The load/control/drift/confounder groups as `Conditions` (absent groups: off); a
-    confounder's onset_s null takes fault.onset_s, else 18 s; a confounder needs fault=none."""
+    confounder's onset_s null takes fault.onset_s (the middle of it when it is a range [lo, hi]:
+    a confounder's onset is one time), else 18 s; a confounder needs fault=none."""
     cond = conditions_from_config(raw)
     cf = cond.confounder
     if cf.kind != "none":
@@ -211,6 +214,9 @@ def _conditions(raw: dict, fault: dict) -> Conditions:
             raise ConfigError("confounder", cf.kind, "is used with fault=none (a trial has one fault)")
         if cf.onset_s is None:
             onset = fault.get("onset_s", CONFOUNDER_DEFAULT_ONSET_S)
+            if (isinstance(onset, (list, tuple)) and len(onset) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in onset)):
+                onset = (onset[0] + onset[1]) / 2.0
             cond = dataclasses.replace(cond, confounder=dataclasses.replace(cf, onset_s=onset))
     return cond
 
@@ -301,21 +307,38 @@ def _cache_dir(task: str, raw: dict) -> list[str]:
     return []
 
 
+def _onset_bounds(lk) -> tuple:
+    """(value as the user wrote it, lo, hi) of a leak's onset (s): a time, or a range drawn per
+    trial, whose every draw must pass the checks a fixed onset does."""
+    lo, hi = lk.onset_range_s
+    return (list(lk.onset_s) if lk.drawn else lk.onset_s), lo, hi
+
+
 def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: float) -> None:
     """Every fault (and confounder) starts after the reference window and leaves an
-    after-window of metrics.settle_s before the end of the trial."""
+    after-window of metrics.settle_s before the end of the trial; for an onset range [lo, hi],
+    lo is checked against the reference window and hi against the end."""
     ref = decision.get("reference_s")
     settle = metrics.get("settle_s", 4.0)
-    onsets = [("fault.onset_s", lk.onset_s) for lk in leaks]
+    onsets = [("fault.onset_s", *_onset_bounds(lk)) for lk in leaks]
     if conditions.confounder.kind != "none":
-        onsets.append(("confounder.onset_s", conditions.confounder.onset_s))
-    for key, onset in onsets:
-        if onset >= duration_s:
-            raise ConfigError(key, onset, f"must be before the end of the trial (scenario.duration_s={duration_s:g})")
-        if ref is not None and onset < ref[1]:
-            raise ConfigError(key, onset, f"must be >= the end of decision.reference_s={ref}")
-        if onset + settle >= duration_s:
-            raise ConfigError(key, onset, "leaves no after-window before scenario.duration_s")
+        cf = conditions.confounder.onset_s
+        onsets.append(("confounder.onset_s", cf, cf, cf))
+    for key, value, lo, hi in onsets:
+        if hi >= duration_s:
+            raise ConfigError(key, value, f"must be before the end of the trial (scenario.duration_s={duration_s:g})")
+        if ref is not None and lo < ref[1]:
+            raise ConfigError(key, value, f"must be >= the end of decision.reference_s={ref}")
+        if hi + settle >= duration_s:
+            raise ConfigError(key, value, "leaves no after-window before scenario.duration_s")
+
+
+def _split(raw: dict) -> str:
+    """The seed namespace (`split`, conf/config.yaml): dev or test."""
+    split = raw.get("split")
+    if split not in SPLITS:
+        raise ConfigError("split", split, f"must be one of {', '.join(SPLITS)}")
+    return split
 
 
 def _recordings(task: str, raw: dict, decision, plant, sample_rate_hz) -> tuple[tuple, tuple]:
@@ -350,6 +373,7 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
     trials = _int("trials", raw.get("trials"), 1)
     cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
     seed = _int("seed", raw.get("seed"), 0)
+    split = _split(raw)
     out = _output(task, raw)
     warnings = _cache_dir(task, raw)
     decision = _params(raw.get("decision"))
@@ -358,8 +382,9 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
         _check_onsets(decision or {}, raw["metrics"], leaks, scenario.conditions, scenario.duration_s)
     else:
         for lk in leaks:
-            if lk.onset_s >= scenario.duration_s:
-                raise ConfigError("fault.onset_s", lk.onset_s, "must be before the end of the trial "
+            value, _, hi = _onset_bounds(lk)
+            if hi >= scenario.duration_s:
+                raise ConfigError("fault.onset_s", value, "must be before the end of the trial "
                                   f"(scenario.duration_s={scenario.duration_s:g})")
     data, calibration_data = _recordings(task, raw, decision, plant, healthy.sample_rate_hz)
     job = Job(task=task, plant=plant, scenario=scenario, healthy=healthy, fault=fault,
@@ -367,7 +392,8 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
               out=out, cache_dir=raw.get("cache_dir"), progress=raw.get("progress", True),
               method=_params(raw.get("method")), decision=decision, metrics=raw["metrics"],
               variability_name=(choices or {}).get("variability", "custom"), raw=raw, data=data,
-              calibration_data=calibration_data, plant_label=plant_label, calibration=calibration)
+              calibration_data=calibration_data, plant_label=plant_label, calibration=calibration,
+              split=split)
     if task == "evaluate" and job.method is not None:
         check_detector(job, cfg, (choices or {}).get("method"), (choices or {}).get("decision"))
     check_memory(job)

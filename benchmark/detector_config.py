@@ -47,7 +47,7 @@ DETECTOR_FILE_KEYS = ("method", "decision", "plant", "sample_rate_hz", "method_n
 _NAMED = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(?:=\s*(.*?))?\s*:\s*(.+)$", re.S)
 _SOURCE = re.compile(r"^\$\{([A-Za-z_][\w.]*)\}$")
 # errors that already name a key of another group (e.g. calibration_trials, scenario.duration_s)
-_OTHER_GROUPS = ("plant", "scenario", "fault", "signal", "noise", "variability", "metrics", "seed",
+_OTHER_GROUPS = ("plant", "scenario", "fault", "signal", "noise", "variability", "metrics", "seed", "split",
                  "trials", "calibration_trials", "load", "control", "drift", "confounder")
 
 

@@ -82,7 +82,10 @@ def _fit_key(job, detector) -> str:
     # job.method holds a supervised method's `training:` keys, so they key its fit too
     h.update(json.dumps({"method": method, "decision": decision_key(job, detector)},
                         sort_keys=True, default=repr).encode())
-    h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
+    # the split keys the fit like the trial cache does: not at all for dev (its fits of before
+    # splits existed stay valid), by name otherwise
+    extra = () if job.split == "dev" else (job.split,)
+    h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials, *extra).encode())
     if detector.supervised:
         h.update(json.dumps(table2_low_levels(), sort_keys=True, default=repr).encode())
     return h.hexdigest()
@@ -145,7 +148,7 @@ def fitted_detector(job, cache, training_specs=None):
     log(f"calibrating {detector.name} on {job.calibration_trials} healthy trials "
         f"({job.calibration_trials * job.calibration.duration_s / 3600:.2f} h)")
     cal = simulate(job.calibration, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
-                   cache=cache, progress=job.progress)
+                   cache=cache, progress=job.progress, split=job.split)
     t0 = time.perf_counter()
     detector.fit(cal.measurements(), job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0

@@ -172,8 +172,10 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
         for c, v in zip(GROUP, key):
             sel &= np.array(all_rows[c] == v, dtype=bool)
         h = all_rows[sel]
-        # the same healthy trial in every job of the method: count it once
-        return h.drop_duplicates(subset=["seed", "role", "index", "duration_s"], keep="first")
+        # the same healthy trial in every job of the method: count it once (a trial is named by
+        # its split too, where the rows have one: dev and test trials of one index differ)
+        subset = ["seed", "split", "role", "index", "duration_s"] if "split" in h else ["seed", "role", "index", "duration_s"]
+        return h.drop_duplicates(subset=subset, keep="first")
 
     def faulty_of(key, job_names=None):
         if not len(all_rows):

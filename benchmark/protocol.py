@@ -1,7 +1,9 @@
 """The evaluation protocol: which trials each job draws, from which seeds.
 
-Seeds are `numpy.random.SeedSequence([seed, ROLE, i])` (see `datasets.simulator.trial_streams`);
-the roles below are disjoint by construction. Trial i of a role has the same noise and plant
+Seeds are `numpy.random.SeedSequence([seed, ROLE, i])` in the `dev` split and
+`[seed, ROLE, i, 1]` in the `test` split (the config's `split`; see
+`datasets.simulator.trial_entropy`); the roles below, and the two splits, are disjoint by
+construction. Trial i of a role has the same noise and plant
 deviations whatever the fault kind or level (common random numbers), so levels, kinds and methods
 are compared on matched trials. Every evaluation has N faulty (role 2) and N healthy (role 5)
 trials; the healthy ones are the same for every fault case and method of a sweep (paired).

@@ -13,7 +13,7 @@ from datasets.faults import ALL_KINDS, CONFOUNDER_KINDS, KINDS
 __all__ = ["COLUMNS", "summarize", "trial_rows"]
 
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
-           "coefficient_m3pspa", "mean_leak_lpm", "seed", "role", "index", "onset_s",
+           "coefficient_m3pspa", "mean_leak_lpm", "seed", "split", "role", "index", "onset_s",
            "duration_s", "status", "detected", "first_alarm_s", "detection_delay_s",
            "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm", "change_p1_pa",
            "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
@@ -26,9 +26,11 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
     monitor_from_s: the monitoring start, max(decision.warmup_s, decision.reference_s[1]) (s).
     ``false_alarm`` holds the number of counted runs on a healthy trial (its false alarms).
 
-    labels: method, plant, variability, decision, conditions, level (for faulty trials).
-    Healthy trials' change columns use the fault's nominal onset (the same windows as the
-    faulty trials of the job), empty when the job has no fault.
+    labels: method, plant, variability, decision, conditions, level (for faulty trials), split
+    (the seed namespace; empty for recordings). Every onset used is the trial's own (its row's
+    `onset_s`, drawn per trial from a range). Healthy trials' change columns use
+    `nominal_onset_s`, a time or (k,) times (s) of which the healthy rows' are read (the
+    windows the job's faulty trials have), empty when the job has no fault.
     """
     t_s = batch.t_s
     tr = batch.trials
@@ -60,7 +62,7 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
         "fault_kind": tr["fault_kind"].to_numpy(), "level": lvl,
         "coefficient_m3pspa": np.where(healthy, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
         "mean_leak_lpm": np.where(healthy, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
-        "seed": tr["seed"].to_numpy(), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
+        "seed": tr["seed"].to_numpy(), "split": labels.get("split", ""), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
         "onset_s": onset, "duration_s": duration, "status": det.status,
         "detected": np.where(healthy, None, detected).astype(object),
         "first_alarm_s": first_any, "detection_delay_s": delay,

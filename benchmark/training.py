@@ -12,8 +12,9 @@ faulty trial:
 - leak coefficient log-uniform in ``coefficient_range`` = [lo, hi] factors times the kind's
   Table 2 *low* level (``levels.low`` of ``conf/fault/<kind>.yaml``), onset uniform in
   ``onset_range_s``, both drawn from the trial's own stream
-  ``default_rng(SeedSequence([seed, role, i, 99]))`` (the simulator's own streams are
-  ``SeedSequence([seed, role, i]).spawn(3)``, so the draw touches neither noise nor deviations).
+  ``datasets.simulator.draw_stream`` (``SeedSequence([seed, role, i, 99])`` in the dev split;
+  the simulator's own streams are ``SeedSequence([seed, role, i]).spawn(3)``, so the draw
+  touches neither noise nor deviations).
 
 The batches depend only on the job's seed, healthy scenario and method config (plus the Table 2
 levels), never on the fault being evaluated, so one fitted model serves every fault case (the
@@ -35,21 +36,19 @@ import time
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
 from omegaconf import OmegaConf
 
 from benchmark.protocol import ROLE_NAMES, ROLE_TRAINING, ROLE_VALIDATION
 from datasets.batch import TrialBatch
 from datasets.errors import ConfigError
 from datasets.faults import KINDS, Leak
-from datasets.simulator import simulate
+from datasets.simulator import DRAW_STREAM, draw_stream, simulate
 
 __all__ = ["CONF_DIR", "DRAW_STREAM", "split", "table2_low_levels", "training_config",
            "TRAINING_KEYS", "training_specs", "trial_draw", "trial_scenario"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 TRAINING_KEYS = ("trials", "validation_trials", "coefficient_range", "onset_range_s")
-DRAW_STREAM = 99  # the fourth SeedSequence word of a trial's coefficient/onset draw
 
 
 @lru_cache(maxsize=None)
@@ -107,9 +106,11 @@ def training_config(job) -> dict:
             "coefficient_range": coef, "onset_range_s": onset}
 
 
-def trial_draw(seed: int, role: int, index: int, kind: str, coefficient_range, onset_range_s):
-    """(coefficient m^3/(s Pa), onset s) of one faulty trial, from its own seed stream."""
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(role), int(index), DRAW_STREAM]))
+def trial_draw(seed: int, role: int, index: int, kind: str, coefficient_range, onset_range_s,
+               split: str = "dev"):
+    """(coefficient m^3/(s Pa), onset s) of one faulty trial, from its own seed stream
+    (`datasets.simulator.draw_stream`, the stream an evaluation trial's onset range draws from)."""
+    rng = draw_stream(seed, role, index, split)
     lo, hi = coefficient_range
     factor = math.exp(rng.uniform(math.log(lo), math.log(hi)))
     onset = float(rng.uniform(*onset_range_s))
@@ -122,7 +123,7 @@ def trial_scenario(job, role: int, index: int, cfg: dict):
     if kind == "none":
         return job.calibration
     coefficient, onset = trial_draw(job.seed, role, index, kind, cfg["coefficient_range"],
-                                    cfg["onset_range_s"])
+                                    cfg["onset_range_s"], job.split)
     leak = Leak(kind=kind, coefficient_m3pspa=coefficient, onset_s=onset)
     return dataclasses.replace(job.calibration, leaks=(leak,))
 
@@ -133,12 +134,13 @@ def split(job, cache, role: int, n: int, cfg: dict, log=lambda m: None) -> Trial
     healthy = [i for i in range(n) if KINDS[i % len(KINDS)] == "none"]
     parts = {}
     if healthy:  # one call for the healthy trials (they share a scenario)
-        hb = simulate(job.calibration, job.seed, role, healthy, cache=cache)
+        hb = simulate(job.calibration, job.seed, role, healthy, cache=cache, split=job.split)
         parts.update({i: hb.select(j) for j, i in enumerate(healthy)})
     step = max(1, n // 10)
     for i in range(n):
         if i not in parts:
-            parts[i] = simulate(trial_scenario(job, role, i, cfg), job.seed, role, [i], cache=cache)
+            parts[i] = simulate(trial_scenario(job, role, i, cfg), job.seed, role, [i], cache=cache,
+                                split=job.split)
         if (i + 1) % step == 0 or i + 1 == n:
             log(f"  {ROLE_NAMES.get(role, role)} trials {i + 1}/{n} ({time.perf_counter() - t0:.1f} s)")
     return TrialBatch.concat([parts[i] for i in range(n)])

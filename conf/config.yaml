@@ -18,7 +18,9 @@ defaults:
   - _self_
   - sweep: null   # after _self_: a named sweep (conf/sweep/) overrides the root values
 
-seed: 0                 # base of every trial seed: SeedSequence([seed, role, index])
+seed: 0                 # base of every trial seed: SeedSequence([seed, role, index]) (split dev)
+split: test             # seed namespace: test (every committed table) | dev (tuning, exploration;
+                        # the seeds of before splits existed); docs/protocol.md#splits
 trials: 10              # evaluate: N faulty and N healthy trials; export: exactly N trials
 calibration_trials: 500 # healthy trials the thresholds are calibrated on (about 3.5 h)
 calibration_conditions: same  # same: calibrate (and train) under the job's load/control/drift;

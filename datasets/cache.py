@@ -1,8 +1,8 @@
 """On-disk cache of simulated trial chunks.
 
 One `.npz` per chunk under `$LEAKBENCH_CACHE` (default `~/.cache/leakbench`), named by the
-sha256 of the scenario's canonical JSON, the simulator version, the seed, the role and the trial
-indices. It holds the measured signals (float32), the labels (int8) and the per-trial table; a
+sha256 of the scenario's canonical JSON, the simulator version, the seed, the role, the trial
+indices and the split (but for `dev`). It holds the measured signals (float32), the labels (int8) and the per-trial table; a
 checksum over those bytes is stored beside them. Files are written to a temporary name and
 renamed, so a crash leaves no partial file; a file that fails to load or whose checksum does not
 match is deleted and regenerated, never used.
@@ -49,11 +49,14 @@ class TrialCache:
         self.hits = 0
         self.misses = 0
 
-    def path(self, scenario, seed, role, indices) -> Path:
-        return self.root / "trials" / f"{scenario.key(int(seed), int(role), list(indices))}.npz"
+    def path(self, scenario, seed, role, indices, split: str = "dev") -> Path:
+        """The chunk's file; the split keys it too, except `dev`, whose trials (and keys) are
+        those of before splits existed, so its cached chunks stay valid."""
+        extra = (int(seed), int(role), list(indices)) + (() if split == "dev" else (str(split),))
+        return self.root / "trials" / f"{scenario.key(*extra)}.npz"
 
-    def load(self, scenario, seed, role, indices) -> TrialBatch | None:
-        path = self.path(scenario, seed, role, indices)
+    def load(self, scenario, seed, role, indices, split: str = "dev") -> TrialBatch | None:
+        path = self.path(scenario, seed, role, indices, split)
         if not path.exists():
             self.misses += 1
             return None
@@ -76,8 +79,8 @@ class TrialCache:
         return TrialBatch(arrays["t_s"], arrays["u_v"], arrays["x_m"], arrays["p1_pa"],
                           arrays["p2_pa"], arrays["label"], trials)
 
-    def save(self, scenario, seed, role, indices, batch: TrialBatch) -> None:
-        path = self.path(scenario, seed, role, indices)
+    def save(self, scenario, seed, role, indices, batch: TrialBatch, split: str = "dev") -> None:
+        path = self.path(scenario, seed, role, indices, split)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(batch, name) for name in ARRAYS}
         arrays["columns"] = np.array(list(batch.trials.columns), dtype=str)

@@ -12,7 +12,7 @@ into chamber 2) and ssqrt(y) = sign(y) sqrt(|y|).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from .errors import ConfigError
 
@@ -27,17 +27,35 @@ PROFILES = ("step", "ramp")
 LAWS = ("laminar", "orifice")
 
 
+ONSET_WHY = "must be a time >= 0 or a range [lo, hi] with 0 <= lo <= hi (s)"
+
+
+def _onset(value):
+    """A leak's onset as a float (s) or a (lo, hi) tuple of floats (s); ConfigError otherwise."""
+    def num(v):
+        return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2 or not all(num(v) for v in value) or value[0] > value[1]:
+            raise ConfigError("fault.onset_s", list(value), ONSET_WHY)
+        return (float(value[0]), float(value[1]))
+    if not num(value):
+        raise ConfigError("fault.onset_s", value, ONSET_WHY)
+    return float(value)
+
+
 @dataclass(frozen=True)
 class Leak:
     """One leak: kind, coefficient k (m^3/(s Pa)), onset (s), profile, ramp time (s), law.
 
+    onset_s is a time (s) or a range (lo, hi) (s, 0 <= lo <= hi): each trial then draws its
+    onset uniformly from it, from the trial's own draw stream (`datasets.simulator.trial_leaks`).
     orifice_dp_pa is the pressure drop at which an orifice leak matches the laminar flow k*dp;
     it is required for law='orifice' and ignored for 'laminar'.
     """
 
     kind: str
     coefficient_m3pspa: float
-    onset_s: float = 18.0
+    onset_s: float | tuple = 18.0
     profile: str = "step"
     ramp_s: float = 10.0
     law: str = "laminar"
@@ -46,7 +64,8 @@ class Leak:
     def __post_init__(self):
         if self.kind not in KINDS[1:]:
             raise ConfigError("fault.kind", self.kind, f"must be one of {', '.join(KINDS)}")
-        for key in ("coefficient_m3pspa", "onset_s", "ramp_s", "orifice_dp_pa"):
+        object.__setattr__(self, "onset_s", _onset(self.onset_s))
+        for key in ("coefficient_m3pspa", "ramp_s", "orifice_dp_pa"):
             v = getattr(self, key)
             cfg_key = "fault.coefficient" if key == "coefficient_m3pspa" else f"fault.{key}"
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -66,6 +85,20 @@ class Leak:
     @property
     def code(self) -> int:
         return CODES[self.kind]
+
+    @property
+    def onset_range_s(self) -> tuple[float, float]:
+        """(lo, hi) onset bounds (s); lo == hi for a fixed onset."""
+        return self.onset_s if isinstance(self.onset_s, tuple) else (self.onset_s, self.onset_s)
+
+    @property
+    def drawn(self) -> bool:
+        """True when each trial draws its onset from a range."""
+        return isinstance(self.onset_s, tuple)
+
+    def at(self, onset_s: float) -> "Leak":
+        """This leak with the fixed onset `onset_s` (s): one trial's draw of a range."""
+        return replace(self, onset_s=float(onset_s))
 
     def to_dict(self) -> dict:
         return asdict(self)

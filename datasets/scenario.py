@@ -95,8 +95,9 @@ class Scenario:
         for lk in leaks:
             if not isinstance(lk, Leak):
                 raise TypeError("Scenario.leaks holds Leak records")
-            if lk.onset_s >= self.duration_s:
-                raise ConfigError("fault.onset_s", lk.onset_s, f"must be < scenario.duration_s={self.duration_s}")
+            if lk.onset_range_s[1] >= self.duration_s:  # a range's every draw must fall inside
+                raise ConfigError("fault.onset_s", list(lk.onset_s) if lk.drawn else lk.onset_s,
+                                  f"must be < scenario.duration_s={self.duration_s:g}")
         object.__setattr__(self, "leaks", leaks)
         if not isinstance(self.conditions, Conditions):
             raise TypeError("Scenario.conditions is a datasets.conditions.Conditions")

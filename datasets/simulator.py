@@ -1,12 +1,14 @@
 """`simulate`: labelled trials of a scenario, from their seeds, through the numba kernel.
 
-Trial i of role r under seed s draws everything random from `SeedSequence([s, r, i])`, spawned
-into three independent streams: plant deviations, input (for `signal=random`), sensor noise. So
+Trial i of role r under seed s draws everything random from `SeedSequence([s, r, i])` (in the
+`dev` split; `test` appends a word: `trial_entropy`), spawned into three independent streams: plant deviations, input (for `signal=random`), sensor noise. So
 trial i has the same deviations and noise whatever its fault kind, level or input (common random
 numbers), and `variability=none` changes only the noise between seeds. Operating conditions
 (`datasets.conditions`: load, control, drift, confounder) draw from a fourth child of the same
 SeedSequence (`condition_stream`), leaving the first three unchanged; with all of them off a
-trial takes exactly the original kernel path (bit-identical, same cache key).
+trial takes exactly the original kernel path (bit-identical, same cache key). A leak onset given
+as a range is drawn per trial from a sequence of its own (`draw_stream`), so a fixed onset's
+trials are unchanged by it.
 """
 from __future__ import annotations
 
@@ -67,18 +69,53 @@ def pack_leaks(leaks) -> np.ndarray:
     return L
 
 
-def trial_streams(seed: int, role: int, index: int):
+# The seed namespaces. `dev` is the one every trial had before splits existed ([seed, role, i]);
+# `test` appends a word. SeedSequence pads its entropy with zeros to four words, so a 0 would
+# alias `dev` ([s, r, i] == [s, r, i, 0]); 1 cannot, and no `dev` entropy has a fourth word 1
+# (the draw stream's is DRAW_STREAM = 99).
+SPLITS = ("dev", "test")
+SPLIT_WORDS = {"dev": (), "test": (1,)}
+DRAW_STREAM = 99  # the last entropy word of a trial's draw stream (onsets, training coefficients)
+
+
+def trial_entropy(seed: int, role: int, index: int, split: str = "dev") -> list[int]:
+    """The SeedSequence entropy of trial `index` of `role` under `seed` in `split`."""
+    if split not in SPLIT_WORDS:
+        raise ValueError(f"split must be one of {', '.join(SPLITS)}, not {split!r}")
+    return [int(seed), int(role), int(index), *SPLIT_WORDS[split]]
+
+
+def trial_streams(seed: int, role: int, index: int, split: str = "dev"):
     """The three independent generators of one trial: deviations, input, noise."""
-    ss = np.random.SeedSequence([int(seed), int(role), int(index)])
+    ss = np.random.SeedSequence(trial_entropy(seed, role, index, split))
     return [np.random.default_rng(s) for s in ss.spawn(3)]
 
 
-def condition_stream(seed: int, role: int, index: int):
+def condition_stream(seed: int, role: int, index: int, split: str = "dev"):
     """The trial's fourth generator, for its operating conditions (datasets.conditions): the
     fourth child of the same SeedSequence (children are keyed by their index, so the first three
     are exactly `trial_streams`'s and adding this stream changes none of them)."""
-    ss = np.random.SeedSequence([int(seed), int(role), int(index)])
+    ss = np.random.SeedSequence(trial_entropy(seed, role, index, split))
     return np.random.default_rng(ss.spawn(4)[3])
+
+
+def draw_stream(seed: int, role: int, index: int, split: str = "dev"):
+    """The trial's generator for what the protocol draws per trial (an onset from a range; a
+    training trial's coefficient and onset): `SeedSequence(entropy + [DRAW_STREAM])`, a sequence
+    of its own, so drawing from it changes none of the simulation's streams."""
+    return np.random.default_rng(np.random.SeedSequence(
+        trial_entropy(seed, role, index, split) + [DRAW_STREAM]))
+
+
+def trial_leaks(leaks, seed: int, role: int, index: int, split: str = "dev") -> tuple:
+    """The leaks of one trial with fixed onsets (s): a leak whose onset is a range (lo, hi) takes
+    a uniform draw from the trial's `draw_stream` (in the order of `leaks`); a fixed onset draws
+    nothing. Trial i's onsets therefore depend on its seed, role, index and split only, not on
+    how many trials are simulated or in which chunk."""
+    if not any(lk.drawn for lk in leaks):
+        return tuple(leaks)
+    rng = draw_stream(seed, role, index, split)
+    return tuple(lk.at(rng.uniform(*lk.onset_range_s)) if lk.drawn else lk for lk in leaks)
 
 
 CONFOUNDER_DEFAULT_ONSET_S = 18.0  # a Confounder without onset_s (build_job sets fault.onset_s)
@@ -106,37 +143,62 @@ def draw_deviations(scenario: Scenario, rng) -> dict:
     }
 
 
-def _label(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
-    """Label codes per sample: the kind of the earliest-onset leak from its onset on, else 0."""
+def _first(leaks):
+    """The earliest-onset leak of a trial's (fixed-onset) leaks, or None."""
+    return min(leaks, key=lambda lk: lk.onset_s) if leaks else None
+
+
+def _label(scenario: Scenario, t_s: np.ndarray, leaks) -> np.ndarray:
+    """Label codes per sample of a trial with `leaks` (fixed onsets): the kind of the
+    earliest-onset leak from its onset on, else the confounder's from its onset, else 0."""
     lab = np.zeros(t_s.shape[0], dtype=np.int8)
     cf_onset = confounder_onset(scenario)
     if cf_onset is not None:
         lab[t_s >= cf_onset] = scenario.conditions.confounder.code
-    if scenario.leaks:
-        first = min(scenario.leaks, key=lambda lk: lk.onset_s)
+    first = _first(leaks)
+    if first is not None:
         lab[t_s >= first.onset_s] = first.code
     return lab
 
 
+def _mean_leak_lpm(qsum: np.ndarray, t_s: np.ndarray, firsts) -> np.ndarray:
+    """(k,) mean total leak flow (L/min) of each trial from its first leak's onset on; 0 without
+    a leak. qsum (k, n): the summed |leak flows| (m^3/s). Trials sharing one onset are averaged in
+    one call, as before onsets could differ (a row-by-row mean rounds differently)."""
+    out = np.zeros(qsum.shape[0])
+    onsets = [None if f is None else f.onset_s for f in firsts]
+    for onset in dict.fromkeys(onsets):
+        if onset is None:
+            continue
+        rows = [j for j, o in enumerate(onsets) if o == onset]
+        after = t_s >= onset
+        if after.any():
+            sel = qsum if len(rows) == qsum.shape[0] else qsum[rows]
+            out[rows] = sel[:, after].mean(axis=1) * M3PS_TO_LPM
+    return out
+
+
 def simulate(scenario: Scenario, seed: int, role: int, indices, truth: bool = False,
-             cache=None, progress: bool = False) -> TrialBatch:
-    """Simulate trials `indices` of `role` under `seed`, through `cache` when one is given.
+             cache=None, progress: bool = False, split: str = "dev") -> TrialBatch:
+    """Simulate trials `indices` of `role` under `seed` in seed namespace `split` (`SPLITS`),
+    through `cache` when one is given.
 
     Returns a `TrialBatch`; with `truth=True` it also holds the true states and leak flows
     (never cached: recomputed, which the kernel's determinism makes identical).
     """
     indices = [int(i) for i in np.atleast_1d(indices)]
+    trial_entropy(seed, role, 0, split)  # an unknown split fails before any work
     parts = []
     t0 = time.perf_counter()
     for c in range(0, len(indices), CHUNK):
         chunk = indices[c:c + CHUNK]
         part = None
         if cache is not None and not truth:
-            part = cache.load(scenario, seed, role, chunk)
+            part = cache.load(scenario, seed, role, chunk, split)
         if part is None:
-            part = _simulate_chunk(scenario, seed, role, chunk, truth)
+            part = _simulate_chunk(scenario, seed, role, chunk, truth, split)
             if cache is not None and not truth:
-                cache.save(scenario, seed, role, chunk, part)
+                cache.save(scenario, seed, role, chunk, part, split)
         parts.append(part)
         if progress and len(indices) > CHUNK:
             done = min(c + CHUNK, len(indices))
@@ -145,13 +207,15 @@ def simulate(scenario: Scenario, seed: int, role: int, indices, truth: bool = Fa
     return parts[0] if len(parts) == 1 else TrialBatch.concat(parts)
 
 
-def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bool) -> TrialBatch:
+def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bool,
+                    split: str = "dev") -> TrialBatch:
     n = scenario.n_samples
     k = len(indices)
     dt = scenario.dt_s
     t_s = np.arange(n) * dt
     P = np.empty((k, K.N_PARAMS))
-    leaks = np.broadcast_to(pack_leaks(scenario.leaks), (k,) + pack_leaks(scenario.leaks).shape).copy()
+    per_trial = [trial_leaks(scenario.leaks, seed, role, idx, split) for idx in indices]
+    leaks = np.stack([pack_leaks(lks) for lks in per_trial])
     y0 = np.zeros((k, 6))
     u = np.empty((k, n))
     rows = []
@@ -166,7 +230,7 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         sched = np.empty((k, 3, n))
         cf_onset = confounder_onset(scenario)
     for j, idx in enumerate(indices):
-        r_dev, r_in, r_noise = trial_streams(seed, role, idx)
+        r_dev, r_in, r_noise = trial_streams(seed, role, idx, split)
         dev = draw_deviations(scenario, r_dev)
         P[j] = pack_params(scenario.plant, beta=dev["beta_pa"], ps=dev["ps_pa"],
                            friction=dev["friction_factor"])
@@ -176,7 +240,7 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         rows.append({"seed": int(seed), "role": int(role), "index": idx, **dev})
         if on:
             ref[j], ctrl[j], sched[j], extra = realise(cond, scenario, dev, P[j], t_s,
-                                                       condition_stream(seed, role, idx),
+                                                       condition_stream(seed, role, idx, split),
                                                        cf_onset if cf_onset is not None else np.inf)
             rows[-1].update(extra)
     rec = np.empty((k, 5, n))
@@ -200,13 +264,11 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         x = rec[j, 3]
         x_m[j] = np.round(x / noise.encoder_step_m) * noise.encoder_step_m if noise.encoder_step_m > 0 else x
 
-    label = np.broadcast_to(_label(scenario, t_s), (k, n)).copy()
-    first = min(scenario.leaks, key=lambda lk: lk.onset_s) if scenario.leaks else None
-    qsum = np.abs(flows).sum(axis=1)
-    after = t_s >= first.onset_s if first is not None else np.zeros(n, bool)
-    mean_lpm = qsum[:, after].mean(axis=1) * M3PS_TO_LPM if after.any() else np.zeros(k)
+    label = np.stack([_label(scenario, t_s, lks) for lks in per_trial])
+    mean_lpm = _mean_leak_lpm(np.abs(flows).sum(axis=1), t_s, [_first(lks) for lks in per_trial])
     cf_kind = cond.confounder.kind
     for j, row in enumerate(rows):
+        first = _first(per_trial[j])  # this trial's earliest leak, its onset drawn
         row.update({
             "fault_kind": first.kind if first else cf_kind,
             "coefficient_m3pspa": first.coefficient_m3pspa if first else 0.0,

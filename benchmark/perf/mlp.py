@@ -45,14 +45,15 @@ def measure(n_trials: int = 64, repeats: int = 3, overrides=(), cache_dir=None) 
     cache = TrialCache(job.cache_dir)
     training, validation = training_specs(job, cache)
     cal = simulate(job.healthy, job.seed, ROLE_CALIBRATION, range(job.calibration_trials),
-                   cache=cache).measurements()
+                   cache=cache, split=job.split).measurements()
     det = build_detector(job.method, job.decision)
     det.verbose = False
     t0 = time.perf_counter()
     det.fit(cal, job.plant, training=training, validation=validation)
     fit_s = time.perf_counter() - t0
 
-    data = simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(n_trials), cache=cache).measurements()
+    data = simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(n_trials), cache=cache,
+                    split=job.split).measurements()
     det.run(data.select([0]))  # warm-up
     batch_s = best_of(lambda: det.run(data), repeats)
     single = data.select([0])

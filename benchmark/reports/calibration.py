@@ -101,7 +101,7 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
         t0 = time.perf_counter()
         for c in range(0, n_trials, CHUNK):
             idx = range(c, min(c + CHUNK, n_trials))
-            batch = simulate(job0.healthy, seed, ROLE_VERIFICATION, idx, cache=None)
+            batch = simulate(job0.healthy, seed, ROLE_VERIFICATION, idx, cache=None, split=job0.split)
             data = batch.measurements()
             nan_onset = np.full(data.n_trials, np.nan)
             for key, (job, det) in jobs.items():

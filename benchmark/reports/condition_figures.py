@@ -48,7 +48,7 @@ def figure(stem: str, overrides, out_dir: Path) -> Path:
     """Simulate trial 0 under `overrides` and write `out_dir/<stem>.png`."""
     plt = pyplot()
     job, _ = compose_job(list(overrides))
-    b = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, [0], truth=True)
+    b = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, [0], truth=True, split=job.split)
     t, tr = b.t_s, b.truth
     fig, ax = plt.subplots(3, 1, figsize=(7.5, 6.2), sharex=True)
     ax[0].plot(t, b.x_m[0], lw=0.5, color="0.6", label="measured")

@@ -131,10 +131,11 @@ def ramp_lag(job, ev, kind) -> pd.DataFrame:
     faulty = (ev.rows["fault_kind"] != "none").to_numpy()
     t = ev.batch.t_s
     coef = float(job.fault.get("coefficient"))
-    onset = float(job.fault["onset_s"])
-    half_true = onset + float(job.fault["ramp_s"]) / 2
+    onsets = ev.rows["onset_s"].to_numpy(float)  # each trial's own (drawn from a range per trial)
     out = []
     for i in np.flatnonzero(faulty):
+        onset = onsets[i]
+        half_true = onset + float(job.fault["ramp_s"]) / 2
         reach = np.flatnonzero((t >= onset) & (est[i] >= coef / 2)) if est is not None else []
         out.append({"method": ev.summary["method"], "kind": kind, "coefficient_m3pspa": coef,
                     "lag_s": (t[reach[0]] - half_true) if len(reach) else np.nan})

@@ -21,13 +21,25 @@ from benchmark.tasks.recorded import evaluate_recordings, write_timelines
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.scenario import SIMULATOR_VERSION
-from datasets.simulator import simulate
+from datasets.simulator import simulate, trial_leaks
 
-__all__ = ["PAPER_METHODS", "evaluate", "print_summary", "run_evaluate", "write_detector_json"]
+__all__ = ["PAPER_METHODS", "evaluate", "healthy_onsets", "print_summary", "run_evaluate", "write_detector_json"]
 
 # the methods whose statistic is the paper's (its EKF, working or as printed): only these are
 # printed beside Table 2's pressures
 PAPER_METHODS = ("ekf", "ekf_paper")
+
+
+def healthy_onsets(job, k: int) -> np.ndarray:
+    """(k,) onsets (s) at which the change windows of the batch's healthy trials (its last
+    `job.trials` rows) are placed: the onset each would have drawn had it the job's fault (the
+    fault's onset, or its draw from the range from the healthy trial's own draw stream), so a
+    healthy trial's windows are distributed as the faulty trials' are. NaN on the other rows."""
+    out = np.full(k, np.nan)
+    for j, i in enumerate(range(job.trials)):
+        leaks = trial_leaks(job.scenario.leaks, job.seed, ROLE_EVAL_HEALTHY, i, job.split)
+        out[k - job.trials + j] = min(lk.onset_s for lk in leaks)
+    return out
 
 
 def evaluate(job, choices: dict, cache=None) -> Evaluation:
@@ -43,17 +55,21 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
         fault_kind = confounder.kind
     parts = []
     if fault_kind != "none":
-        parts.append(simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), cache=cache))
-    parts.append(simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(job.trials), cache=cache))
+        parts.append(simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), cache=cache,
+                              split=job.split))
+    parts.append(simulate(job.healthy, job.seed, ROLE_EVAL_HEALTHY, range(job.trials), cache=cache,
+                          split=job.split))
     batch = TrialBatch.concat(parts) if len(parts) > 1 else parts[0]
     data = batch.measurements()
     det, run_s = timed_run(detector, data)
 
     warmup, ref_start, _, t_monitor = decision_windows(job.decision)
-    nominal_onset = job.fault.get("onset_s") if fault_kind != "none" else None
+    nominal_onset = None  # no fault: the healthy trials' change columns stay empty
     if confounder.kind != "none":
         nominal_onset = confounder.onset_s
-    labels = {"method": detector.name, "plant": choices.get("plant", job.plant.name),
+    elif job.scenario.leaks:
+        nominal_onset = healthy_onsets(job, batch.n_trials)
+    labels = {"split": job.split, "method": detector.name, "plant": choices.get("plant", job.plant.name),
               "variability": choices.get("variability", "custom"),
               "decision": (choices.get("decision", "none")
                            if job.decision and takes_decision(detector) else "none"),
@@ -62,7 +78,7 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
     agg = summarize(rows, (job.scenario.duration_s - t_monitor) / 3600.0)
     coefficient = rows["coefficient_m3pspa"].dropna()
     summary = {
-        "method": detector.name, "fault_kind": fault_kind, "level": job.level,
+        "method": detector.name, "fault_kind": fault_kind, "level": job.level, "split": job.split,
         "coefficient_m3pspa": float(coefficient.iloc[0]) if len(coefficient) else None,
         **agg,
         "fit_s": fit_s, "fit_from_cache": from_cache, "run_s": run_s,
@@ -145,8 +161,10 @@ def print_summary(s: dict, rows) -> None:
                   f"injected {np.nanmean(faulty['mean_leak_lpm'].to_numpy(dtype=float)):.4f} L/min")
         f = faulty
         scale = 1e5 if decision == "ma" else 1.0
-        print("  trial  detected  delay_s  isolated     change_0   change_1   end_stop_s  status")
+        # each trial's own onset: drawn per trial when fault.onset_s is a range
+        print("  trial  onset_s  detected  delay_s  isolated     change_0   change_1   end_stop_s  status")
         for _, r in f.iterrows():
-            print(f"  {r['index']:5d}  {str(r['detected']):8s}  {_fmt(r['detection_delay_s']):>7s}  "
+            print(f"  {r['index']:5d}  {_fmt(r['onset_s'], digits=2):>7s}  {str(r['detected']):8s}  "
+                  f"{_fmt(r['detection_delay_s']):>7s}  "
                   f"{r['isolated_kind'] or '-':11s}  {_fmt(r['change_p1_pa'], scale):>9s}  "
                   f"{_fmt(r['change_p2_pa'], scale):>9s}  {_fmt(r['end_stop_s'], digits=1):>10s}  {r['status']}")

@@ -21,7 +21,8 @@ __all__ = ["PROVENANCE_CONFIG_KEYS", "provenance", "run_export"]
 
 # the parts of the job's config that decide what is simulated
 PROVENANCE_CONFIG_KEYS = ("plant", "plant_file", "scenario", "fault", "signal", "noise",
-                          "variability", "load", "control", "drift", "confounder", "seed", "trials")
+                          "variability", "load", "control", "drift", "confounder", "seed", "split",
+                          "trials")
 
 
 def provenance(job) -> dict:
@@ -30,14 +31,14 @@ def provenance(job) -> dict:
     simulator_version and benchmark_version."""
     config = {k: job.raw[k] for k in PROVENANCE_CONFIG_KEYS if job.raw.get(k) is not None}
     config["conditions"] = job.scenario.conditions.label
-    return {"config": config, "seed": job.seed, "role": ROLE_EVAL_FAULTY, "commit": commit(),
+    return {"config": config, "seed": job.seed, "split": job.split, "role": ROLE_EVAL_FAULTY, "commit": commit(),
             "simulator_version": SIMULATOR_VERSION, "benchmark_version": BENCHMARK_VERSION}
 
 
 def run_export(job):
     t0 = time.perf_counter()
     batch = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(job.trials), truth=True,
-                     progress=job.progress)
+                     progress=job.progress, split=job.split)
     df = to_frame(batch)
     png = job.out.with_suffix(".png")
     make_parent(job.out)

@@ -24,7 +24,11 @@ hydra:
 trials: 2                # faulty and healthy trials per case
 calibration_trials: 8    # thresholds extrapolated from 8 x 22 s of healthy operation: a smoke test, not a result
 scenario:
-  # 32 s, not shorter: the decision windows and the onset keep their defaults (reference 4-10 s,
-  # onset 18 s, after-window 22-32 s), and a supervised method's training onsets
-  # (conf/method/mlp.yaml: training.onset_range_s [12, 30]) must fall inside the trial.
+  # 32 s, not shorter: the decision windows keep their defaults (reference 4-10 s), the latest
+  # onset leaves its after-window (onset + 4 s to 32 s), and a supervised method's training
+  # onsets (conf/method/mlp.yaml: training.onset_range_s [12, 30]) must fall inside the trial.
   duration_s: 32.0
+fault:
+  # the 40 s sweeps' range [14.3, 21.7] scaled by 32/40, drawn per trial from its own seed
+  # stream: not locked to the input's zero crossings (docs/protocol.md#onsets)
+  onset_s: [11.4, 17.4]

@@ -24,3 +24,8 @@ hydra:
       fault.coefficient: 1e-13,2e-13,3e-13,5e-13,1e-12,2e-12,3e-12,5e-12,1e-11,2e-11,3e-11
 trials: 20
 figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at them
+fault:
+  # each trial draws its onset uniformly from this range, from its own seed stream: a fixed 18 s
+  # sits on one of the 0.5 Hz sine's zero crossings (docs/protocol.md#onsets); only sweep=paper
+  # (the Table 2 reproduction) keeps 18 s. A confounder takes the middle, 18 s.
+  onset_s: [14.3, 21.7]

@@ -22,4 +22,6 @@ hydra:
       fault: external_1,external_2,internal
       fault.level: low,high
 trials: 20
+# fault.onset_s stays the fault YAMLs' 18 s, the paper's: this is the Table 2 reproduction (the
+# other sweeps draw onsets from [14.3, 21.7] s)
 figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at them

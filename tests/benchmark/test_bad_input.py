@@ -9,6 +9,7 @@ CASES = [
     (["fault=external_3"], "external_3"),
     (["fault=external_1", "fault.coefficient=-1e-12"], "fault.coefficient=-1e-12"),
     (["fault=external_1", "fault.onset_s=50"], "fault.onset_s=50"),
+    (["fault=external_1", "fault.onset_s=[20,12]"], "fault.onset_s=[20"),
     (["fault=external_1", "fault.coefficient=nan"], "fault.coefficient=nan"),
     (["fault=external_1", "scenario.duration_s=inf"], "scenario.duration_s=inf"),
     (["fault=internal", "fault.law=turbulent"], "fault.law=turbulent"),
@@ -83,3 +84,28 @@ def test_a_methods_value_error_becomes_its_key_and_the_users_value():
     # a message that names no parameter keeps the group and the method
     e = param_error(ValueError("the filter diverged"), "method", "ekf_paper", params)
     assert str(e) == "method=ekf_paper: the filter diverged"
+
+
+@pytest.mark.parametrize("onset,why", [
+    ("[20,12]", "lo <= hi"),                       # reversed
+    ("[5,20]", "reference_s"),                     # starts inside the reference window
+    ("[14,39]", "after-window"),                   # its latest draw leaves no after-window
+    ("[14,40]", "scenario.duration_s=40"),         # reaches the end of the trial
+    ("[14]", "range [lo, hi]"),                     # not a pair
+])
+def test_a_bad_onset_range_is_refused_naming_the_key(onset, why):
+    from benchmark.compose import compose_job
+    from datasets.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        compose_job(["fault=internal", f"fault.onset_s={onset}"])
+    assert e.value.key == "fault.onset_s" and why in str(e.value) and "\n" not in str(e.value)
+
+
+def test_split_must_be_dev_or_test():
+    from benchmark.compose import compose_job
+    from datasets.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        compose_job(["split=train"])
+    assert e.value.key == "split"

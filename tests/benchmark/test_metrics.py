@@ -225,3 +225,83 @@ def test_bootstrap_ci():
 
 def test_us_per_sample_per_trial():
     assert M.us_per_sample_per_trial(2.0, 10, 40000) == pytest.approx(5.0)
+
+
+# --- trials.csv rows of a job whose onsets are drawn per trial, and the split ----------------
+
+def _short_job(tmp_path, *extra):
+    """A 16 s `method=never` job (2 calibration, 4 + 4 evaluation trials) and its evaluation."""
+    from benchmark.compose import compose_job
+    from benchmark.tasks.evaluate import evaluate
+    from datasets.cache import TrialCache
+
+    job, choices = compose_job(["fault=internal", "method=never", "trials=4", "calibration_trials=2",
+                                "scenario.duration_s=16", "fault.onset_s=11.0", "progress=false",
+                                f"cache_dir={tmp_path}", *extra])
+    return job, evaluate(job, choices, TrialCache(tmp_path))
+
+
+def test_rows_score_each_trial_against_its_own_drawn_onset(tmp_path):
+    import dataclasses
+
+    from benchmark.protocol import decision_windows
+    from benchmark.rows import trial_rows
+
+    job, ev = _short_job(tmp_path, "fault.onset_s=[10.5,11.5]")
+    faulty = ev.rows["fault_kind"].to_numpy() == "internal"
+    onsets = ev.rows["onset_s"].to_numpy(float)
+    np.testing.assert_array_equal(onsets, ev.batch.trials["onset_s"].to_numpy(float))
+    assert np.all((onsets[faulty] >= 10.5) & (onsets[faulty] <= 11.5))
+    assert len(set(onsets[faulty])) == faulty.sum()
+    # one alarm run from 11.0 s on every trial: a detection where the trial's own onset is at or
+    # before 11 s (delay = confirmation - own onset), an early alarm where it is after
+    t = ev.batch.t_s
+    det = dataclasses.replace(ev.detections, alarm=np.broadcast_to(t >= 11.0, ev.detections.alarm.shape).copy())
+    _, ref_start, _, t_mon = decision_windows(job.decision)
+    rows = trial_rows(det, ev.batch, {"method": "x", "plant": "p", "variability": "v", "decision": "d",
+                                      "conditions": "c", "level": "low", "split": job.split},
+                      job.metrics, t_mon, ref_start, None)
+    hold = job.metrics["hold_s"]
+    confirm = t[np.flatnonzero(t >= 11.0 + hold - 1e-9)[0]]
+    for j in np.flatnonzero(faulty):
+        if onsets[j] <= 11.0:
+            assert rows["detection_delay_s"][j] == pytest.approx(confirm - onsets[j])
+            assert not rows["early_alarm"][j]
+        else:
+            assert np.isnan(rows["detection_delay_s"][j]) and rows["early_alarm"][j]
+    assert (rows["split"] == "test").all()
+
+
+def test_healthy_change_windows_sit_at_the_onsets_a_healthy_trial_draws(tmp_path):
+    from benchmark.protocol import ROLE_EVAL_HEALTHY
+    from benchmark.tasks.evaluate import healthy_onsets
+    from datasets.simulator import trial_leaks
+
+    job, _ = _short_job(tmp_path, "fault.onset_s=[10.5,11.5]")
+    nominal = healthy_onsets(job, 2 * job.trials)
+    assert np.isnan(nominal[:job.trials]).all()
+    drawn = [trial_leaks(job.scenario.leaks, job.seed, ROLE_EVAL_HEALTHY, i, job.split)[0].onset_s
+             for i in range(job.trials)]
+    np.testing.assert_array_equal(nominal[job.trials:], drawn)
+    assert np.all((nominal[job.trials:] >= 10.5) & (nominal[job.trials:] <= 11.5))
+    fixed, _ = _short_job(tmp_path)  # a fixed onset: every healthy trial's windows at it
+    assert (healthy_onsets(fixed, 8)[4:] == 11.0).all()
+
+
+def test_split_dev_is_the_trials_of_before_and_test_is_a_fresh_namespace(tmp_path):
+    from benchmark.fitted import _fit_key, build_detector
+    from benchmark.protocol import ROLE_EVAL_FAULTY
+    from datasets.simulator import simulate
+
+    dev, ev_dev = _short_job(tmp_path, "split=dev")
+    test, ev_test = _short_job(tmp_path)  # the default
+    assert (dev.split, test.split) == ("dev", "test")
+    # dev: the trials `simulate` gives without a split, i.e. the seeds of before splits existed
+    before = simulate(dev.scenario, dev.seed, ROLE_EVAL_FAULTY, range(dev.trials))
+    np.testing.assert_array_equal(ev_dev.batch.p1_pa[:dev.trials], before.p1_pa)
+    assert not np.array_equal(ev_test.batch.p1_pa, ev_dev.batch.p1_pa)
+    assert ev_dev.summary["split"] == "dev" and ev_test.summary["split"] == "test"
+    assert ev_test.summary["config"]["split"] == "test"
+    assert set(ev_dev.rows["split"]) == {"dev"}
+    det = build_detector(dev.method, dev.decision)
+    assert _fit_key(dev, det) != _fit_key(test, det)

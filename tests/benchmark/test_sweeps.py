@@ -210,3 +210,15 @@ def test_submitit_local_launcher_runs_a_job(tmp_path):
     jobs = pd.read_csv(sweep_dir / "leaderboard_jobs.csv")
     assert len(jobs) == 1 and (jobs["status"] == "ok").all(), jobs
     assert (sweep_dir / jobs["job"][0] / "summary.json").exists()
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_every_sweep_but_the_table2_reproduction_draws_its_onsets_from_a_range(name):
+    cfg = compose([f"sweep={name}"])
+    onset = OmegaConf.to_container(cfg.fault)["onset_s"]
+    if name == "paper":  # the Table 2 reproduction keeps the paper's 18 s
+        assert onset == 18.0
+        return
+    lo, hi = onset
+    scale = cfg.scenario.duration_s / 40.0  # [14.3, 21.7] s of a 40 s trial, proportionately
+    assert lo == pytest.approx(14.3 * scale, abs=0.05) and hi == pytest.approx(21.7 * scale, abs=0.05)

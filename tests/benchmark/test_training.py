@@ -86,6 +86,13 @@ def test_a_trial_draw_depends_only_on_its_own_seed():
     assert abs(np.median(np.log(f))) < 0.15  # the log-midpoint of [0.3, 3] is log(0.95)
 
 
+def test_a_trial_draw_in_dev_is_the_draw_of_before_and_test_draws_afresh():
+    args = (0, ROLE_TRAINING, 5, "internal", (0.3, 3.0), (12.0, 30.0))
+    before = (6.016352976104347e-12, 16.941868767949277)  # captured before splits existed
+    assert T.trial_draw(*args) == before and T.trial_draw(*args, split="dev") == before
+    assert T.trial_draw(*args, split="test") != before
+
+
 def test_prefix_property_more_trials_keep_the_first(cache_dir, specs):
     """Trial i is the same whatever the number of trials (its draw is its own)."""
     job, (tr, _) = specs

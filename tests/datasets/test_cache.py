@@ -53,3 +53,16 @@ def test_key_changes_with_scenario_seed_role_and_indices(tmp_path):
     paths = {c.path(s, 0, 2, [0]), c.path(s, 1, 2, [0]), c.path(s, 0, 5, [0]), c.path(s, 0, 2, [1]),
              c.path(Scenario(plant=s.plant, duration_s=1.5), 0, 2, [0])}
     assert len(paths) == 5
+
+
+def test_key_changes_with_the_split_and_dev_keeps_the_key_of_before(tmp_path):
+    c = TrialCache(tmp_path)
+    s = scenario()
+    assert c.path(s, 0, 2, [0], "test") != c.path(s, 0, 2, [0], "dev")
+    assert c.path(s, 0, 2, [0], "dev") == c.path(s, 0, 2, [0])  # dev's files stay valid
+    a = simulate(s, 0, 2, range(2), cache=c, split="test")
+    b = simulate(s, 0, 2, range(2), cache=c, split="dev")
+    assert (c.misses, c.hits) == (2, 0)  # a test chunk is never served as a dev one
+    assert not np.array_equal(a.p1_pa, b.p1_pa)
+    same(a, simulate(s, 0, 2, range(2), cache=c, split="test"))
+    assert c.hits == 1

@@ -256,3 +256,89 @@ def test_high_external_leak_drifts_to_end_stop(kind, stop, window):
         assert b.truth["v_true_mps"][j, k] == 0.0
     healthy = simulate(Scenario(PLANT), 0, 0, [0])
     assert np.isnan(healthy.trials["end_stop_s"].iloc[0])
+
+
+# --- onsets drawn per trial from a range, and the dev/test seed namespaces -------------------
+
+def _sha(b) -> str:
+    """sha256 of a batch's measured signals, labels and trials table (no truth)."""
+    import hashlib
+    m = hashlib.sha256()
+    for a in (b.u_v, b.x_m, b.p1_pa, b.p2_pa, b.label):
+        m.update(np.ascontiguousarray(a).tobytes())
+    m.update(b.trials.to_csv(index=False).encode())
+    return m.hexdigest()
+
+
+# Captured from `simulate` before onset ranges and splits existed: 16 s trials of the default
+# scenario, seed 0 (internal leak 8.854e-12 m^3/(s Pa) at 12 s, role 2, trials 0 and 3;
+# healthy, role 5, trial 1). Today's seeds are now the dev split's.
+BEFORE_RANGES = {"faulty": "93b3ff274af394d975b928a4ebcf8ab686908d8fa8965a76cfad209063b5e4bc",
+                 "healthy": "8c3a3d80650bc198f19ef0b3e879ca890f9f597050b968e0c77693d80d844599"}
+RANGE = (11.0, 13.5)
+
+
+def _internal(onset):
+    return Scenario(PLANT, duration_s=16.0, leaks=(Leak("internal", 8.854e-12, onset_s=onset),))
+
+
+def test_a_fixed_onset_and_the_dev_split_give_the_trials_of_before():
+    assert _sha(simulate(_internal(12.0), 0, 2, [0, 3])) == BEFORE_RANGES["faulty"]
+    assert _sha(simulate(_internal(12.0), 0, 2, [0, 3], split="dev")) == BEFORE_RANGES["faulty"]
+    assert _sha(simulate(Scenario(PLANT, duration_s=16.0), 0, 5, [1], split="dev")) == BEFORE_RANGES["healthy"]
+
+
+def test_a_degenerate_range_gives_the_trials_of_its_fixed_onset():
+    a, b = simulate(_internal(12.0), 0, 2, [0, 3]), simulate(_internal([12.0, 12.0]), 0, 2, [0, 3])
+    assert _sha(a) == _sha(b)  # the draw takes nothing from the simulation's streams
+
+
+def test_range_onsets_are_drawn_per_trial_within_the_range_and_label_each_trial():
+    b = simulate(_internal(list(RANGE)), 0, 2, range(6))
+    onsets = b.trials["onset_s"].to_numpy()
+    assert np.all((onsets >= RANGE[0]) & (onsets <= RANGE[1]))
+    assert len(set(onsets)) == 6  # one draw per trial
+    for j, onset in enumerate(onsets):  # each trial's label starts at its own onset
+        assert b.label[j][b.t_s < onset].max() == 0 and np.all(b.label[j][b.t_s >= onset] == CODE["internal"])
+    # the noise and deviations are those of the fixed-onset trials (common random numbers)
+    fixed = simulate(_internal(12.0), 0, 2, range(6))
+    np.testing.assert_array_equal(b.trials["beta_pa"], fixed.trials["beta_pa"])
+    np.testing.assert_array_equal(b.u_v, fixed.u_v)
+
+
+def test_a_trials_drawn_onset_is_independent_of_the_number_of_trials():
+    few = simulate(_internal(list(RANGE)), 0, 2, [2])
+    many = simulate(_internal(list(RANGE)), 0, 2, range(5))
+    assert few.trials["onset_s"].iloc[0] == many.trials["onset_s"].iloc[2]
+    assert _sha(few) == _sha(many.select(2))
+
+
+@pytest.mark.parametrize("onset", [[13.0, 12.0], [-1.0, 12.0], [12.0, 16.0], [12.0], [12.0, "x"]])
+def test_bad_onset_ranges_are_refused_naming_the_key(onset):
+    from datasets.errors import ConfigError
+    with pytest.raises(ConfigError) as e:
+        _internal(onset)
+    assert e.value.key == "fault.onset_s" and "\n" not in str(e.value)
+
+
+def test_dev_and_test_splits_draw_from_disjoint_streams_for_every_role():
+    from benchmark.protocol import ROLE_NAMES
+    from datasets.simulator import SPLITS, condition_stream, draw_stream, trial_streams
+
+    def states(split):
+        out = []
+        for role in ROLE_NAMES:
+            for i in range(3):
+                gens = [*trial_streams(0, role, i, split), condition_stream(0, role, i, split),
+                        draw_stream(0, role, i, split)]
+                out += [g.bit_generator.state["state"]["state"] for g in gens]
+        return out
+    dev, test = states("dev"), states("test")
+    assert len(set(dev)) == len(dev) and len(set(test)) == len(test)
+    assert not set(dev) & set(test)
+    assert SPLITS == ("dev", "test")
+    a = simulate(_internal(12.0), 0, 2, [0, 3], split="test")
+    assert _sha(a) != BEFORE_RANGES["faulty"]
+    assert not np.array_equal(a.p1_pa, simulate(_internal(12.0), 0, 2, [0, 3], split="dev").p1_pa)
+    with pytest.raises(ValueError):
+        simulate(_internal(12.0), 0, 2, [0], split="train")
