@@ -1,9 +1,10 @@
 """`simulate`: labelled trials of a scenario, from their seeds, through the numba kernel.
 
 Trial i of role r under seed s draws everything random from `SeedSequence([s, r, i])` (in the
-`dev` split; `test` appends a word: `trial_entropy`), spawned into three independent streams: plant deviations, input (for `signal=random`), sensor noise. So
-trial i has the same deviations and noise whatever its fault kind, level or input (common random
-numbers), and `variability=none` changes only the noise between seeds. Operating conditions
+`dev` split; `test` appends a word: `trial_entropy`), spawned into three independent streams:
+plant deviations, input (for `signal=random`), sensor noise. So trial i has the same deviations
+and noise whatever its fault kind, level or input (common random numbers), and
+`variability=none` changes only the noise between seeds. Operating conditions
 (`datasets.conditions`: load, control, drift, confounder) draw from a fourth child of the same
 SeedSequence (`condition_stream`), leaving the first three unchanged; with all of them off a
 trial takes exactly the original kernel path (bit-identical, same cache key). A leak onset given

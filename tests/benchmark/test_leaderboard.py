@@ -58,7 +58,9 @@ def test_second_path_agrees_with_the_callback(sweep):
         assert b["detection_rate"] == pytest.approx(det.mean())
         assert b["false_alarm_rate"] == pytest.approx(flag(h["false_alarm"]).mean())
         if det.any():
-            assert b["median_detection_delay_s"] == pytest.approx(f["detection_delay_s"][det].median(), abs=1e-6)
+            # leaderboard.csv holds 6 significant figures (%.6g); with onsets drawn from a range
+            # the delays are off the sample grid, so they are compared to that precision
+            assert b["median_detection_delay_s"] == pytest.approx(f["detection_delay_s"][det].median(), rel=1e-5)
             iso = (f["isolated_kind"].fillna("") == f["fault_kind"])[det]
             assert b["isolation_accuracy"] == pytest.approx(iso.mean())
             assert b["detection_rate_lo"] <= b["detection_rate"] <= b["detection_rate_hi"]
