@@ -24,8 +24,11 @@ CONF = Path(__file__).resolve().parents[2] / "conf"
 # six calibration trials keep these comparisons quick; six maxima cannot carry the GEV tail's
 # fitted shape (its extrapolated threshold then lies far above any leak here), so the
 # two-parameter Gumbel tail calibrates them: stream == batch holds whatever the tail
+# split=dev: the calibration trials these checks were written on (and the trials `simulate`
+# gives without a split below); on test seeds a 6-trial calibration leaves a leaking trial of
+# ekf_paper/glr without an alarm, which makes the comparison of alarms vacuous
 SHORT = ["scenario.duration_s=16", "fault.onset_s=11", "metrics.settle_s=1",
-         "calibration_trials=6", "progress=false", "decision.tail=gumbel"]
+         "calibration_trials=6", "progress=false", "decision.tail=gumbel", "split=dev"]
 OWN = "own"  # the pair of a method that thresholds its own score
 
 
