@@ -34,16 +34,17 @@ KEPT_CHUNKS = 1  # chunks held in memory: a walk over the set in order reloads n
 
 
 def simulate_with_progress(scenario, seed: int, role: int, n_trials: int, cache=None,
-                           progress: bool = False, desc: str = "trials"):
-    """`datasets.simulator.simulate` of trials ``range(n_trials)`` (the same chunks, the same
-    TrialBatch), with a bar over the trials when they span more than one chunk."""
+                           progress: bool = False, desc: str = "trials", split: str = "dev"):
+    """`datasets.simulator.simulate` of trials ``range(n_trials)`` in seed namespace ``split``
+    (the same chunks, the same TrialBatch), with a bar over the trials when they span more than
+    one chunk."""
     if n_trials <= CHUNK:
-        return simulate(scenario, seed, role, range(n_trials), cache=cache)
+        return simulate(scenario, seed, role, range(n_trials), cache=cache, split=split)
     parts = []
     with bar(n_trials, desc, enabled=progress) as shown:
         for lo in range(0, n_trials, CHUNK):
             parts.append(simulate(scenario, seed, role, range(lo, min(lo + CHUNK, n_trials)),
-                                  cache=cache))
+                                  cache=cache, split=split))
             shown.update(parts[-1].n_trials)
     return TrialBatch.concat(parts)
 
@@ -59,13 +60,16 @@ class ChunkedMeasurements:
     """
 
     def __init__(self, scenario, seed: int, role: int, n_trials: int, cache=None,
-                 progress: bool = False, desc: str = "trials", chunk: int = CHUNK):
+                 progress: bool = False, desc: str = "trials", chunk: int = CHUNK,
+                 split: str = "dev"):
         if n_trials < 1 or chunk < 1:
             raise ValueError(f"n_trials and chunk must be >= 1, got {n_trials}, {chunk}")
         self.chunk = int(chunk)
         self._scenario = scenario  # private: a detector sees measurements only
         self._seed = int(seed)
         self._role = int(role)
+        self._split = str(split)
+        self._split_key = () if self._split == "dev" else (self._split,)  # as the trial cache
         self.n_trials = int(n_trials)
         self.cache = cache
         self.source_s = 0.0
@@ -74,7 +78,7 @@ class ChunkedMeasurements:
         self._whole = None
         self._bar = bar(self.n_trials, desc, enabled=progress)
         self.digest = hashlib.sha256(
-            f"{scenario.key(self._seed, self._role)}:{self.n_trials}".encode()).hexdigest()
+            f"{scenario.key(self._seed, self._role, *self._split_key)}:{self.n_trials}".encode()).hexdigest()
         first = self._chunk(0)
         self.t_s = first.t_s
         self.dt_s = first.dt_s
@@ -90,7 +94,8 @@ class ChunkedMeasurements:
         t0 = time.perf_counter()
         lo = c * self.chunk
         part = simulate(self._scenario, self._seed, self._role,
-                        range(lo, min(lo + self.chunk, self.n_trials)), cache=self.cache)
+                        range(lo, min(lo + self.chunk, self.n_trials)), cache=self.cache,
+                        split=self._split)
         self.source_s += time.perf_counter() - t0
         self._kept[c] = part
         while len(self._kept) > (self.n_chunks if self.cache is None else KEPT_CHUNKS):

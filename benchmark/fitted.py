@@ -86,7 +86,10 @@ def _fit_key(job, detector) -> str:
     # job.method holds a supervised method's `training:` keys, so they key its fit too
     h.update(json.dumps({"method": method, "decision": decision_key(job, detector)},
                         sort_keys=True, default=repr).encode())
-    h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials).encode())
+    # the split keys the fit like the trial cache does: not at all for dev (its fits of before
+    # splits existed stay valid), by name otherwise
+    extra = () if job.split == "dev" else (job.split,)
+    h.update(job.calibration.key(job.seed, ROLE_CALIBRATION, job.calibration_trials, *extra).encode())
     if detector.supervised:
         h.update(json.dumps(table2_low_levels(), sort_keys=True, default=repr).encode())
     return h.hexdigest()
@@ -150,7 +153,8 @@ def fitted_detector(job, cache, training_specs=None):
         f"({job.calibration_trials * job.calibration.duration_s / 3600:.2f} h)")
     t0 = time.perf_counter()
     cal = ChunkedMeasurements(job.calibration, job.seed, ROLE_CALIBRATION, job.calibration_trials,
-                              cache=cache, progress=job.progress, desc="calibration trials")
+                              cache=cache, progress=job.progress, desc="calibration trials",
+                              split=job.split)
     try:
         detector.fit(cal, job.plant, training=training, validation=validation)
     finally:

@@ -63,7 +63,7 @@ def figure(stem: str, overrides, out_dir: Path) -> Path:
     """Simulate trial 0 under `overrides` and write `out_dir/<stem>.png`."""
     plt = pyplot()
     job, _ = compose_job(list(overrides))
-    b = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, [0], truth=True)
+    b = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, [0], truth=True, split=job.split)
     t, tr = b.t_s, b.truth
     row = b.trials.iloc[0]
     sl = slice(None, None, max(1, t.size // 8000))  # every 5th sample at 1 kHz: a small PNG
