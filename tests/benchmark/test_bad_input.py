@@ -199,6 +199,7 @@ OVERRIDES = [
     # fault values
     (["fault=external_1", "fault.coefficient=-1e-12"], "fault.coefficient=-1e-12"),
     (["fault=external_1", "fault.onset_s=[20,12]"], "fault.onset_s=[20"),
+    (["fault=external_1", "fault.coefficient=nan"], "fault.coefficient=nan"),
     (["fault=internal", "fault.law=turbulent"], "fault.law=turbulent"),
     (["fault=external_1", "fault.profile=sawtooth"], "fault.profile=sawtooth"),
     (["fault=external_1", "fault.onset_s=50"], "fault.onset_s=50"),
