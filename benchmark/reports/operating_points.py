@@ -74,7 +74,7 @@ def fit_at_targets(method: str, rule: str, targets, variability: str, cache, ext
 
 def score_case(fits: dict, kind: str, coefficient: float, trials: int, cache) -> pd.DataFrame:
     """One row per (target, faulty trial) of the leak case: `detected`, `delay_s` (NaN on a
-    miss), `mean_leak_lpm` (the trial's true mean leak flow after the onset, L/min), `status`.
+    miss), `early_alarm` (a counted run that began before the onset), `mean_leak_lpm` (the trial's true mean leak flow after the onset, L/min), `status`.
 
     The trials are simulated once and shared by every fitted target of `fits`
     (`fit_at_targets`), so the targets are compared on the very same trials."""
@@ -90,10 +90,11 @@ def score_case(fits: dict, kind: str, coefficient: float, trials: int, cache) ->
         t_mon = decision_windows(fjob.decision)[3]
         detection = M.detection_time(out.alarm, batch.t_s, fjob.metrics["hold_s"], t_mon, onset)
         delay = M.detection_delay(detection, onset)
+        _, early = M.false_alarm(out.alarm, batch.t_s, fjob.metrics["hold_s"], t_mon, onset)
         frames.append(pd.DataFrame({
             "target_fa_per_h": target, "kind": kind, "coefficient_m3pspa": coefficient,
             "index": np.arange(batch.n_trials), "status": np.asarray(out.status, dtype=object),
-            "detected": np.isfinite(delay), "delay_s": delay,
+            "detected": np.isfinite(delay), "delay_s": delay, "early_alarm": np.asarray(early, bool),
             "mean_leak_lpm": batch.trials["mean_leak_lpm"].to_numpy(np.float64),
             "duration_s": job.scenario.duration_s, "onset_s": onset}))
     return pd.concat(frames, ignore_index=True)

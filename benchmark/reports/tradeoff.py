@@ -19,7 +19,9 @@ level and at half of it. Per point:
 
 The same trials serve every target, and a higher target gives a lower threshold, so on fixed
 trials the delay of a trial can only fall as the target rises, unless a lower threshold turns
-a detection into an early alarm (a run that begins before the onset and is never a detection).
+a detection into an early alarm (a run that begins before the onset and is never a detection):
+`early_alarm_rate` gives the fraction of the case's trials with one, and where it rises with
+the target, the delay and P(within 5 s) may rise and fall with it.
 
 Beside each target, its false-alarm rate verified on fresh healthy trials (role 6,
 ``--hours`` monitored hours, `benchmark.reports.calibration.verify`), with the exact Poisson
@@ -83,6 +85,7 @@ def points(trial_rows: pd.DataFrame, within_s: float = WITHIN_S) -> pd.DataFrame
         out.append({**dict(zip(keys, key)), "n_trials": len(g), "n_detected": int(det.sum()),
                     "median_delay_s": float(np.median(delay[det])) if det.any() else np.nan,
                     "p_within_5s": float(M.detected_within(delay, within_s).mean()),
+                    "early_alarm_rate": float(g["early_alarm"].mean()),
                     "mean_leak_lpm": float(g["mean_leak_lpm"].mean()),
                     "n_not_ok": int((g["status"] != "ok").sum())})
     return pd.DataFrame(out)
@@ -181,10 +184,12 @@ def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
 
 
 def _series(tab: pd.DataFrame, max_series: int) -> list[tuple[str, str]]:
-    """At most `max_series` (method, rule) series: each method's rule with the lowest mean
-    P-weighted delay rank, i.e. its best rule by mean P(within 5 s), ties by median delay."""
+    """At most `max_series` (method, rule) series: each method at its best rule, the highest
+    mean P(within 5 s) over the panels' points, ties to the lower mean of the median delays;
+    methods in that order, so the cut drops the weakest."""
     s = tab.groupby(["method", "rule"], sort=False).agg(
         p=("p_within_5s", "mean"), d=("median_delay_s", "mean")).reset_index()
+    s = s[s["d"].notna()]  # a series that never detects draws nothing (never, say)
     s = s.sort_values(["p", "d"], ascending=[False, True]).drop_duplicates("method")
     return list(s[["method", "rule"]].itertuples(index=False, name=None))[:max_series]
 
@@ -193,6 +198,8 @@ def plot(tab: pd.DataFrame, path: Path, max_series: int = 8) -> list[tuple[str, 
     """One panel per kind: median delay against the target (log x), the smaller leak size;
     one line per method at its best rule (`_series`). Returns the series drawn."""
     plt = pyplot()
+    from matplotlib.ticker import FuncFormatter
+
     small = tab[tab["factor"] == tab["factor"].min()]
     series = _series(small, max_series)
     kinds = [k for k in KINDS if (small["kind"] == k).any()]
@@ -206,6 +213,10 @@ def plot(tab: pd.DataFrame, path: Path, max_series: int = 8) -> list[tuple[str, 
                     color=colours[j % len(colours)], label=label(m, r))
         ax.set_xscale("log")
         ax.set_yscale("log")
+        # plain numbers on the log axis: "2.5" reads better than "2.5 x 10^0"
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_title(f"{kind}, {g['mean_leak_lpm'].mean():.2f} L/min")
         ax.set_xlabel("false-alarm target (per hour)")
         ax.grid(True, which="both", alpha=0.3)
@@ -223,13 +234,21 @@ def main(argv=None) -> int:
     ap.add_argument("--hours", type=float, default=8.0, help="fresh healthy hours per verification")
     ap.add_argument("--variability", choices=("paper", "rig"), default="paper")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--methods", nargs="+", help="only these methods (default: every one)")
+    ap.add_argument("--targets", nargs="+", type=float, default=list(TARGETS),
+                    help="false-alarm targets per hour")
+    ap.add_argument("--rules", nargs="+", help="only these rules (default: every valid one)")
+    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
     ap.add_argument("overrides", nargs="*", help="extra job overrides (e.g. calibration_trials=100)")
     a = ap.parse_args(argv)
     if a.trials < 1 or a.hours <= 0:
         print("error: --trials must be >= 1 and --hours > 0", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows, cal = run(valid_pairs(), a.trials, a.hours, a.variability, extra=a.overrides)
+    pairs = [(m, r) for m, r in valid_pairs() if (a.methods is None or m in a.methods)
+             and (a.rules is None or r in a.rules)]
+    rows, cal = run(pairs, a.trials, a.hours, a.variability, extra=a.overrides,
+                    targets=tuple(a.targets), kinds=tuple(a.kinds))
     tab = table(points(rows), cal)
     a.out.mkdir(parents=True, exist_ok=True)
     tab.to_csv(a.out / "tradeoff.csv", index=False, float_format="%.6g")
