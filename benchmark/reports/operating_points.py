@@ -28,11 +28,12 @@ from benchmark.compose import compose_job
 from benchmark.evaluation import timed_run
 from benchmark.fitted import fitted_detector
 from benchmark.protocol import ROLE_EVAL_FAULTY, decision_windows
+from benchmark.reports.calibration import verify
 from benchmark.training import table2_low_levels
 from datasets.simulator import simulate
 
 __all__ = ["KINDS", "case_overrides", "fit_at_targets", "leak_cases", "log", "pair_overrides",
-           "score_case"]
+           "score_case", "verification"]
 
 KINDS = ("external_1", "external_2", "internal")
 
@@ -97,4 +98,15 @@ def score_case(fits: dict, kind: str, coefficient: float, trials: int, cache) ->
             "detected": np.isfinite(delay), "delay_s": delay, "early_alarm": np.asarray(early, bool),
             "mean_leak_lpm": batch.trials["mean_leak_lpm"].to_numpy(np.float64),
             "duration_s": job.scenario.duration_s, "onset_s": onset}))
+    return pd.concat(frames, ignore_index=True)
+
+
+def verification(pairs, variability: str, hours: float, cache, extra=(), targets=(1.0,)) \
+        -> pd.DataFrame:
+    """`benchmark.reports.calibration.verify` at each target of `targets` (per hour): one row
+    per method x rule x target, the rate on ``hours`` fresh healthy hours (role 6) with its
+    exact Poisson 95 % interval. The detectors are the fits of `fit_at_targets` (same
+    overrides, so the fit cache gives them back)."""
+    frames = [verify((variability,), hours, cache=cache, pairs=pairs,
+                     extra=[f"decision.target_fa_per_h={t:g}", *extra]) for t in targets]
     return pd.concat(frames, ignore_index=True)

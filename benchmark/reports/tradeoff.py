@@ -47,13 +47,12 @@ from benchmark import metrics as M
 from benchmark.figures import pyplot
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
-from benchmark.reports.calibration import verify
 from benchmark.reports.operating_points import (KINDS, fit_at_targets, leak_cases, log,
-                                                score_case)
+                                                score_case, verification)
 from datasets.cache import TrialCache
 
 __all__ = ["COMMAND", "FACTORS", "TARGETS", "VERIFIED", "WITHIN_S", "label", "main", "markdown",
-           "plot", "points", "run", "verification"]
+           "plot", "points", "run", "table"]
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
 COMMAND = "python -m benchmark.reports.tradeoff"
@@ -89,14 +88,6 @@ def points(trial_rows: pd.DataFrame, within_s: float = WITHIN_S) -> pd.DataFrame
                     "mean_leak_lpm": float(g["mean_leak_lpm"].mean()),
                     "n_not_ok": int((g["status"] != "ok").sum())})
     return pd.DataFrame(out)
-
-
-def verification(pairs, variability: str, hours: float, cache, extra=(),
-                 targets=VERIFIED) -> pd.DataFrame:
-    """`calibration.verify` at each target of `targets`: one row per method x rule x target."""
-    frames = [verify((variability,), hours, cache=cache, pairs=pairs,
-                     extra=[f"decision.target_fa_per_h={t:g}", *extra]) for t in targets]
-    return pd.concat(frames, ignore_index=True)
 
 
 def _calibration_method(det) -> str:
