@@ -143,7 +143,7 @@ def _f(v, fmt="{:.2f}") -> str:
 
 
 def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
-             within_s: float = WITHIN_S) -> str:
+             within_s: float = WITHIN_S, series=()) -> str:
     """The generated part of tradeoff.md: one table per kind x size."""
     targets = sorted(tab["target_fa_per_h"].unique())
     heads = [f"{t:g}/h" for t in targets]
@@ -170,7 +170,10 @@ def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
                 cells += [f"{_f(row['median_delay_s'])} / {row['p_within_5s']:.2f}", _fa_cell(row)]
             lines.append(f"| {label(m, r)} | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["![delay against target](tradeoff.png)", ""]
+    lines += ["![delay against target](tradeoff.png)", "",
+              f"The figure: the smaller size of each kind, one line per method at its best rule "
+              f"(highest mean P(within {within_s:g} s), then lowest delay): "
+              + (", ".join(label(m, r) for m, r in series) or "none") + ".", ""]
     return "\n".join(lines)
 
 
@@ -243,10 +246,10 @@ def main(argv=None) -> int:
     tab = table(points(rows), cal)
     a.out.mkdir(parents=True, exist_ok=True)
     tab.to_csv(a.out / "tradeoff.csv", index=False, float_format="%.6g")
-    plot(tab, a.out / "tradeoff.png")
+    series = plot(tab, a.out / "tradeoff.png")
     cmd = " ".join([COMMAND, *(argv if argv is not None else sys.argv[1:])])
     write_below_head(a.out / "tradeoff.md", stamp(cmd) + "\n\n"
-                     + markdown(tab, a.trials, a.hours, a.variability), HEAD)
+                     + markdown(tab, a.trials, a.hours, a.variability, series=series), HEAD)
     log(f"tradeoff: wrote {a.out}/tradeoff.md, .csv, .png in {time.perf_counter() - t0:.0f} s")
     return 0
 
