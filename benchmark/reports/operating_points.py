@@ -26,16 +26,23 @@ import pandas as pd
 from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.evaluation import timed_run
-from benchmark.fitted import fitted_detector
+from benchmark.fitted import fitted_detector, takes_decision
 from benchmark.protocol import ROLE_EVAL_FAULTY, decision_windows
 from benchmark.reports.calibration import verify
 from benchmark.training import table2_low_levels
 from datasets.simulator import simulate
 
-__all__ = ["KINDS", "case_overrides", "fit_at_targets", "leak_cases", "log", "pair_overrides",
+__all__ = ["KINDS", "OWN", "case_overrides", "rule_label", "fit_at_targets", "leak_cases", "log", "pair_overrides",
            "score_case", "verification"]
 
 KINDS = ("external_1", "external_2", "internal")
+OWN = "own"  # the rule label of a method that decides on its own score (as the curve's tables)
+
+
+def rule_label(det, rule: str) -> str:
+    """`rule`, or `OWN` for a detector that takes no rule of the decision group (it calibrates
+    its own score with the group's calibration keys, or never alarms by rule)."""
+    return rule if takes_decision(det) else OWN
 
 
 def log(msg: str) -> None:

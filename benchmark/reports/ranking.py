@@ -5,7 +5,8 @@
 
 Every registered method (the reference baselines `never` and `random` included) at its
 **default rule**: the registry's default rule (`ma`); a method that decides on its own score
-(`ekf_aug`, `mlp`) calibrates that score with the default decision group's keys. Each is fitted
+(`ekf_aug`, `mlp`; rule shown as `own`) calibrates that score with the default decision
+group's keys. Each is fitted
 at 1 false alarm per hour (`decision.target_fa_per_h=1`) under ``--variability`` (default
 `rig`), the rate verified on ``--hours`` fresh healthy hours (role 6, exact Poisson 95 %
 interval, `benchmark.reports.calibration.verify`), and run on the faulty evaluation trials
@@ -49,7 +50,7 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports import critical_difference as CD
 from benchmark.reports.operating_points import (KINDS, fit_at_targets, leak_cases, log,
-                                                score_case, verification)
+                                                rule_label, score_case, verification)
 from datasets.cache import TrialCache
 
 __all__ = ["COMMAND", "LADDER", "MDL_RATE", "SMALL", "TARGET", "case_scores", "default_pairs",
@@ -88,9 +89,10 @@ def run(pairs, trials: int, hours: float, variability: str, cache=None, extra=()
     for i, (method, rule) in enumerate(pairs):
         log(f"ranking: {method}/{rule} ({i + 1}/{len(pairs)}, {time.perf_counter() - t0:.0f} s)")
         fits = fit_at_targets(method, rule, (TARGET,), variability, cache, extra)
+        label = rule_label(fits[TARGET][1], rule)
         for kind, factor, coef in cases:
             frames.append(score_case(fits, kind, coef, trials, cache)
-                          .assign(method=method, rule=rule, factor=factor))
+                          .assign(method=method, rule=label, factor=factor))
     log(f"ranking: verifying at {TARGET:g}/h on {hours:g} fresh healthy hours")
     ver = verification(pairs, variability, hours, cache, extra, (TARGET,))
     return pd.concat(frames, ignore_index=True), ver.rename(columns={"decision": "rule"})
@@ -146,10 +148,12 @@ def summary(rows: pd.DataFrame, ver: pd.DataFrame, ranks: pd.Series,
     out = []
     for m in ranks.index:
         v = ver[ver["method"] == m].iloc[0]
-        out.append({"method": m, "rule": v["rule"], "mean_rank": float(ranks[m]),
+        rule = rows.loc[rows["method"] == m, "rule"].iloc[0]
+        out.append({"method": m, "rule": rule, "mean_rank": float(ranks[m]),
                     **{f"mdl_lpm_{k}": float(mdl.loc[m, k]) for k in KINDS if k in mdl.columns},
                     **per.get(m, {}), "fa_per_h": v["fa_per_h"], "fa_ci_lo": v["ci_lo"],
-                    "fa_ci_hi": v["ci_hi"], "monitored_h": v["monitored_h"]})
+                    "fa_ci_hi": v["ci_hi"], "monitored_h": v["monitored_h"],
+                    "fa_failed": bool(v["failed"])})
     out = pd.DataFrame(out)
     return out.merge(robustness, on="method", how="left") if len(robustness) else out
 
@@ -171,7 +175,9 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
              "every larger size too; '-' when the largest fails. **Delay** (s): median "
              f"confirmation delay over the detected trials at {SMALL:g} x Table 2 low ("
              + ", ".join(f"{k} {small_lpm[k]:.3f} L/min" for k in kinds if k in small_lpm)
-             + "), with the fraction detected. **Rank**: mean rank over the cases of the "
+             + "), with the fraction detected. **FA/h verified**: marked **above target** when "
+             "the rate is above 1/h at a family-wise 5 % level (Holm, over this table; "
+             "`benchmark.reports.calibration`). **Rank**: mean rank over the cases of the "
              "diagram below (1 = best).", "",
              "| rank | method | rule | " + " | ".join(f"MDL {k}" for k in kinds) + " | "
              + " | ".join(f"delay {k}" for k in kinds) + " | FA/h verified | "
@@ -184,7 +190,8 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
         cells += [_f(r[f"mdl_lpm_{k}"]) for k in kinds]
         cells += [f"{_f(r.get(f'delay_small_s_{k}'), '{:.2f}')} ({r.get(f'p_detected_small_{k}', 0):.2f})"
                   for k in kinds]
-        cells.append(f"{r['fa_per_h']:.2f} [{r['fa_ci_lo']:.2f}, {r['fa_ci_hi']:.2f}]")
+        cells.append(f"{r['fa_per_h']:.2f} [{r['fa_ci_lo']:.2f}, {r['fa_ci_hi']:.2f}]"
+                     + (" **above target**" if r["fa_failed"] else ""))
         if "worst_condition" in tab:
             cells += [f"{_f(r['worst_condition_fa_rate'], '{:.2f}')} ({r['worst_condition']})"
                       if isinstance(r["worst_condition"], str) else "-",

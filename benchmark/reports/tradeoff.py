@@ -48,7 +48,7 @@ from benchmark.figures import pyplot
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports.operating_points import (KINDS, fit_at_targets, leak_cases, log,
-                                                score_case, verification)
+                                                rule_label, score_case, verification)
 from datasets.cache import TrialCache
 
 __all__ = ["COMMAND", "FACTORS", "TARGETS", "VERIFIED", "WITHIN_S", "label", "main", "markdown",
@@ -106,7 +106,8 @@ def run(pairs, trials: int, hours: float, variability: str, cache=None, extra=()
         log(f"tradeoff: {method}/{rule} ({i + 1}/{len(pairs)}, {time.perf_counter() - t0:.0f} s)")
         fits = fit_at_targets(method, rule, targets, variability, cache, extra)
         calib += [{"method": method, "rule": rule, "target_fa_per_h": t,
-                   "calibration_method": _calibration_method(d)} for t, (_, d, _) in fits.items()]
+                   "calibration_method": _calibration_method(d), "label_rule": rule_label(d, rule)}
+                  for t, (_, d, _) in fits.items()]
         for kind, factor, coef in cases:
             r = score_case(fits, kind, coef, trials, cache)
             frames.append(r.assign(method=method, rule=rule, factor=factor))
@@ -122,7 +123,8 @@ def run(pairs, trials: int, hours: float, variability: str, cache=None, extra=()
 
 def _fa_cell(r) -> str:
     if pd.notna(r.get("fa_per_h")):
-        return f"{r['fa_per_h']:.2f} [{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]"
+        return (f"{r['fa_per_h']:.2f} [{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]"
+                + (" **above target**" if bool(r.get("failed", False)) else ""))
     return ("extrapolated (tail fit)" if r["calibration_method"] in ("gumbel", "gev")
             else "not verified")
 
@@ -131,8 +133,11 @@ def table(pts: pd.DataFrame, cal: pd.DataFrame) -> pd.DataFrame:
     """The csv: every point with its verified rate (or why not) beside it."""
     t = pts.merge(cal[[c for c in cal.columns if c in (
         "method", "rule", "target_fa_per_h", "calibration_method", "false_alarms",
-        "monitored_h", "fa_per_h", "ci_lo", "ci_hi")]], on=["method", "rule", "target_fa_per_h"],
-        how="left")
+        "monitored_h", "fa_per_h", "ci_lo", "ci_hi", "failed", "label_rule")]],
+        on=["method", "rule", "target_fa_per_h"], how="left")
+    # the registry's pair names the decision group; a method that decides on its own score
+    # is shown as `own`, as the detection curve's tables show it
+    t["rule"] = t.pop("label_rule").fillna(t["rule"])
     t["verification"] = [("verified" if pd.notna(r["fa_per_h"]) else _fa_cell(r))
                          for _, r in t.iterrows()]
     return t
@@ -151,8 +156,9 @@ def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
              f"the same for every target; cells: median confirmation delay over the detected "
              f"trials (s) / P(detected within {within_s:g} s). FA: the rate verified on "
              f"{hours:g} fresh healthy hours (role 6), per hour, exact Poisson 95 % interval; "
-             "0.1/h is not verifiable in that time: its threshold is extrapolated from the "
-             "fitted tail.", ""]
+             "**above target**: above it at a family-wise 5 % level (Holm over the pairs of a "
+             "target, `benchmark.reports.calibration`). 0.1/h is not verifiable in that time: "
+             "its threshold is extrapolated from the fitted tail.", ""]
     for (kind, factor), g in tab.groupby(["kind", "factor"], sort=False):
         lpm = g["mean_leak_lpm"].mean()
         lines += [f"## {kind}, {factor:g} x Table 2 low ({g['coefficient_m3pspa'].iloc[0]:.3g} "

@@ -68,7 +68,8 @@ def test_report_end_to_end_on_three_methods(tmp_path, monkeypatch):
                    "--out", str(tmp_path), "--robustness", str(tmp_path / "none.csv"),
                    "calibration_trials=16", "scenario.duration_s=24.0"]) == 0
     t = pd.read_csv(tmp_path / "ranking.csv")
-    assert set(t["method"]) == {"arx", "never", "random"} and (t["rule"] == "ma").all()
+    assert set(t["method"]) == {"arx", "never", "random"}
+    assert t.set_index("method")["rule"].to_dict() == {"arx": "ma", "never": "own", "random": "own"}
     assert t["mean_rank"].is_monotonic_increasing
     assert "mdl_lpm_external_1" not in t and np.isnan(t.set_index("method").loc["never", "mdl_lpm_internal"])
     assert t["fa_ci_hi"].gt(0).all()
