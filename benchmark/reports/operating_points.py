@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -32,11 +33,34 @@ from benchmark.reports.calibration import verify
 from benchmark.training import table2_low_levels
 from datasets.simulator import simulate
 
-__all__ = ["KINDS", "OWN", "case_overrides", "rule_label", "fit_at_targets", "leak_cases", "log", "pair_overrides",
+__all__ = ["KINDS", "OWN", "add_common_arguments", "parse_common", "case_overrides", "rule_label", "fit_at_targets", "leak_cases", "log", "pair_overrides",
            "score_case", "verification"]
 
 KINDS = ("external_1", "external_2", "internal")
 OWN = "own"  # the rule label of a method that decides on its own score (as the curve's tables)
+
+
+def add_common_arguments(ap, variability: str, per: str, hours_per: str, out: Path) -> None:
+    """The options both operating-point reports take (`tradeoff`, `ranking`): ``--trials``,
+    ``--hours``, ``--variability``, ``--out`` (default ``out``), ``--methods``, ``--kinds``."""
+    ap.add_argument("--trials", type=int, default=20, help=f"faulty evaluation trials per {per}")
+    ap.add_argument("--hours", type=float, default=8.0, help=f"fresh healthy hours {hours_per}")
+    ap.add_argument("--variability", choices=("paper", "rig"), default=variability)
+    ap.add_argument("--out", type=Path, default=out)
+    ap.add_argument("--methods", nargs="+", help="only these methods (default: every one)")
+    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
+
+
+def parse_common(ap, argv):
+    """``argv`` parsed, the job overrides (positional) last; None after a one-line error when
+    ``--trials`` or ``--hours`` is out of range."""
+    ap.add_argument("overrides", nargs="*", help="extra job overrides (e.g. calibration_trials=100)")
+    a = ap.parse_args(argv)
+    if a.trials < 1 or a.hours <= 0:
+        print(f"error: --trials={a.trials} --hours={a.hours}: --trials must be >= 1 and --hours > 0",
+              file=sys.stderr)
+        return None
+    return a
 
 
 def rule_label(det, rule: str) -> str:
@@ -89,7 +113,8 @@ def score_case(fits: dict, kind: str, coefficient: float, trials: int, cache) ->
     # the scenario does not depend on the target: any fitted job's overrides give it
     base = next(iter(fits.values()))[2]
     job, _ = compose_job([*base, *case_overrides(kind, coefficient)])
-    batch = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(trials), cache=cache)
+    batch = simulate(job.scenario, job.seed, ROLE_EVAL_FAULTY, range(trials), cache=cache,
+                     split=job.split)
     data = batch.measurements()
     onset = batch.trials["onset_s"].to_numpy(np.float64)
     frames = []

@@ -49,8 +49,9 @@ from benchmark import metrics as M
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports import critical_difference as CD
-from benchmark.reports.operating_points import (KINDS, fit_at_targets, leak_cases, log,
-                                                rule_label, score_case, verification)
+from benchmark.reports.operating_points import (KINDS, add_common_arguments, fit_at_targets, leak_cases, log,
+                                                parse_common, rule_label, score_case,
+                                                verification)
 from datasets.cache import TrialCache
 
 __all__ = ["COMMAND", "LADDER", "MDL_RATE", "SMALL", "TARGET", "case_scores", "default_pairs",
@@ -210,19 +211,12 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=20, help="faulty evaluation trials per size")
-    ap.add_argument("--hours", type=float, default=8.0, help="fresh healthy hours verified")
-    ap.add_argument("--variability", choices=("paper", "rig"), default="rig")
-    ap.add_argument("--out", type=Path, default=RESULTS)
-    ap.add_argument("--methods", nargs="+", help="only these methods (default: every one)")
-    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
+    add_common_arguments(ap, "rig", "size", "verified", RESULTS)
     ap.add_argument("--ladder", nargs="+", type=float, default=list(LADDER),
                     help="leak sizes, factors of each kind's Table 2 low level")
     ap.add_argument("--robustness", type=Path, default=RESULTS / "ROBUSTNESS.csv")
-    ap.add_argument("overrides", nargs="*", help="extra job overrides (e.g. calibration_trials=100)")
-    a = ap.parse_args(argv)
-    if a.trials < 1 or a.hours <= 0:
-        print("error: --trials must be >= 1 and --hours > 0", file=sys.stderr)
+    a = parse_common(ap, argv)
+    if a is None:
         return 2
     t0 = time.perf_counter()
     rows, ver = run(default_pairs(a.methods), a.trials, a.hours, a.variability, extra=a.overrides,

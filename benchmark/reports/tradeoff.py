@@ -47,8 +47,9 @@ from benchmark import metrics as M
 from benchmark.figures import pyplot
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
-from benchmark.reports.operating_points import (KINDS, fit_at_targets, leak_cases, log,
-                                                rule_label, score_case, verification)
+from benchmark.reports.operating_points import (KINDS, add_common_arguments, fit_at_targets, leak_cases, log,
+                                                parse_common, rule_label, score_case,
+                                                verification)
 from datasets.cache import TrialCache
 
 __all__ = ["COMMAND", "FACTORS", "TARGETS", "VERIFIED", "WITHIN_S", "label", "main", "markdown",
@@ -230,19 +231,12 @@ def plot(tab: pd.DataFrame, path: Path, max_series: int = 8) -> list[tuple[str, 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=20, help="faulty evaluation trials per case")
-    ap.add_argument("--hours", type=float, default=8.0, help="fresh healthy hours per verification")
-    ap.add_argument("--variability", choices=("paper", "rig"), default="paper")
-    ap.add_argument("--out", type=Path, default=RESULTS)
-    ap.add_argument("--methods", nargs="+", help="only these methods (default: every one)")
+    add_common_arguments(ap, "paper", "case", "per verification", RESULTS)
     ap.add_argument("--targets", nargs="+", type=float, default=list(TARGETS),
                     help="false-alarm targets per hour")
     ap.add_argument("--rules", nargs="+", help="only these rules (default: every valid one)")
-    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
-    ap.add_argument("overrides", nargs="*", help="extra job overrides (e.g. calibration_trials=100)")
-    a = ap.parse_args(argv)
-    if a.trials < 1 or a.hours <= 0:
-        print("error: --trials must be >= 1 and --hours > 0", file=sys.stderr)
+    a = parse_common(ap, argv)
+    if a is None:
         return 2
     t0 = time.perf_counter()
     pairs = [(m, r) for m, r in valid_pairs() if (a.methods is None or m in a.methods)
