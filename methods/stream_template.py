@@ -24,6 +24,7 @@ from methods.streaming import (ERR_GRID, H_ALARM, H_BAD, H_DT, H_GJ, H_HALF, H_I
                                H_P1, H_P2, H_ROFF, H_SIZE, H_SO, H_STATUS, H_T0, H_T0SET, H_U, H_X,
                                sample_ok)
 
+# @sources
 generator_step = None  # @generator
 rule_step = None  # @rule
 PREDICTS_MISSING = True  # @predicts_missing

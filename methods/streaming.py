@@ -49,6 +49,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib.util
+import inspect
 import math
 import os
 import sys
@@ -91,7 +92,13 @@ def composed_step(generator_step, rule_step, predicts_missing=True):
     it does): a copy of that template bound to this pair, written once per version of the
     kernels' sources (`datasets.numba_cache.composed_dir`) and imported, so that numba caches
     the composition on disk. Both steps must be module-level numba functions (ValueError)."""
-    lines = {"generator": f"from {_where(generator_step)} import {generator_step.__name__} as generator_step",
+    # the two steps' own source files enter the module's text (and so its name): numba checks
+    # only the generated file, and a step from outside datasets/ and methods/ (a plugin's) is
+    # not in the kernel digest that names the directory
+    sources = hashlib.sha256(b"".join(Path(inspect.getfile(f.py_func)).read_bytes()
+                                      for f in (generator_step, rule_step))).hexdigest()[:16]
+    lines = {"sources": f"# steps' sources: {sources}",
+             "generator": f"from {_where(generator_step)} import {generator_step.__name__} as generator_step",
              "rule": f"from {_where(rule_step)} import {rule_step.__name__} as rule_step",
              "predicts_missing": f"PREDICTS_MISSING = {bool(predicts_missing)}"}
     source = []
