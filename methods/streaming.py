@@ -15,9 +15,10 @@ A stream composes two per-sample steps on one constant state, both numba functio
    `methods.base.ResidualDetector`). A rule on the generator's own outputs (the leak-augmented
    EKF's z-scores) reads them at the index the class names by ``stream_output_offset``.
 
-`composed_step` builds, once per process and per (generator step, rule step) pair, the numba
-function of one sample calling both (the callees load from their own numba caches; the
-composition itself compiles in a fraction of a second). Both replicate the batch arithmetic in
+`composed_step` builds, per (generator step, rule step) pair, the numba function of one sample
+calling both: a module generated from `methods.stream_template` with the pair bound in, which
+numba caches on disk (compiled once, then loaded by every later process). Both
+replicate the batch arithmetic in
 its order (each shares its per-sample function with its batch kernel), so alarms and isolated
 kinds are bit-identical to `detector.run` on the same trial while the generator stays ok.
 `run` clears every alarm of a trial whose generator later diverges (or gives a non-finite
