@@ -68,7 +68,7 @@ def sample_period(t_s, grid_dt_s: float | None = None) -> float:
         if ((periods > 0.5).all() and np.allclose(periods, np.round(periods), rtol=0.0, atol=1e-4)
                 and abs(periods.min() - 1.0) < 1e-4):
             return float(grid_dt_s)
-    if grid_dt_s is not None and dt > 0 and np.allclose(steps, dt, rtol=1e-5, atol=0.0):
+    if grid_dt_s is not None and uniform:  # uniform, at another period than the rule's
         raise ValueError(f"sample period {dt:g} s differs from the fitted rule's {grid_dt_s:g} s")
     raise ValueError("t_s must be increasing and uniformly sampled")
 
