@@ -12,30 +12,24 @@ import hashlib
 import json
 from pathlib import Path
 
+from datasets.numba_cache import sources_digest
+
 __all__ = ["ROOT", "code_digest", "config_hash", "methods_digest"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _digest(root: Path, files) -> str:
-    h = hashlib.sha256()
-    for f in files:
-        h.update(str(f.relative_to(root)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
     """sha256 of the project's Python sources (benchmark/, datasets/, methods/, every level)."""
-    return _digest(ROOT, [f for pkg in ("benchmark", "datasets", "methods")
-                          for f in sorted((ROOT / pkg).rglob("*.py"))])
+    return sources_digest(ROOT, [f for pkg in ("benchmark", "datasets", "methods")
+                                 for f in sorted((ROOT / pkg).rglob("*.py"))])
 
 
 @functools.lru_cache(maxsize=1)
 def methods_digest() -> str:
     """sha256 of every module under methods/ (every level: a method's own folder too)."""
-    return _digest(ROOT / "methods", sorted((ROOT / "methods").rglob("*.py")))
+    return sources_digest(ROOT / "methods", sorted((ROOT / "methods").rglob("*.py")))
 
 
 def config_hash(raw: dict) -> str:

@@ -19,13 +19,12 @@ import numpy as np
 import pandas as pd
 
 from .batch import TrialBatch
-from .numba_cache import cache_root
 
 ARRAYS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa", "label")
 
 
 def default_dir() -> Path:
-    return cache_root()
+    return Path(os.environ.get("LEAKBENCH_CACHE", Path.home() / ".cache" / "leakbench"))
 
 
 def _digest(arrays: dict) -> str:

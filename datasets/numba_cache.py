@@ -17,26 +17,26 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["cache_root", "composed_dir", "configure", "kernel_digest"]
+__all__ = ["composed_dir", "configure", "kernel_digest", "sources_digest"]
 
 ROOT = Path(__file__).resolve().parent.parent
 _OURS = "LEAKBENCH_NUMBA_CACHE_DIR"  # the directory configure chose (so a child recomputes it)
 
 
-def cache_root() -> Path:
-    """The project's cache directory: ``$LEAKBENCH_CACHE``, default ``~/.cache/leakbench``."""
-    return Path(os.environ.get("LEAKBENCH_CACHE", Path.home() / ".cache" / "leakbench"))
+def sources_digest(root: Path, files) -> str:
+    """sha256 (hex) over ``files``: each one's path relative to ``root``, then its bytes."""
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def kernel_digest() -> str:
-    """The first 16 hex digits of sha256 over every module of datasets/ and methods/ (paths
-    and contents)."""
-    h = hashlib.sha256()
-    for pkg in ("datasets", "methods"):
-        for f in sorted((ROOT / pkg).rglob("*.py")):
-            h.update(str(f.relative_to(ROOT)).encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    """The first 16 hex digits of `sources_digest` over every module of datasets/ and
+    methods/."""
+    return sources_digest(ROOT, [f for pkg in ("datasets", "methods")
+                                 for f in sorted((ROOT / pkg).rglob("*.py"))])[:16]
 
 
 def _default_base() -> Path:
