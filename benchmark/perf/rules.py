@@ -7,10 +7,9 @@
   ``<rule>_fit_s``: `fit` on the same batch (the GLR learns its covariances there);
 - ``<rule>_fa_observed`` beside ``<rule>_fa_target``: on synthetic healthy residuals of known
   law (AR(1) Gaussian pressure residuals with a periodic sign of p1 - p2 and chi-square(3)
-  NIS), the fraction of fresh trials with a counted alarm, against the per-trial target
-  probability the rule was calibrated to, with the exact binomial (Clopper-Pearson) 95%
-  interval of the observed fraction (``<rule>_fa_ci95``) and its two-sided p-value against
-  the target (``<rule>_fa_pvalue``). Short trials (3 s at 100 Hz, reference [0.5, 1) s), so
+  NIS), the counted alarm runs per fresh trial, against the runs per trial the rule was
+  calibrated to, with the 95% normal interval of the observed mean (``<rule>_fa_ci95``) and
+  its two-sided p-value against the target (``<rule>_fa_pvalue``). Short trials (3 s at 100 Hz, reference [0.5, 1) s), so
   that thousands of calibration trials cost a second; the target is set high enough (p = 0.05
   per trial) that the empirical quantile is used, i.e. this checks the shared calibration
   machinery, not the extreme-value extrapolation (at 1 false alarm per hour an observed rate on a
@@ -93,12 +92,14 @@ SHORT_RULE = {"ma": dict(window_s=0.2), "cusum": dict(drift=0.2, mean_window_s=0
 
 
 def false_alarms(name, n_cal=10000, n_fresh=4000, p=0.05, seed=10):
-    """(observed fraction, target p, (lo, hi) 95% Clopper-Pearson, p-value, method) on short
-    synthetic healthy trials (3 s at 100 Hz): calibrated on n_cal, tested on n_fresh.
+    """(observed counted runs per trial, target mu, (lo, hi) its 95% normal interval, two-sided
+    p-value, method) on short synthetic healthy trials (3 s at 100 Hz): calibrated on n_cal at
+    mu = -log(1 - p) counted runs per trial (a probability p of any alarm if runs did not
+    cluster), tested on n_fresh.
 
-    The interval is that of the fresh sample alone; the threshold's own sampling error (an
-    empirical quantile of n_cal maxima) adds a variance of about p (1 - p) / n_cal, hence the
-    large n_cal."""
+    The interval is the fresh sample's alone (the mean of the per-trial counts, with their own
+    standard deviation, since runs within a trial cluster); the threshold's own sampling error
+    adds about as much again over n_cal trials, hence the large n_cal."""
     from scipy import stats
 
     from benchmark import metrics as M
@@ -112,11 +113,11 @@ def false_alarms(name, n_cal=10000, n_fresh=4000, p=0.05, seed=10):
     _fit(rule, cal[0], t_s, cal[1])
     fresh = synthetic(n_fresh, n, dt, seed + 1, sign_period_s=0.5)
     out = _apply(rule, fresh[0], t_s, fresh[1])
-    first = M.first_alarm_time(out.alarm, t_s, SHORT["hold_s"], t_from=SHORT["warmup_s"])
-    count = int(np.isfinite(first).sum())
-    test = stats.binomtest(count, n_fresh, p)
-    ci = test.proportion_ci(confidence_level=0.95, method="exact")
-    return count / n_fresh, p, (ci.low, ci.high), test.pvalue, rule.calibration_method_
+    runs = M.counted_runs(out.alarm, t_s, SHORT["hold_s"], SHORT["warmup_s"]).confirmed.sum(1)
+    mu = -np.log1p(-p)
+    mean, se = float(runs.mean()), float(runs.std(ddof=1)) / np.sqrt(n_fresh)
+    pvalue = float(2 * stats.norm.sf(abs(mean - mu) / se)) if se > 0 else float(mean != mu)
+    return mean, mu, (mean - 1.96 * se, mean + 1.96 * se), pvalue, rule.calibration_method_
 
 
 def _filter_costs(n_trials, n_steps, repeats) -> dict:

@@ -187,7 +187,9 @@ def mdl_table(rows: pd.DataFrame, within_s: float, rate: float) -> pd.DataFrame:
 
 def target_per_trial(rule: str, duration_s: float) -> float:
     """The calibration target as a probability per healthy trial: 1 - exp(-target_fa_per_h *
-    monitored hours), monitored from max(warm-up, reference end) to the end, for `rule` as
+    monitored hours), monitored from max(warm-up, reference end) to the end (an upper bound
+    since benchmark version 3, whose thresholds hold the counted runs: a rule that re-alarms
+    alarms in fewer trials, more often in each), for `rule` as
     sweep=curve configures it (`own`: the default decision group, which ekf_aug and mlp
     calibrate their own statistics to)."""
     job, _ = compose_job(["sweep=curve"] + ([f"decision={rule}"] if rule != "own" else []))

@@ -29,6 +29,7 @@ from methods.decision.calibration import (CALIBRATION_METHODS, MIN_EXCEEDANCES, 
                                               trial_alarm_probability)
 from methods.decision.chi2 import Chi2
 from methods.decision.cusum import Cusum, cusum_statistic
+from methods.decision.excursions import EXCURSIONS_PER_TRIAL, Excursions, held_excursions
 from methods.decision.glr import GLR, glr_matrices, glr_statistic
 from methods.decision.isolation import (EXTERNAL_1, EXTERNAL_2, HEALTHY, INTERNAL,
                                             NO_DECISION, isolate_paper, isolate_ratio,
@@ -42,11 +43,11 @@ from methods.decision.windows import (MonitorWindows, monitor_windows, moving_av
                                       held_samples)
 
 __all__ = ["CALIBRATION_METHODS", "CONTEXT", "Chi2", "Cusum", "DecisionOutput", "DecisionRule",
-           "EXTERNAL_1", "EXTERNAL_2", "GLR", "HEALTHY", "INTERNAL", "ISOLATION_RULES",
+           "EXCURSIONS_PER_TRIAL", "EXTERNAL_1", "EXTERNAL_2", "Excursions", "GLR", "HEALTHY", "INTERNAL", "ISOLATION_RULES",
            "MIN_EXCEEDANCES", "MonitorWindows", "MovingAverage", "NO_DECISION", "RULES",
            "SIGNED_CHANNELS", "SIGNED_ISOLATION_RULES", "STREAM_BUFFER_FULL", "ScoreThreshold",
            "SignedRule", "TAILS", "Threshold", "ZScore", "calibrate_threshold",
-           "cusum_statistic", "glr_matrices", "glr_statistic", "held_minimum", "held_peak",
+           "cusum_statistic", "glr_matrices", "glr_statistic", "held_excursions", "held_minimum", "held_peak",
            "isolate_paper", "isolate_ratio", "isolate_signed", "monitor_windows",
            "moving_average", "reference_level", "reference_normalise", "sample_period",
            "samples_in", "held_samples", "signed_channels", "signed_evidence", "threshold_at_rate",

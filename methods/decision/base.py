@@ -86,7 +86,7 @@ class DecisionRule:
     """
 
     _calibrated = ("threshold_", "n_calibration_", "calibration_method_code_",
-                   "target_probability_", "dt_s_")
+                   "target_probability_", "runs_per_alarm_", "dt_s_")
     _fitted: tuple = _calibrated  # names of the learned attributes that `state` holds
     name = "rule"
     needs: tuple = ()    # context keys the rule uses (see `CONTEXT`)
@@ -134,14 +134,16 @@ class DecisionRule:
                                getattr(self, "dt_s_", None))
 
     # ---- calibration ------------------------------------------------------------------------
-    def _set_threshold(self, maxima, win: MonitorWindows) -> None:
-        """The threshold at target_fa_per_h from the per-trial maxima (NaN: a trial left out)
-        of the held statistic over the monitored window `win` (`threshold_at_rate`)."""
-        th = threshold_at_rate(maxima, self.target_fa_per_h, win.monitored_h, self.tail)
+    def _set_threshold(self, excursions, win: MonitorWindows) -> None:
+        """The threshold at target_fa_per_h counted false alarms per hour from the healthy
+        calibration trials' `Excursions` of the held statistic over the monitored window `win`
+        (or their per-trial maxima; NaN: a trial left out), by `threshold_at_rate`."""
+        th = threshold_at_rate(excursions, self.target_fa_per_h, win.monitored_h, self.tail)
         self.threshold_ = th.threshold
         self.n_calibration_ = th.n_calibration
         self.calibration_method_code_ = th.method_code
         self.target_probability_ = th.probability
+        self.runs_per_alarm_ = th.runs_per_alarm
         self.dt_s_ = win.dt_s
 
     @property

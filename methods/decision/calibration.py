@@ -1,16 +1,20 @@
 """The one threshold calibration of every rule and every method that decides for itself.
 
 A rule (or a method's own score) gives, per healthy calibration trial j, a statistic z(t) whose
-alarm is z(t) > lambda at monitored samples. An alarm is counted once it holds hold_s, i.e.
-n_hold = round(hold_s / dt) samples (`benchmark.metrics`), so the held statistic
-h(t) = min of z over the last n_hold samples (`held_minimum`) exceeds lambda exactly where a
-counted alarm stands, and the trial has one at lambda iff its maximum M_j = max over monitored t
-of h(t) (`held_peak`) exceeds lambda. With false alarms a Poisson process at the target rate a
-healthy trial monitored for T_h hours has a counted alarm with probability
-p = 1 - exp(-target_fa_per_h * T_h) (`trial_alarm_probability`), so lambda is the (1 - p)
-quantile of the law of M, estimated from the M_j by `calibrate_threshold` (empirical where the
-sample holds enough exceedances, else an extreme-value tail). `threshold_at_rate` chains the
-two; `Threshold` is its result.
+alarm is z(t) > lambda at monitored samples. `benchmark.metrics` counts each maximal alarm run
+once it holds hold_s (n_hold samples, `held_samples`), and a false alarm per hour is a counted
+run per monitored healthy hour. The held statistic h(t) = min of z over the last n_hold
+samples (`held_minimum`) exceeds lambda exactly where a counted run stands, so the counted runs
+of trial j at lambda, N_j(lambda), are the separate excursions of h above lambda
+(`excursions.held_excursions` keeps them for every lambda at once) and M_j = max h
+(`held_peak`) is the highest level at which trial j still alarms.
+
+The threshold targets the COUNTED rate: with T_h the monitored hours of a trial, a fresh
+healthy trial should carry mu = target_fa_per_h * T_h counted runs on average. A statistic
+that re-alarms (a CUSUM that climbs back over lambda, a moving average that hovers at it) has
+several runs in an alarmed trial, so P(M > lambda) = mu alone would give a multiple of the
+target; `threshold_at_rate` holds the count itself (see `calibrate_threshold`); `Threshold` is
+its result.
 """
 from __future__ import annotations
 
@@ -20,8 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["CALIBRATION_METHODS", "MIN_EXCEEDANCES", "TAILS", "Threshold", "calibrate_threshold",
-           "held_minimum", "held_peak", "threshold_at_rate", "trial_alarm_probability"]
+from methods.decision.excursions import Excursions
+
+__all__ = ["CALIBRATION_METHODS", "CLUSTER_TRIALS", "MIN_EXCEEDANCES", "TAILS", "Threshold",
+           "calibrate_threshold", "count_threshold", "held_minimum", "held_peak",
+           "runs_per_alarm", "threshold_at_rate", "trial_alarm_probability"]
 
 TAILS = ("gumbel", "gev")
 CALIBRATION_METHODS = ("empirical",) + TAILS
@@ -112,7 +119,8 @@ def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float
 
 def calibrate_threshold(maxima, p: float, tail: str = "gev",
                         min_exceedances: float = MIN_EXCEEDANCES):
-    """Threshold lambda that a fresh healthy trial's maximum exceeds with probability p.
+    """Threshold lambda that a fresh healthy trial's maximum exceeds with probability p
+    (`threshold_at_rate` asks for it where its count rests on too few trials).
 
     ``maxima`` are the per-trial maxima M_j (over the monitored samples) of a rule's held,
     normalised statistic on n healthy calibration trials; a trial has a counted alarm at lambda
@@ -172,26 +180,107 @@ def calibrate_threshold(maxima, p: float, tail: str = "gev",
     return float(stats.gumbel_r.ppf(1.0 - p, loc=loc, scale=scale)), "gumbel"
 
 
+# The runs per alarmed trial are read where this many calibration trials alarm: enough trials
+# for a mean, and high enough in the sample that the excursions are those of the tail.
+CLUSTER_TRIALS = (10, 40)
+
+
+def count_threshold(exc: Excursions, total_runs: float) -> float:
+    """The lowest lambda at which the pooled counted runs sum_j N_j(l) of the trials ``exc``
+    stay <= ``total_runs`` for every l >= lambda: the empirical threshold of a count.
+
+    N(l) = #{death <= l < birth} over every kept excursion is piecewise constant and
+    right-continuous, changing only at births and deaths, so it is evaluated there; lambda is
+    the level just above the highest one where the count exceeds ``total_runs`` (the lowest
+    level if none does)."""
+    rows = np.isfinite(exc.peak)
+    b = exc.birth[rows].ravel()
+    d = exc.death[rows].ravel()
+    kept = np.isfinite(b)  # -inf births pad a trial's list: no excursion
+    b_sorted = np.sort(b[kept])
+    d_sorted = np.sort(d[kept])
+    levels = np.unique(np.concatenate([b_sorted, d_sorted[np.isfinite(d_sorted)]]))
+    count = (np.searchsorted(d_sorted, levels, side="right")
+             - np.searchsorted(b_sorted, levels, side="right"))
+    over = np.flatnonzero(count > total_runs)
+    return float(levels[0] if over.size == 0 else levels[over[-1] + 1])
+
+
+def runs_per_alarm(exc: Excursions) -> float:
+    """c >= 1: the mean number of counted runs in a calibration trial that alarms, the largest
+    over the levels at which `CLUSTER_TRIALS` (10 to 40) of the trials alarm (all levels of a
+    smaller sample). A statistic that never re-alarms has c = 1; the largest of these levels'
+    means is taken because re-alarms thin out as the level rises, so c read lower in the sample
+    can only overstate the runs at the threshold (a conservative threshold)."""
+    peaks = exc.peak[np.isfinite(exc.peak)]
+    order = np.sort(peaks)[::-1]
+    n = order.size
+    best = 1.0
+    for r in range(min(CLUSTER_TRIALS[0], n - 1), min(CLUSTER_TRIALS[1], n - 1) + 1):
+        if r < 1:
+            continue
+        lam = order[r]  # the (r + 1)-th largest maximum: about r trials alarm above it
+        alarmed = int((peaks > lam).sum())
+        if alarmed:
+            best = max(best, float(exc.runs(lam)[np.isfinite(exc.peak)].sum()) / alarmed)
+    return best
+
+
 @dataclass(frozen=True)
 class Threshold:
     """A calibrated threshold: lambda, the number of calibration trials it rests on, how it was
-    reached (an index of CALIBRATION_METHODS) and the per-trial probability p it targets."""
+    reached (an index of CALIBRATION_METHODS), the per-trial probability p of a counted alarm it
+    targets (mu / c) and the runs per alarmed trial c it assumed."""
 
     threshold: float
     n_calibration: int
     method_code: int
     probability: float
+    runs_per_alarm: float
 
 
-def threshold_at_rate(maxima, target_fa_per_h: float, monitored_h: float,
-                      tail: str) -> Threshold:
-    """lambda at ``target_fa_per_h`` from the per-trial maxima M_j (NaN: a trial left out) of
-    trials monitored for ``monitored_h`` hours each (see the module doc). ValueError if no
-    maximum is finite."""
-    maxima = np.asarray(maxima, dtype=np.float64)
-    finite = np.isfinite(maxima)
+def threshold_at_rate(excursions, target_fa_per_h: float, monitored_h: float,
+                      tail: str, min_exceedances: float = MIN_EXCEEDANCES) -> Threshold:
+    """lambda at which healthy trials monitored for ``monitored_h`` hours each carry
+    ``target_fa_per_h`` counted false alarms per hour, from their ``excursions``
+    (`excursions.Excursions`, or an array of per-trial maxima: one run per alarmed trial; a
+    trial with a NaN or infinite maximum is left out).
+
+    With n trials and mu = target_fa_per_h * monitored_h counted runs expected per trial:
+
+    - empirical: lambda_e = `count_threshold` at n * mu pooled runs, i.e. the lowest level at
+      which the calibration trials themselves hold the target count. Used when at least
+      ``min_exceedances`` trials alarm at lambda_e: the count then rests on that many
+      independent trials (runs within one trial are not independent).
+    - otherwise the target lies in or beyond the sample's last few trials: a trial's runs are
+      split into whether it alarms (its maximum M > lambda) and how often it then does (c,
+      `runs_per_alarm`), and lambda = `calibrate_threshold` of the maxima at p = mu / c, the
+      extreme-value tail (``tail``) fitted to the M_j. E[N] = P(M > lambda) * c = mu.
+
+    Either way lambda is raised, if need be, to every trial's `Excursions.floor`, where its
+    counts stop being exact. ValueError if no maximum is finite.
+    """
+    exc = excursions if isinstance(excursions, Excursions) else Excursions.from_maxima(excursions)
+    finite = np.isfinite(exc.peak)
     if not finite.any():
         raise ValueError("every calibration trial has a non-finite statistic")
-    p = trial_alarm_probability(target_fa_per_h, monitored_h)
-    lam, method = calibrate_threshold(maxima[finite], p, tail)
-    return Threshold(lam, int(finite.sum()), CALIBRATION_METHODS.index(method), p)
+    if tail not in TAILS:
+        raise ValueError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
+    n = int(finite.sum())
+    mu = float(target_fa_per_h) * float(monitored_h)
+    if not mu > 0:
+        raise ValueError(f"target runs per trial must be > 0, got {mu}")
+    lam = count_threshold(exc, mu * n)
+    alarmed = int((exc.peak[finite] > lam).sum())
+    if alarmed >= min_exceedances:
+        c = float(exc.runs(lam)[finite].sum()) / alarmed
+        method = "empirical"
+    else:
+        c = runs_per_alarm(exc)
+        # a p of 1 or more (a huge target on a tiny sample) is every trial alarming
+        p = min(mu / c, 1.0 - 0.5 / (n + 1))
+        lam, method = calibrate_threshold(exc.peak[finite], p, tail, min_exceedances)
+    floor = exc.floor[finite]
+    if np.isfinite(floor).any():
+        lam = max(lam, float(np.nanmax(floor[np.isfinite(floor)])))
+    return Threshold(float(lam), n, CALIBRATION_METHODS.index(method), min(mu / c, 1.0), c)

@@ -17,6 +17,7 @@ from datasets.errors import ConfigError
 from methods.checks import check_number
 from methods.decision.base import DecisionOutput, DecisionRule
 from methods.decision.calibration import held_peak
+from methods.decision.excursions import Excursions, held_excursions
 from methods.decision.isolation import (NO_DECISION, isolate_paper, isolate_ratio, paper_code,
                                             ratio_code)
 from methods.decision.windows import (MonitorWindows, moving_mean_step, sample_period,
@@ -166,12 +167,12 @@ class MovingAverage(DecisionRule):
     h(t)       min of z over the last round(hold_s / dt) samples (`held_minimum`)
     M          max over monitored t of h(t): the trial has a counted alarm at lambda iff M > lambda
 
-    `fit` sets ``lambda`` so that a healthy trial has a counted alarm with probability
-    p = 1 - exp(-target_fa_per_h * T_h), T_h the monitored length in hours (see `fit`).
+    `fit` sets ``lambda`` so that healthy trials carry target_fa_per_h * T_h counted alarm runs
+    each on average, T_h the monitored length in hours (see `fit`).
     """
 
     _fitted = ("scale_", "threshold_", "per_channel_threshold_", "n_calibration_",
-               "calibration_method_code_", "target_probability_", "dt_s_")
+               "calibration_method_code_", "target_probability_", "runs_per_alarm_", "dt_s_")
     name = "ma"
     stream_step = staticmethod(ma_stream_step)
 
@@ -246,20 +247,21 @@ class MovingAverage(DecisionRule):
 
         1. s_c = median over trials of max_{t >= t_mon} |d_c(t)| (Pa): puts the channels on one
            footing so that one threshold serves both (a unit scale where a channel never moves).
-        2. M_j = max_{t >= t_mon} h(t) per trial j: M_j > lambda iff trial j has a counted alarm
-           at threshold lambda (an alarm that holds hold_s, as `benchmark.metrics` counts it).
-        3. lambda = `calibration.threshold_at_rate` of the M_j: the (1 - p) quantile of M with
-           p = 1 - exp(-target_fa_per_h * T_h), T_h = (duration - t_mon) / 3600 h; empirical
-           when n * p >= 5, else an extreme-value law (``tail``) fitted to the M_j, since the
-           target then lies in the sample's last few points or beyond them (500 trials of 30
-           monitored s at 1 per h give n * p = 4.2). The realised rate scatters around the
-           target by the finite sample.
+        2. the excursions of h(t), t >= t_mon, per trial j (`excursions.held_excursions`): its
+           counted alarm runs N_j(lambda) at every threshold (an alarm that holds hold_s, as
+           `benchmark.metrics` counts it), and its maximum M_j.
+        3. lambda = `calibration.threshold_at_rate`: the level at which the trials carry
+           target_fa_per_h * T_h counted runs each, T_h = (duration - t_mon) / 3600 h;
+           empirical when at least 5 trials alarm there, else an extreme-value law (``tail``)
+           fitted to the M_j with the runs per alarmed trial read from the sample (500 trials
+           of 30 monitored s at 1 per h expect 4.2 runs in all). The realised rate scatters
+           around the target by the finite sample.
 
         Trials with any non-finite value in their monitored statistic are left out
         (``n_calibration_`` counts the trials used). ``context`` is accepted and not used.
         Learns ``scale_ (c,)``, ``threshold_`` (lambda), ``per_channel_threshold_ (c,)`` =
         lambda * s_c (Pa of change), ``n_calibration_``, ``calibration_method_`` ('empirical' |
-        'gumbel' | 'gev'), ``target_probability_`` (p) and ``dt_s_``.
+        'gumbel' | 'gev'), ``target_probability_`` (p), ``runs_per_alarm_`` (c) and ``dt_s_``.
         """
         self._validate()
         residual = self._check(residual, t_s)
@@ -283,11 +285,11 @@ class MovingAverage(DecisionRule):
         # threshold finite (lambda Pa of change) without affecting the other channels
         scale = np.where(scale > 0, scale, 1.0)
 
-        maxima = np.empty(k)
-        for b in blocks:
-            maxima[b] = self._held_peak(self._normalised(self._change(residual[b], win)[2], scale),
-                                        win)
-        self._set_threshold(np.where(finite, maxima, np.nan), win)
+        n_hold = held_samples(self.hold_s, win.dt_s)
+        excursions = Excursions.concat(
+            held_excursions(self._normalised(self._change(residual[b], win)[2], scale),
+                            win.monitored, n_hold) for b in blocks)
+        self._set_threshold(excursions.where(finite), win)
         self.scale_ = scale
         self.per_channel_threshold_ = self.threshold_ * scale
         return self

@@ -3,8 +3,8 @@
 A method that is not a residual generator plus a decision rule (the leak-augmented EKF's
 z-scores, the MLP's class probabilities) still alarms when its per-sample score passes a
 threshold, and the threshold is set by the same calibration as every rule's (`DecisionRule`:
-maxima of the held score over the monitored window -> `calibration.threshold_at_rate` at
-target_fa_per_h), from the decision group's calibration keywords (`ScoreThreshold.from_config`),
+the held score's excursions over the monitored window -> `calibration.threshold_at_rate` at
+target_fa_per_h counted false alarms per hour), from the decision group's calibration keywords (`ScoreThreshold.from_config`),
 so that every method runs at one false-alarm rate.
 
 `ScoreThreshold` thresholds a score the method computes; `ZScore` also computes it, from
@@ -22,6 +22,7 @@ from numba import njit, prange
 
 from methods.decision.base import DecisionRule
 from methods.decision.calibration import held_peak
+from methods.decision.excursions import Excursions, held_excursions
 from methods.decision.windows import MonitorWindows, held_samples, samples_in
 
 __all__ = ["ScoreThreshold", "ZScore", "zscore_sample", "zscore_stream_step"]
@@ -32,8 +33,8 @@ class ScoreThreshold(DecisionRule):
 
     Parameters: the calibration keywords of `DecisionRule` (warmup_s, reference_s,
     target_fa_per_h, hold_s, tail). The method computes its score s (k, n) and, on its healthy
-    calibration trials, hands the per-trial maxima of the held score (`peaks`, chunk by chunk
-    if it likes) to `calibrate`; then alarm = (s > lambda) at monitored samples (`alarm`).
+    calibration trials, hands the held score's excursions (`excursions`, chunk by chunk and
+    joined by `Excursions.concat` if it likes) to `calibrate`; then alarm = (s > lambda) at monitored samples (`alarm`).
     `windows` gives the monitored window of the calibration keywords; a method whose first
     possible alarm comes later (the MLP's first complete window) passes its own
     `MonitorWindows`.
@@ -59,10 +60,16 @@ class ScoreThreshold(DecisionRule):
         m = held_peak(score, win.monitored, held_samples(self.hold_s, win.dt_s))
         return m if valid is None else np.where(valid, m, np.nan)
 
-    def calibrate(self, maxima, win: MonitorWindows):
-        """Set the threshold from the per-trial ``maxima`` (`peaks`) of healthy calibration
-        trials monitored as ``win``; returns self."""
-        self._set_threshold(maxima, win)
+    def excursions(self, score, win: MonitorWindows, valid=None) -> Excursions:
+        """The held ``score (k, n)``'s `Excursions` over the monitored samples (its counted runs
+        at every threshold), the trials where ``valid (k,)`` is False left out of `calibrate`."""
+        exc = held_excursions(score, win.monitored, held_samples(self.hold_s, win.dt_s))
+        return exc if valid is None else exc.where(valid)
+
+    def calibrate(self, excursions, win: MonitorWindows):
+        """Set the threshold from the `excursions` of healthy calibration trials monitored as
+        ``win`` (or their per-trial maxima, `peaks`: one run per alarmed trial); returns self."""
+        self._set_threshold(excursions, win)
         return self
 
     def alarm(self, score, win: MonitorWindows) -> np.ndarray:

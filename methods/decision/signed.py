@@ -33,6 +33,7 @@ from datasets.errors import ConfigError
 from methods.checks import check_number
 from methods.decision.base import CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule
 from methods.decision.calibration import held_peak
+from methods.decision.excursions import Excursions, held_excursions
 from methods.decision.isolation import NO_DECISION, isolate_ratio, ratio_code, signed_evidence
 from methods.decision.ma import MC_REF, ma_core_state, ma_core_step
 from methods.decision.windows import (MonitorWindows, moving_average, reference_level,
@@ -392,7 +393,9 @@ class SignedRule(DecisionRule):
         """Calibrate on HEALTHY calibration residuals (k, n, c) and their context.
 
         As `MovingAverage.fit`, on this rule's combined statistic z: M_j = max over monitored
-        t of the held z of trial j; lambda = `calibration.threshold_at_rate` of the finite M_j.
+        t of the held z of trial j and its excursions (`excursions.held_excursions`: its counted
+        runs at every threshold); lambda = `calibration.threshold_at_rate` of the trials'
+        counted runs.
         Trials with a non-finite residual or context in their reference or monitored part are
         left out (``n_calibration_``). Subclasses first learn what their statistic needs
         (`GLR`: the healthy covariances).
@@ -404,15 +407,17 @@ class SignedRule(DecisionRule):
         blocks = trial_blocks(k, n, 4)
         self.dt_s_ = win.dt_s
         self._learn(residual, context, blocks, win)
-        maxima = np.empty(k)
+        n_hold = held_samples(self.hold_s, win.dt_s)
+        parts = []
         for b in blocks:
             blk = self._block(residual, context, b, win)
             comb, _, _ = self._statistics(blk, win, want=False)
             finite = np.isfinite(comb[:, win.monitored]).all(axis=1)
-            maxima[b] = np.where(finite, self._held_peak(comb, win), np.nan)
-        if not np.isfinite(maxima).any():
+            parts.append(held_excursions(comb, win.monitored, n_hold).where(finite))
+        excursions = Excursions.concat(parts)
+        if not np.isfinite(excursions.peak).any():
             raise ValueError("every calibration trial has a non-finite residual")
-        self._set_threshold(maxima, win)
+        self._set_threshold(excursions, win)
         return self
 
     def apply(self, residual, t_s, context=None) -> DecisionOutput:

@@ -72,7 +72,8 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
-from methods.decision import NO_DECISION, ZScore, held_minimum, held_samples, samples_in
+from methods.decision import (NO_DECISION, Excursions, ZScore, held_minimum, held_samples,
+                              samples_in)
 from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
@@ -179,12 +180,13 @@ class EKFAugDetector(BaseDetector):
     # ---- fit / run --------------------------------------------------------------------------
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
         """Calibrate the rule's lambda on the HEALTHY calibration trials (the filter itself learns
-        nothing): the per-trial maxima of the held z of the trials whose filter stayed ok."""
+        nothing): the excursions of the held z (its counted runs at every threshold) of the
+        trials whose filter stayed ok."""
         self._validate()
         self.plant_ = plant
         rule = copy.deepcopy(self.decision)
         win = rule.windows(calibration.t_s)
-        maxima = np.empty(calibration.n_trials)
+        parts = []
         n_ok = 0
         for i in range(0, calibration.n_trials, CHUNK_TRIALS):
             sl = slice(i, min(i + CHUNK_TRIALS, calibration.n_trials))
@@ -192,10 +194,11 @@ class EKFAugDetector(BaseDetector):
             zmax = rule.scores(out["k_hat"], out["k_sd"])[1]
             ok = (out["status"] == 0) & np.isfinite(zmax[:, win.monitored]).all(axis=1)
             n_ok += int((out["status"] == 0).sum())
-            maxima[sl] = rule.peaks(zmax, win, ok)
-        if not np.isfinite(maxima).any():
+            parts.append(rule.excursions(zmax, win, ok))
+        excursions = Excursions.concat(parts)
+        if not np.isfinite(excursions.peak).any():
             raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
-        self.decision_ = rule.calibrate(maxima, win)
+        self.decision_ = rule.calibrate(excursions, win)
         self.n_calibration_ok_ = n_ok
         return self
 

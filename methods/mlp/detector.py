@@ -96,7 +96,8 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from methods.bad_samples import hold_last, hold_measurements
 from methods.base import BaseDetector, Detections
-from methods.decision import NO_DECISION, MonitorWindows, ScoreThreshold, moving_average
+from methods.decision import (NO_DECISION, Excursions, MonitorWindows, ScoreThreshold,
+                              moving_average)
 from methods.mlp.features import FEATURE_SETS, log_moving_mean, window_features, window_layout
 from methods.mlp.network import N_CLASSES, build_network, forward, torch_module, train_network
 
@@ -299,10 +300,11 @@ class MLPDetector(BaseDetector):
 
     def _calibrate(self, calibration: Measurements, lay: dict) -> None:
         """The threshold from the HEALTHY calibration trials only (see the module doc)."""
-        maxima = self.calibration_maxima(calibration, lay)
-        if not np.isfinite(maxima).any():
+        excursions = self.calibration_excursions(calibration, lay)
+        if not np.isfinite(excursions.peak).any():
             raise RuntimeError(f"{self.name}: no calibration trial with a finite statistic")
-        self.decision_ = copy.deepcopy(self.decision).calibrate(maxima, self.monitor_windows(lay))
+        self.decision_ = copy.deepcopy(self.decision).calibrate(excursions,
+                                                                self.monitor_windows(lay))
 
     @property
     def threshold_probability_(self) -> float:
@@ -310,18 +312,19 @@ class MLPDetector(BaseDetector):
         lam = self.decision_.threshold_
         return float(1.0 / (1.0 + math.exp(-lam))) if lam > -700 else 0.0
 
-    def calibration_maxima(self, data: Measurements, lay: dict | None = None) -> np.ndarray:
-        """M (k,): per trial, the max over monitored samples of the held log-odds q (NaN on a
-        trial with a non-finite measurement); a trial alarms at lambda iff M > lambda."""
+    def calibration_excursions(self, data: Measurements, lay: dict | None = None) -> Excursions:
+        """Per trial, the excursions over the monitored samples of the held log-odds q
+        (`ScoreThreshold.excursions`: its counted runs at every threshold, its maximum M as
+        ``.peak``; a trial with a non-finite measurement left out)."""
         lay = lay if lay is not None else self.layout(data.t_s, data.n_samples)
         win = self.monitor_windows(lay)
-        out = np.empty(data.n_trials)
+        parts = []
         for i in range(0, data.n_trials, CHUNK_TRIALS):
             part = data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials)))
             w = self._window_outputs(part, lay)
             q = w["q"][:, lay["sample_window"]]
-            out[i:i + part.n_trials] = self.decision.peaks(q, win, w["ok"])
-        return out
+            parts.append(self.decision.excursions(q, win, w["ok"]))
+        return Excursions.concat(parts)
 
     def fit(self, calibration: Measurements, plant=None, training=None, validation=None):
         """Train on `training` (early stopping on `validation`), then calibrate the threshold on

@@ -119,16 +119,22 @@ def test_isolation_functions():
 
 
 def test_false_alarm_rate_on_fresh_sequences_empirical():
-    p = 0.05
-    rule = fitted(seed=10, k=10000, target_fa_per_h=rate_for(p))
+    """Calibrated on 10000 short healthy sequences (empirical), 4000 fresh ones carry the
+    target's counted runs per trial within a 99.9% normal interval of their own spread, and the
+    fraction that alarms is the targeted probability mu / c."""
+    mu = -np.log1p(-0.05)  # counted runs expected per trial
+    rule = fitted(seed=10, k=10000, target_fa_per_h=rate_for(0.05))
     assert rule.calibration_method_ == "empirical" and rule.n_calibration_ == 10000
-    assert rule.target_probability_ == pytest.approx(p)
+    assert rule.runs_per_alarm_ >= 1
+    assert rule.target_probability_ == pytest.approx(mu / rule.runs_per_alarm_)
     n_fresh = 4000
     out = rule.apply(healthy(n_fresh, 11), T)
     # the alarms the metrics count are the ones the score announces
     first = metrics.first_alarm_time(out.alarm, T, SHORT["hold_s"], t_from=SHORT["warmup_s"])
     np.testing.assert_array_equal(np.isfinite(first), out.score > 1)
-    lo, hi = stats.binom.interval(0.99, n_fresh, p)
+    runs = metrics.counted_runs(out.alarm, T, SHORT["hold_s"], SHORT["warmup_s"]).confirmed.sum(1)
+    assert abs(runs.mean() - mu) <= 3.3 * runs.std() / np.sqrt(n_fresh)
+    lo, hi = stats.binom.interval(0.99, n_fresh, rule.target_probability_)
     assert lo <= np.isfinite(first).sum() <= hi
 
 

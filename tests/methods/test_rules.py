@@ -197,17 +197,19 @@ def test_constant_residual_gives_no_alarm(name):
 @pytest.mark.parametrize("kind", ["external_1", "external_2", "internal"])
 def test_step_alarms_and_isolates(name, kind):
     rule = fitted(name)
-    out = rule.apply(*leak(kind)[:1], T, context=leak(kind)[1])
+    # 4 sigmas: on these 400 short calibration trials the target (1 per hour) lies far beyond
+    # the sample, where the fitted GEV tail (heavy for the CUSUM, with 1.5 runs per alarmed
+    # trial) puts the CUSUM's threshold about 4x above the largest calibration maximum
+    size = 4.0
+    out = rule.apply(*leak(kind, size=size)[:1], T, context=leak(kind, size=size)[1])
     alarmed = out.alarm[0]
     assert alarmed.any() and not alarmed[T < 2.0].any()
     first = metrics.first_alarm_time(out.alarm, T, SHORT["hold_s"], t_from=2.0)[0]
-    # confirmed after the hold, within a second of the step (the GEV tail of version 2 sets a
-    # higher threshold on these 300 short calibration trials than the Gumbel tail did)
-    assert 2.0 + SHORT["hold_s"] <= first < 3.0
+    assert 2.0 + SHORT["hold_s"] <= first < 3.0  # confirmed after the hold, within a second
     decided = out.isolated[0, T >= first]  # what the monitor reports once it has confirmed
     assert (decided[decided >= 0] == CODES[kind]).mean() > 0.9
     assert out.score[0] > 1
-    assert out.fault_size_indicator[0] == pytest.approx(3.0 * SIGMA, rel=0.3)
+    assert out.fault_size_indicator[0] == pytest.approx(size * SIGMA, rel=0.3)
     healthy_out = rule.apply(*healthy(1, 5)[:1], T, context=healthy(1, 5)[1])
     assert out.fault_size_indicator[0] > 3 * abs(healthy_out.fault_size_indicator[0])
 
@@ -241,19 +243,20 @@ def test_output_shapes_and_fields(name):
 # ----------------------------------------------------------------------------- calibration
 @pytest.mark.parametrize("name", NEW_RULES)
 def test_false_alarm_rate_on_fresh_sequences(name):
-    """Calibrated on 10000 short healthy sequences at p = 0.05 per trial (empirical quantile),
-    the fraction of 4000 fresh ones with a counted alarm lies in the binomial 99% interval."""
-    p = 0.05
+    """Calibrated on 10000 short healthy sequences (empirical count), 4000 fresh ones carry
+    the target's counted runs per trial (mu) within a 99.9% normal interval of their own spread
+    (a CUSUM re-alarms: the count, not the alarmed fraction, is what the metrics report)."""
+    mu = -np.log1p(-0.05)
     res, ctx = healthy(10000, 20)
-    rule = make(name, target_fa_per_h=rate_for(p)).fit(res, T, context=ctx)
+    rule = make(name, target_fa_per_h=rate_for(0.05)).fit(res, T, context=ctx)
     assert rule.calibration_method_ == "empirical" and rule.n_calibration_ == 10000
-    assert rule.target_probability_ == pytest.approx(p)
+    assert rule.target_probability_ == pytest.approx(mu / rule.runs_per_alarm_)
     n_fresh = 4000
     out = rule.apply(*healthy(n_fresh, 21)[:1], T, context=healthy(n_fresh, 21)[1])
     first = metrics.first_alarm_time(out.alarm, T, SHORT["hold_s"], t_from=SHORT["warmup_s"])
     np.testing.assert_array_equal(np.isfinite(first), out.score > 1)
-    lo, hi = stats.binom.interval(0.99, n_fresh, p)
-    assert lo <= np.isfinite(first).sum() <= hi
+    runs = metrics.counted_runs(out.alarm, T, SHORT["hold_s"], SHORT["warmup_s"]).confirmed.sum(1)
+    assert abs(runs.mean() - mu) <= 3.3 * runs.std() / np.sqrt(n_fresh)
 
 
 @pytest.mark.parametrize("name", NEW_RULES)
@@ -333,21 +336,22 @@ def ma_case():
 
 def test_moving_average_unchanged():
     """Values computed with MovingAverage before the signed-channel rules were added, the
-    threshold re-pinned at benchmark version 2 (a counted run holds ceil(hold/dt) + 1 samples;
-    the GEV tail): the context machinery and the rules beside it change none of its numbers."""
+    threshold re-pinned at benchmark version 3 (a counted run holds ceil(hold/dt) + 1 samples;
+    the GEV tail; the target is the counted runs, 1.22 per alarmed trial here): the context
+    machinery and the rules beside it change none of its numbers."""
     rule, _, x = ma_case()
-    assert rule.threshold_ == pytest.approx(1.7113919301079985, rel=1e-12)
+    assert rule.threshold_ == pytest.approx(1.7340546614982517, rel=1e-12)
     np.testing.assert_allclose(rule.scale_, [10591.758294464107, 10765.997608520509], rtol=1e-12)
     out = rule.apply(x, T)
     assert float(out.statistic.astype(np.float64).sum()) == pytest.approx(68130958.4799958,
                                                                           rel=1e-12)
-    assert out.alarm.sum(axis=1).tolist() == [78, 70, 49, 86, 0, 0]  # pinned at version 2
+    assert out.alarm.sum(axis=1).tolist() == [78, 68, 47, 84, 0, 0]  # pinned at version 3
     assert [np.bincount(out.isolated[i] + 1, minlength=5).tolist() for i in range(6)] == [
-        [222, 0, 75, 0, 3], [230, 0, 0, 65, 5], [251, 0, 2, 0, 47], [214, 0, 4, 0, 82],
+        [222, 0, 75, 0, 3], [232, 0, 0, 63, 5], [253, 0, 2, 0, 45], [216, 0, 4, 0, 80],
         [300, 0, 0, 0, 0], [300, 0, 0, 0, 0]]
-    np.testing.assert_allclose(out.score, [1.4800785266733327, 1.5174467310509014,
-                                           1.2896773955951517, 1.4889585838424955,
-                                           0.6120506004853926, 0.5035320791101768], rtol=1e-12)
+    np.testing.assert_allclose(out.score, [1.4607350637299568, 1.497614895049197,
+                                           1.2728223257721503, 1.4694990655319948,
+                                           0.6040515802330212, 0.4969513106323308], rtol=1e-12)
     np.testing.assert_allclose(out.fault_size_indicator,
                                [29097.093036799648, 18345.59176882627, 14338.268651595834,
                                 17694.36262988323, -3.878187674945366, -548.5851004846045],

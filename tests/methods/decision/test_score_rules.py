@@ -77,7 +77,7 @@ def test_score_rule_takes_only_the_calibration_keys_of_a_decision_group():
 
 
 def test_score_rule_calibrates_as_every_rule():
-    """The same held maxima give the same threshold through ScoreThreshold as through a rule."""
+    """The same held excursions give the same threshold through ScoreThreshold as through a rule."""
     rng = np.random.default_rng(0)
     res = rng.normal(0.0, 2e4, (400, T.size, 2))
     ctx = {"dp_sign": np.where(rng.random((400, T.size)) < 0.5, 1, -1).astype(np.int8)}
@@ -86,6 +86,7 @@ def test_score_rule_calibrates_as_every_rule():
     comb = rule.statistic(res, T, context=ctx)[:, :, 4]
     score = ScoreThreshold(target_fa_per_h=200.0, **SHORT)
     win = score.windows(T)
-    score.calibrate(score.peaks(comb, win, np.isfinite(comb[:, win.monitored]).all(axis=1)), win)
+    score.calibrate(score.excursions(comb, win, np.isfinite(comb[:, win.monitored]).all(axis=1)),
+                    win)
     assert score.threshold_ == rule.threshold_ and score.n_calibration_ == rule.n_calibration_
     assert score.calibration_method_ == rule.calibration_method_ == "empirical"

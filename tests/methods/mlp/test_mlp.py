@@ -14,8 +14,7 @@ from benchmark.protocol import ROLE_CALIBRATION, ROLE_EVAL_FAULTY
 from datasets.cache import TrialCache
 from datasets.errors import ConfigError
 from datasets.simulator import simulate
-from methods.decision import (MovingAverage, ScoreThreshold, calibrate_threshold,
-                              trial_alarm_probability)
+from methods.decision import MovingAverage, ScoreThreshold, threshold_at_rate
 from methods.mlp import MLPDetector
 from methods.mlp.features import feature_names
 
@@ -139,12 +138,14 @@ def test_beats_chance_on_held_out_trials(setup, held_out):
 def test_thresholds_come_from_the_calibration_trials_only(setup):
     job, det = setup["job"], setup["det"]
     cal = setup["cal"].measurements()
-    # the threshold is the calibrate_threshold of the calibration trials' held maxima
-    maxima = det.calibration_maxima(cal)
+    # the threshold is the threshold_at_rate of the calibration trials' held excursions
+    excursions = det.calibration_excursions(cal)
     rule = det.decision_
-    p = trial_alarm_probability(rule.target_fa_per_h, (14.0 - 5.0) / 3600.0)
-    assert rule.target_probability_ == pytest.approx(p)
-    assert rule.threshold_ == calibrate_threshold(maxima, p, rule.tail)[0]
+    monitored_h = (14.0 - 5.0) / 3600.0
+    th = threshold_at_rate(excursions, rule.target_fa_per_h, monitored_h, rule.tail)
+    assert rule.threshold_ == th.threshold
+    assert rule.target_probability_ == pytest.approx(
+        rule.target_fa_per_h * monitored_h / rule.runs_per_alarm_)
     assert rule.n_calibration_ == job.calibration_trials
     # other healthy calibration trials: same network, another threshold
     other = simulate(job.healthy, job.seed + 1, ROLE_CALIBRATION, range(16), cache=setup["cache"])
@@ -153,8 +154,9 @@ def test_thresholds_come_from_the_calibration_trials_only(setup):
     for k, v in weights(det).items():
         np.testing.assert_array_equal(weights(refit)[k], v)
     assert refit.decision_.threshold_ != rule.threshold_
-    assert refit.decision_.threshold_ == calibrate_threshold(
-        refit.calibration_maxima(other.measurements()), p, rule.tail)[0]
+    assert refit.decision_.threshold_ == threshold_at_rate(
+        refit.calibration_excursions(other.measurements()), rule.target_fa_per_h, monitored_h,
+        rule.tail).threshold
 
 
 def test_detections_contract(setup, held_out):
