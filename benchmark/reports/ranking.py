@@ -29,8 +29,9 @@ kind's Table 2 low level, the same trials for every method.
 
 Robustness (operating conditions, confounders) is not re-run here: the columns
 `worst_condition_fa_rate` and `confounder_alarm_rate` are read from results/ROBUSTNESS.csv when
-it exists (its own sweep: variability=paper, the default rule). No sweep holds out an input
-signal, so there is no such column.
+it exists (its own sweep: variability=paper, the default rule), and so are
+`held_out_detection_rate` and `held_out_fa_rate`, the rates under its held-out input signal
+(`signal=chirp`, which no method was tuned, calibrated or trained on).
 
 Writes results/ranking.md (commentary above `<!-- generated -->` is kept), ranking.csv and
 critical_difference.png.
@@ -54,7 +55,7 @@ from benchmark.reports.operating_points import (KINDS, add_common_arguments, fit
                                                 verification)
 from datasets.cache import TrialCache
 
-__all__ = ["COMMAND", "LADDER", "MDL_RATE", "SMALL", "TARGET", "case_scores", "default_pairs",
+__all__ = ["COMMAND", "HELD_OUT", "LADDER", "MDL_RATE", "SMALL", "TARGET", "case_scores", "default_pairs",
            "main", "markdown", "mdl_table", "robustness_columns", "run", "summary"]
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
@@ -63,6 +64,7 @@ LADDER = tuple(2.0 ** np.arange(-4, 2))  # factors of each kind's Table 2 low le
 SMALL = 0.5  # the size of the delay column, a factor of Table 2 low
 MDL_RATE = 0.9
 TARGET = 1.0  # false alarms per hour
+HELD_OUT = "signal=chirp"  # the robustness table's condition that no method was tuned on
 HEAD = """# Ranking of the methods
 
 One row per method at its default rule, calibrated to 1 false alarm per hour (verified on fresh
@@ -123,7 +125,9 @@ def case_scores(rows: pd.DataFrame) -> pd.DataFrame:
 def robustness_columns(path: Path) -> pd.DataFrame:
     """Per method, from a robustness table (results/ROBUSTNESS.csv) if it exists: the largest
     false-alarm rate (healthy trials with an alarm) over its conditions, with the condition,
-    and the confounder alarm rate under the default condition. Empty when there is none."""
+    the confounder alarm rate under the default condition, and the detection and false-alarm
+    rates under the held-out input signal (`HELD_OUT`) when the table has it. Empty when there
+    is none."""
     if not Path(path).exists():
         return pd.DataFrame(columns=["method"])
     t = pd.read_csv(path)
@@ -132,7 +136,14 @@ def robustness_columns(path: Path) -> pd.DataFrame:
         columns={"value": "worst_condition_fa_rate", "conditions": "worst_condition"})
     conf = t[(t["metric"] == "confounder_alarm_rate") & (t["conditions"] == "default")]
     conf = conf[["method", "value"]].rename(columns={"value": "confounder_alarm_rate"})
-    return worst.merge(conf, on="method", how="outer")
+    out = worst.merge(conf, on="method", how="outer")
+    held = t[(t["conditions"] == HELD_OUT) & t["metric"].isin(["detection_rate", "false_alarm_rate"])]
+    if len(held):
+        held = held.pivot_table(index="method", columns="metric", values="value").reset_index()
+        held = held.rename(columns={"detection_rate": "held_out_detection_rate",
+                                    "false_alarm_rate": "held_out_fa_rate"})
+        out = out.merge(held, on="method", how="outer")
+    return out
 
 
 def summary(rows: pd.DataFrame, ver: pd.DataFrame, ranks: pd.Series,
@@ -167,6 +178,7 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
              small_lpm: dict, ladder=LADDER) -> str:
     """The generated part of ranking.md."""
     kinds = [k for k in KINDS if f"mdl_lpm_{k}" in tab]
+    held = "held_out_detection_rate" in tab
     lines = [f"variability={variability}; {trials} faulty evaluation trials per size; sizes "
              f"{', '.join(f'{f:g}' for f in ladder)} x each kind's Table 2 low level; "
              f"thresholds at {TARGET:g} false alarm per hour, the rate verified on {hours:g} "
@@ -182,9 +194,10 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
              "diagram below (1 = best).", "",
              "| rank | method | rule | " + " | ".join(f"MDL {k}" for k in kinds) + " | "
              + " | ".join(f"delay {k}" for k in kinds) + " | FA/h verified | "
-             + ("worst-condition FA rate | confounder alarm rate |" if "worst_condition" in tab else ""),
+             + ("worst-condition FA rate | confounder alarm rate |" if "worst_condition" in tab else "")
+             + (" held-out input: detection, FA rate |" if held else ""),
              "|---|---|---|" + "---|" * (2 * len(kinds) + 1)
-             + ("---|---|" if "worst_condition" in tab else "")]
+             + ("---|---|" if "worst_condition" in tab else "") + ("---|" if held else "")]
     for r in tab.itertuples():
         r = r._asdict()
         cells = [_f(r["mean_rank"], "{:.2f}"), r["method"], r["rule"]]
@@ -197,14 +210,21 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
             cells += [f"{_f(r['worst_condition_fa_rate'], '{:.2f}')} ({r['worst_condition']})"
                       if isinstance(r["worst_condition"], str) else "-",
                       _f(r["confounder_alarm_rate"], "{:.2f}")]
+        if held:
+            cells.append(f"{_f(r.get('held_out_detection_rate'), '{:.2f}')}, "
+                         f"{_f(r.get('held_out_fa_rate'), '{:.2f}')}")
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     lines += ["", f"Friedman's test over the cases: p = {result.pvalue:.3g}; Nemenyi critical difference "
               f"{result.cd:.2f} ranks (5 %). Score per case: the restricted mean detection "
               "time (s), a miss counting as the time left after the onset.", ""]
     if "worst_condition" in tab:
-        lines += ["The last two columns come from results/ROBUSTNESS.csv (its own sweep, "
-                  "variability=paper, default rule), not from this run; no sweep holds out an "
-                  "input signal.", ""]
+        lines += [f"The last {'three' if held else 'two'} columns come from "
+                  "results/ROBUSTNESS.csv (its own sweep, variability=paper, default rule, "
+                  "leaks at Table 2's low level), not from this run"
+                  + (f"; the held-out input is `{HELD_OUT}` (a 0.5-2 Hz chirp; every method "
+                     "was tuned, calibrated and trained on the 0.5 Hz sine): detection rate over "
+                     "its leak trials, false-alarm rate over its healthy trials." if held
+                     else "; it holds no held-out input signal."), ""]
     lines += ["![critical-difference diagram](critical_difference.png)", ""]
     return "\n".join(lines)
 

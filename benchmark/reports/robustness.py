@@ -46,7 +46,8 @@ SWEEP_DIR = ROOT / "multirun" / "robustness"
 RESULTS = ROOT / "results"
 # the conditions of conf/sweep/robustness.yaml, as the trials' `conditions` column names them
 # (the table's column order)
-CONDITIONS = ("default", "load=spring", "load=mass", "load=force", "control=position", "drift=thermal")
+CONDITIONS = ("default", "load=spring", "load=mass", "load=force", "control=position", "drift=thermal",
+              "signal=chirp")
 LEAK_KINDS = ("external_1", "external_2", "internal")
 METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confounder_alarm_rate",
            "false_isolation_rate")

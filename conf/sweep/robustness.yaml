@@ -5,7 +5,8 @@
 # (multirun/robustness/), `python -m benchmark.reports.robustness` runs it and writes
 # results/ROBUSTNESS.md/.csv. The detectors are calibrated (and the MLP trained) under the
 # default conditions (`calibration_conditions: nominal`): they are judged on a load, a loop and
-# a drift they were neither tuned on nor modelled with, as a detector in the field is; their
+# a drift they were neither tuned on nor modelled with, as a detector in the field is, and on
+# an input signal none was tuned or trained on (the held-out condition: a chirp); their
 # fits are the same as sweep=paper's.
 #
 # Hydra's basic sweeper can only cross axes, and this grid is not a product (a confounder only
@@ -42,6 +43,7 @@ hydra:
       - {load: force}
       - {control: position}
       - {drift: thermal}
+      - {signal: chirp}  # held out: every method was tuned, calibrated and trained on the sine
 trials: 20
 figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at them
 fault:
