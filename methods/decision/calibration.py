@@ -22,9 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
 
-from methods.decision.excursions import Excursions
+from methods.decision.excursions import Excursions, held_peak
 
 __all__ = ["CALIBRATION_METHODS", "CLUSTER_TRIALS", "MIN_EXCEEDANCES", "TAILS", "Threshold",
            "calibrate_threshold", "count_threshold", "held_minimum", "held_peak",
@@ -64,51 +63,6 @@ def held_minimum(z, n_hold: int) -> np.ndarray:
     from_start = np.minimum.accumulate(y, axis=-1).reshape(lead + (blocks * m,))
     from_end = np.minimum.accumulate(y[..., ::-1], axis=-1)[..., ::-1].reshape(lead + (blocks * m,))
     return np.minimum(from_end[..., :n], from_start[..., m - 1:m - 1 + n])
-
-
-@njit(parallel=True, cache=True)
-def _held_peak_rows(z, monitored, m, out):
-    """out[r] = max over i of min(y[r, i - m + 1 : i + 1]), y = z where monitored and not NaN,
-    else -inf, and -inf for a window that starts before the first sample: `held_peak`, one
-    trial per thread, by a monotonic queue of the window's candidate minima (exact: only
-    comparisons)."""
-    k, n = z.shape
-    for r in prange(k):
-        queue = np.empty(n, dtype=np.int64)  # sample indices, their values increasing
-        vals = np.empty(n)
-        head = 0
-        tail = 0
-        best = -np.inf
-        for i in range(n):
-            v = z[r, i]
-            if not monitored[i] or v != v:
-                v = -np.inf
-            vals[i] = v
-            while tail > head and vals[queue[tail - 1]] >= v:
-                tail -= 1
-            queue[tail] = i
-            tail += 1
-            if queue[head] <= i - m:
-                head += 1
-            if i >= m - 1:
-                h = vals[queue[head]]
-                if h > best:
-                    best = h
-        out[r] = best
-
-
-def held_peak(z, monitored, n_hold: int) -> np.ndarray:
-    """M (k,): max over the ``monitored (n,)`` samples of the held ``z (k, n)``
-    (`held_minimum` over n_hold samples; -inf if never finite). A trial has a counted alarm
-    at lambda iff M > lambda. The max of `held_minimum` of z masked to the monitored samples,
-    computed per trial in one pass (numba, parallel over trials) without the held series."""
-    z = np.asarray(z, dtype=np.float64)
-    lead = z.shape[:-1]
-    z2 = np.ascontiguousarray(z.reshape(-1, z.shape[-1]))
-    mon = np.ascontiguousarray(np.broadcast_to(monitored, z.shape[-1:]), dtype=np.bool_)
-    out = np.empty(z2.shape[0])
-    _held_peak_rows(z2, mon, max(1, int(n_hold)), out)
-    return out.reshape(lead)
 
 
 def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["EXCURSIONS_PER_TRIAL", "Excursions", "held_excursions"]
+__all__ = ["EXCURSIONS_PER_TRIAL", "Excursions", "held_excursions", "held_peak"]
 
 # A trial with more separate excursions above a threshold than this would already give a rate
 # of over 64 false alarms per trial there; calibration never chooses a threshold that low, so
@@ -83,6 +83,31 @@ def _barriers(h, order, strict, out):
         stack[sp] = i
         gap[sp] = np.inf
         sp += 1
+
+
+@njit(parallel=True, cache=True)
+def _peak_rows(z, monitored, m, out):
+    """out[r] = max of the held series (`_held_series`) of row r: `held_peak`, one trial per
+    thread."""
+    k, n = z.shape
+    for r in prange(k):
+        h = np.empty(n)
+        _held_series(z[r], monitored, m, h)
+        out[r] = h.max() if n else -np.inf
+
+
+def held_peak(z, monitored, n_hold: int) -> np.ndarray:
+    """M (k,): max over the ``monitored (n,)`` samples of the held ``z (k, n)``
+    (`calibration.held_minimum` over n_hold samples; -inf if never finite). A trial has a
+    counted alarm at lambda iff M > lambda; the same numbers as `held_excursions(...).peak`,
+    without the excursions (numba, parallel over trials)."""
+    z = np.asarray(z, dtype=np.float64)
+    lead = z.shape[:-1]
+    z2 = np.ascontiguousarray(z.reshape(-1, z.shape[-1]))
+    mon = np.ascontiguousarray(np.broadcast_to(monitored, z.shape[-1:]), dtype=np.bool_)
+    out = np.empty(z2.shape[0])
+    _peak_rows(z2, mon, max(1, int(n_hold)), out)
+    return out.reshape(lead)
 
 
 @njit(parallel=True, cache=True)
