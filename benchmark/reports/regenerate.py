@@ -28,9 +28,10 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import leaderboard as LB
-from benchmark.provenance import stamp
+from benchmark.provenance import MARKER, stamp
 
-__all__ = ["DEFAULT_SWEEPS", "leaderboard", "main", "RESULTS", "ROOT", "run_sweep", "TITLES"]
+__all__ = ["DEFAULT_SWEEPS", "calibration_note", "leaderboard", "main", "ranking_head", "RESULTS",
+           "ROOT", "run_sweep", "TITLES"]
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
@@ -53,6 +54,41 @@ def run_sweep(name: str, extra: list[str], sweep_root: Path) -> tuple[int, float
     wall = time.perf_counter() - t0
     print(f"regenerate: sweep={name} exited {rc} after {wall:.0f} s", file=sys.stderr, flush=True)
     return rc, wall
+
+
+def ranking_head(out_dir: Path) -> str:
+    """The discriminating view at the leaderboard's head: the generated part of
+    ``out_dir/ranking.md`` (`benchmark.reports.ranking`: minimum detectable leak at a verified
+    1 false alarm per hour under variability=rig, delay at a small leak, robustness, the
+    held-out input, the critical-difference diagram), or a line saying it is missing."""
+    path = out_dir / "ranking.md"
+    if not path.exists() or MARKER not in path.read_text():
+        return ("## Ranking\n\nNo `ranking.md` here: run `python -m benchmark.reports.ranking` "
+                "for the view that ranks.\n\n")
+    body = path.read_text().split(MARKER, 1)[1].strip()
+    return ("## Ranking: the view that discriminates\n\n"
+            "Copied from [ranking.md](ranking.md) (`python -m benchmark.reports.ranking`, its own "
+            "run and stamp there), where its commentary is.\n\n" + body + "\n\n")
+
+
+def calibration_note(out_dir: Path) -> str:
+    """What false-alarm rate the sweeps' figures hold at: the target, and the method x rule x
+    variability cells that ``out_dir/calibration.csv`` (`benchmark.reports.calibration`) found
+    above it."""
+    text = ("Every figure below holds at thresholds calibrated to `decision.target_fa_per_h` = 1 "
+            "false alarm per hour on healthy calibration trials alone. ")
+    path = out_dir / "calibration.csv"
+    if not path.exists():
+        return text + "No `calibration.csv` here verifies them.\n\n"
+    cal = pd.read_csv(path)
+    failed = cal[cal["failed"].astype(bool)]
+    cells = ", ".join(f"{r.method}/{r.decision} under {r.variability} ({r.fa_per_h:.2g}/h)"
+                      for r in failed.itertuples())
+    return (text + f"[calibration.md](calibration.md) verifies each method x rule x variability "
+            f"on fresh healthy hours: {len(cal) - len(failed)} of {len(cal)} cells hold; "
+            + (f"above target at a family-wise 5 % level: {cells}. A row of those methods with "
+               "those rules runs at more false alarms than the others." if len(failed)
+               else "none is above target at a family-wise 5 % level.") + "\n\n")
 
 
 def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, run: bool = True) -> int:
@@ -78,7 +114,11 @@ def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, ru
             "Detection and isolation of leaks in the servovalve-driven cylinder (An & Sepehri 2005), "
             "scored by `benchmark/leaderboard.py` from every job of each named sweep "
             "(`conf/sweep/<name>.yaml`). One row per method; per-kind tables below it.\n\n"
-            + stamp(command) + "\n")
+            + stamp(command) + "\n" + ranking_head(out_dir)
+            + "## The named sweeps\n\n" + calibration_note(out_dir)
+            + "On the paper's grid (Table 2's two levels per kind) every working method detects "
+              "every leak, so those tables do not rank; they are kept as the reproduction's "
+              "record.\n\n")
     (out_dir / "LEADERBOARD.md").write_text(head + "\n".join(sections))
     pd.concat(tables, ignore_index=True).to_csv(out_dir / "LEADERBOARD.csv", index=False, float_format="%.6g") \
         if tables else None

@@ -222,3 +222,18 @@ def test_regenerate_writes_stamped_tables_from_sweep_dirs(sweep, tmp_path):
     table = pd.read_csv(tmp_path / "LEADERBOARD.csv")
     assert list(table["sweep"].unique()) == ["ci"]
     assert sorted(table["method"]) == sorted(pd.read_csv(d / "leaderboard.csv")["method"])
+
+
+def test_the_leaderboard_opens_with_the_ranking_and_the_verified_rates(sweep, tmp_path):
+    """Its head is ranking.md's generated view; the sweeps below say which method x rule cells
+    calibration.md found above the target."""
+    d, _, base = sweep
+    (tmp_path / "ranking.md").write_text("# Ranking\n\nthe MLP leads\n<!-- generated -->\n| rank | method |\n")
+    pd.DataFrame({"method": ["ekf", "arx"], "decision": ["ma", "cusum"],
+                  "variability": ["paper", "rig"], "fa_per_h": [0.5, 7.9],
+                  "failed": [False, True]}).to_csv(tmp_path / "calibration.csv", index=False)
+    regenerate.leaderboard(["ci"], [], base, tmp_path, "cmd", run=False)
+    md = (tmp_path / "LEADERBOARD.md").read_text()
+    assert md.index("| rank | method |") < md.index("## ci")
+    assert "the MLP leads" not in md  # the view, not ranking.md's own commentary
+    assert "1 of 2 cells hold" in md and "arx/cusum under rig (7.9/h)" in md
