@@ -26,6 +26,7 @@ calibration), so they are counted once.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -54,9 +55,26 @@ METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confound
 N_BOOT = 2000
 
 
+def _condition(trials_csv: Path, rows: pd.DataFrame) -> pd.DataFrame:
+    """The job's rows with the input signal in their condition when it is not the default
+    sine (the held-out condition): a trial's `conditions` names the operating-condition axes
+    (load, control, drift) only, and the signal is read from the job's summary.json."""
+    summary = trials_csv.parent / "summary.json"
+    if not summary.exists():
+        return rows
+    kind = (json.loads(summary.read_text()).get("config", {}).get("signal") or {}).get("kind")
+    if kind in (None, "sine"):
+        return rows
+    label = f"signal={kind}"
+    return rows.assign(conditions=[label if c == "default" else f"{c},{label}"
+                                   for c in rows["conditions"]])
+
+
 def collect(sweep_dir: Path) -> pd.DataFrame:
-    """Every job's trials.csv under sweep_dir, healthy trials once per (method, condition)."""
-    parts = [pd.read_csv(p, keep_default_na=False, na_values=[""]) for p in sorted(Path(sweep_dir).glob("**/trials.csv"))]
+    """Every job's trials.csv under sweep_dir (its condition with the job's input signal when it
+    is not the default, `_condition`), healthy trials once per (method, condition)."""
+    parts = [_condition(p, pd.read_csv(p, keep_default_na=False, na_values=[""]))
+             for p in sorted(Path(sweep_dir).glob("**/trials.csv"))]
     if not parts:
         raise FileNotFoundError(f"no trials.csv under {sweep_dir}")
     rows = pd.concat(parts, ignore_index=True)

@@ -60,6 +60,23 @@ def test_collect_counts_shared_healthy_trials_once_and_writes(tmp_path):
     assert len(pd.read_csv(tmp_path / "out" / "ROBUSTNESS.csv")) == len(t)
 
 
+def test_a_job_on_another_input_signal_is_its_own_condition(tmp_path):
+    """Trials label load, loop and drift only; a job whose summary names a signal other than
+    the sine (the held-out input) is collected under `signal=<kind>`, not under `default`."""
+    import json
+
+    rows = _rows()
+    rows = rows[rows.conditions == "default"]
+    for name, kind in (("sine", "sine"), ("chirp", "chirp")):
+        d = tmp_path / "sweep" / name
+        d.mkdir(parents=True)
+        rows.to_csv(d / "trials.csv", index=False)
+        (d / "summary.json").write_text(json.dumps({"config": {"signal": {"kind": kind}}}))
+    got = R.collect(tmp_path / "sweep")
+    assert sorted(set(got.conditions)) == ["default", "signal=chirp"]
+    assert (got.conditions == "signal=chirp").sum() == (got.conditions == "default").sum()
+
+
 def _axes():
     return sweep_axes(sweeper_config("robustness"), {}, "robustness")
 
