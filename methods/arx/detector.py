@@ -196,13 +196,17 @@ class ARXDetector(ResidualDetector):
             hat[:, :L] = ps[ch][:, :L] * MPA
             estimates[f"p{ch + 1}_hat_pa"] = hat.astype(np.float32)
         skipped = np.isnan(ps[0]) | np.isnan(ps[1]) | np.isnan(x)
-        finite = np.isfinite(residual).all(axis=2)
+        finite = np.isfinite(residual).all(axis=(1, 2))
         if skipped.any():
+            # a trial stays ok if its non-finite residuals all lie where a skipped sample
+            # reaches; only a trial with a non-finite residual needs the per-sample test
+            rows = np.flatnonzero(~finite)
+            sample_ok = np.isfinite(residual[rows, :, 0]) & np.isfinite(residual[rows, :, 1])
             residual[skipped] = np.nan
             reach = int(self.orders_.max())
-            affected = skipped.copy()
+            affected = skipped[rows]
             for d in range(1, min(reach, n - 1) + 1):
-                affected[:, d:] |= skipped[:, :-d]
-            finite |= affected
-        status = np.where(finite.all(axis=1), "ok", "error").astype(object)
+                affected[:, d:] |= skipped[rows, :-d]
+            finite[rows] = (sample_ok | affected).all(axis=1)
+        status = np.where(finite, "ok", "error").astype(object)
         return residual, estimates, status

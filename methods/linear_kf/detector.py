@@ -121,8 +121,14 @@ class LinearKFDetector(ResidualDetector):
         est = np.empty((k, n, 2))
         lkf_batch(model["Ad"], model["Bd"], np.ascontiguousarray(K), zx, zp1, zp2, u, s0, res, est)
         residual = res[:, :, 1:3] * SCALE[2]
-        skipped = np.isnan(zx) | np.isnan(zp1) | np.isnan(zp2)  # `methods.bad_samples`
-        finite = (np.isfinite(residual).all(axis=2) | skipped).all(axis=1)
+        finite = np.isfinite(residual).all(axis=(1, 2))
+        if not finite.all():
+            # a trial stays ok if its non-finite residuals are all at skipped samples
+            # (`methods.bad_samples`); the per-sample test is needed on those trials only
+            rows = np.flatnonzero(~finite)
+            skipped = np.isnan(zx[rows]) | np.isnan(zp1[rows]) | np.isnan(zp2[rows])
+            sample_ok = np.isfinite(residual[rows, :, 0]) & np.isfinite(residual[rows, :, 1])
+            finite[rows] = (sample_ok | skipped).all(axis=1)
         status = np.where(finite, "ok", "diverged").astype(object)
         estimates = {"p1_hat_pa": (est[:, :, 0] * SCALE[2] + c[2]).astype(np.float32),
                      "p2_hat_pa": (est[:, :, 1] * SCALE[3] + c[3]).astype(np.float32)}
