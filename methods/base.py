@@ -114,6 +114,15 @@ def _rule_name(rule) -> str:
     return getattr(rule, "name", type(rule).__name__)
 
 
+def _joined(chunks) -> np.ndarray:
+    """The chunks' arrays joined along the trials (axis 0), C-contiguous: a single chunk is
+    returned as it is when already contiguous (a copy of it would change no value and cost a
+    pass over the whole set), else copied as `np.concatenate` would."""
+    if len(chunks) == 1:
+        return np.ascontiguousarray(chunks[0])
+    return np.concatenate(chunks, axis=0)
+
+
 class ResidualDetector(BaseDetector):
     """A residual generator plus a decision rule (`decision`, a `methods.decision` rule).
 
@@ -218,24 +227,28 @@ class ResidualDetector(BaseDetector):
     def _residuals_chunked_uncached(self, data: Measurements, needs=()):
         needs = tuple(needs)
         gen_needs = tuple(k for k in needs if k != "dp_sign")
-        parts = [self.residuals_with_context(
-                     data.select(np.arange(i, min(i + CHUNK_TRIALS, data.n_trials))), gen_needs)
-                 for i in range(0, data.n_trials, CHUNK_TRIALS)]
-        residual = np.concatenate([p[0] for p in parts], axis=0)
-        estimates = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
-        status = np.concatenate([p[2] for p in parts])
+        k = data.n_trials
+        if k <= CHUNK_TRIALS:  # one chunk: the set itself, not a copy of it
+            parts = [self.residuals_with_context(data, gen_needs)]
+        else:
+            parts = [self.residuals_with_context(
+                         data.select(np.arange(i, min(i + CHUNK_TRIALS, k))), gen_needs)
+                     for i in range(0, k, CHUNK_TRIALS)]
+        residual = _joined([p[0] for p in parts])
+        estimates = {name: _joined([p[1][name] for p in parts]) for name in parts[0][1]}
+        status = _joined([p[2] for p in parts])
         context = {}
         for key in gen_needs:
             if any(key not in p[3] for p in parts):
                 raise ConfigError("decision", _rule_name(self.decision),
                                   f"needs {key}, which {type(self).__name__} did not give")
-            context[key] = np.concatenate([p[3][key] for p in parts], axis=0)
+            context[key] = _joined([p[3][key] for p in parts])
         if "dp_sign" in needs:
             # chunked, in the measurements' own dtype: a float difference never flips its sign
-            context["dp_sign"] = np.concatenate(
+            context["dp_sign"] = _joined(
                 [np.sign(np.asarray(data.p1_pa[i:i + CHUNK_TRIALS])
                          - np.asarray(data.p2_pa[i:i + CHUNK_TRIALS])).astype(np.int8)
-                 for i in range(0, data.n_trials, CHUNK_TRIALS)], axis=0)
+                 for i in range(0, k, CHUNK_TRIALS)])
         return residual, estimates, status, context
 
     def _generator_state(self) -> dict:
