@@ -351,9 +351,18 @@ class SignedRule(DecisionRule):
         value on (a rule on the context alone, as `Chi2`, would otherwise alarm on a trial
         whose residual diverged)."""
         comb, per, iso = self._evaluate(blk, win, want)
-        bad = np.logical_or.accumulate(~np.isfinite(blk["z"]).all(axis=-1), axis=1)
-        if bad.any():
-            comb = np.where(bad, np.nan, comb)
+        z = blk["z"]
+        # the per-sample test only on the trials with a non-finite z: a reduction over the
+        # 4 channels alone costs some ten times one over whole trials
+        rows = np.flatnonzero(~np.isfinite(z).all(axis=(1, 2)))
+        if rows.size:
+            zr = z[rows]
+            finite = np.isfinite(zr[:, :, 0])
+            for ch in range(1, zr.shape[2]):
+                finite &= np.isfinite(zr[:, :, ch])
+            bad = np.logical_or.accumulate(~finite, axis=1)
+            comb = np.array(comb)
+            comb[rows] = np.where(bad, np.nan, comb[rows])
         return comb, per, iso
 
     def _held_peak(self, comb, win: MonitorWindows) -> np.ndarray:
