@@ -195,9 +195,14 @@ class ARXDetector(ResidualDetector):
             hat = pred * MPA
             hat[:, :L] = ps[ch][:, :L] * MPA
             estimates[f"p{ch + 1}_hat_pa"] = hat.astype(np.float32)
-        skipped = np.isnan(ps[0]) | np.isnan(ps[1]) | np.isnan(x)
         finite = np.isfinite(residual).all(axis=(1, 2))
-        if skipped.any():
+        # a NaN anywhere in a trial makes its sum NaN: the per-sample masks (twice the cost of
+        # the sums) only on the trials whose sum is not finite
+        maybe = np.flatnonzero(~np.isfinite(ps[0].sum(axis=1) + ps[1].sum(axis=1)
+                                            + x.sum(axis=1)))
+        skipped = np.zeros((k, n), dtype=bool)
+        skipped[maybe] = np.isnan(ps[0][maybe]) | np.isnan(ps[1][maybe]) | np.isnan(x[maybe])
+        if maybe.size and skipped.any():
             # a trial stays ok if its non-finite residuals all lie where a skipped sample
             # reaches; only a trial with a non-finite residual needs the per-sample test
             rows = np.flatnonzero(~finite)
