@@ -228,7 +228,9 @@ class ResidualDetector(BaseDetector):
         needs = tuple(needs)
         gen_needs = tuple(k for k in needs if k != "dp_sign")
         k = data.n_trials
-        if k <= CHUNK_TRIALS:  # one chunk: the set itself, not a copy of it
+        # one chunk of an in-memory set: the set itself, not a copy of it (a chunked set,
+        # `benchmark.chunked_trials`, is still read through select)
+        if k <= CHUNK_TRIALS and isinstance(data, Measurements):
             parts = [self.residuals_with_context(data, gen_needs)]
         else:
             parts = [self.residuals_with_context(
