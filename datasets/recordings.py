@@ -147,7 +147,7 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
             bad = ~np.isfinite(a)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
-                raise _err(path, col, int(rows[i]), f"value {a[i]!r} is not finite")
+                raise _err(path, col, int(rows[i]), f"value {a[i]:g} is not finite")
         rows_good = rows
     else:
         if not good.any():
@@ -163,7 +163,7 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
     bad = d <= 0
     if bad.any():
         i = int(np.flatnonzero(bad)[0]) + 1
-        raise _err(path, "t_s", int(rows[i]), f"time not increasing ({t[i - 1]!r} then {t[i]!r})")
+        raise _err(path, "t_s", int(rows[i]), f"time not increasing ({t[i - 1]:g} then {t[i]:g})")
     rate = (n - 1) / (t[-1] - t[0])
     if abs(rate / sample_rate_hz - 1.0) > RATE_TOL:
         raise _err(path, "t_s", int(rows[1]),
@@ -228,7 +228,7 @@ def _trial_labels(path, tid, part: pd.DataFrame, rows, t_rel) -> dict:
         bad = ~np.isin(label, np.arange(len(KINDS)))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise _err(path, "label", int(rows[i]), f"label {label[i]!r} is not one of 0..{len(KINDS) - 1}")
+            raise _err(path, "label", int(rows[i]), f"label {label[i]:g} is not one of 0..{len(KINDS) - 1}")
         label = label.astype(np.int8)
     kind = None
     if "fault_kind" in part.columns:

@@ -96,6 +96,16 @@ def test_time_not_increasing(tmp_path):
     assert "column t_s" in msg and "row 101" in msg and "not increasing" in msg
 
 
+def test_bad_values_print_as_plain_numbers(tmp_path):
+    df = good()
+    df.loc[41, "x_m"] = np.nan
+    assert "value nan is not finite" in error_of(tmp_path, df)
+    df = good()
+    df.loc[100, "t_s"] = df.loc[99, "t_s"]
+    msg = error_of(tmp_path, df)
+    assert "np." not in msg and f"({df.loc[99, 't_s']:g} then {df.loc[99, 't_s']:g})" in msg
+
+
 def test_sample_rate_off(tmp_path):
     df = good()
     df["t_s"] = np.arange(1000) / 500.0
