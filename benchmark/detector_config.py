@@ -20,7 +20,8 @@ with plain parameter values (numbers, strings, booleans, null, lists and mapping
 Any other `_target_`, any other key that Hydra would read as an instruction (`_args_`,
 `_partial_`, ...), an interpolation (`${...}`) or an unknown top-level key is refused with one
 line, before anything is built. `load_detector_file` then builds the detector from the
-registry's own targets (never from the file's) and loads its fitted state (no pickle).
+registry's own targets (never from the file's) and loads its fitted state (no pickle); a
+non-finite threshold or sample period in that state is refused (a NaN threshold never alarms).
 """
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ import re
 
 import json
 from pathlib import Path
+
+import numpy as np
 
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
@@ -257,12 +260,27 @@ def read_detector_file(npz) -> dict:
             "sample_rate_hz": meta.get("sample_rate_hz")}
 
 
+def _must_be_finite(name: str) -> bool:
+    """True for a fitted entry that a fit never leaves NaN or infinite: a rule's thresholds
+    (calibration refuses a non-finite statistic) and its sample period. Other entries may hold
+    NaN or infinity by design (a trial left out, an unreached excursion)."""
+    last = name.rsplit(".", 1)[-1]
+    return last.endswith("threshold_") or last == "dt_s_"
+
+
 def _state(npz: Path) -> dict:
     try:
-        return load_state(npz)
+        state = load_state(npz)
     except Exception as e:  # noqa: BLE001 - any unreadable file: zip, npy or pickled content
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise ConfigError("detector", str(npz), f"cannot load its fitted state: {msg}") from None
+    for name, a in state.items():
+        if _must_be_finite(name) and a.dtype.kind in "fc" and not np.isfinite(a).all():
+            # a NaN threshold is never exceeded: the detector would silently never alarm
+            bad = a.ravel()[~np.isfinite(a.ravel())][0]
+            raise ConfigError("detector", str(npz), f"{npz.name}: {name}: {bad:g} is not finite "
+                              "(a fitted threshold or period must be a finite number)")
+    return state
 
 
 def check_detector_file(npz) -> dict:

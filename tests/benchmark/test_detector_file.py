@@ -67,6 +67,18 @@ def test_an_unusable_rule_in_a_file_is_refused(tmp_path):
         read_detector_file(_pair(tmp_path, meta))
 
 
+@pytest.mark.parametrize("entry, value", [("decision.threshold_", np.nan),
+                                          ("decision.per_channel_threshold_", [1.0, np.inf])])
+def test_a_non_finite_fitted_threshold_is_refused_naming_the_file_and_the_entry(tmp_path, entry, value):
+    npz = _pair(tmp_path, _ekf_meta())
+    np.savez(npz, **{"decision.threshold_": 2.0, "decision.dt_s_": 0.001, entry: np.array(value)})
+    with pytest.raises(ConfigError) as e:
+        load_detector_file(npz)
+    assert e.value.key == "detector" and e.value.value == str(npz)
+    assert f"detector.npz: {entry}:" in e.value.why and "is not finite" in e.value.why
+    assert "np." not in str(e.value) and len(str(e.value).splitlines()) == 1
+
+
 def _run_dir(overrides) -> Path:
     cfg = compose_config(overrides)
     HydraConfig.instance().set_config(cfg)
