@@ -41,7 +41,8 @@ z_el2, z_i, max). A method without a streaming form (mlp) is a config error (exi
 stdin stops at its end; `follow=PATH` reads a growing file from its start and waits for more
 lines until interrupted. An interrupt (SIGINT/SIGTERM) stops cleanly (exit 0); a summary goes
 to stderr. A malformed line (a field that is not a number) or a sample off the sample grid
-prints `error: ...` on stderr and exits with status 2.
+prints `error: ...` on stderr and exits with status 2, as does an input that ends before its
+first sample (empty, or a header only).
 """
 from __future__ import annotations
 
@@ -271,6 +272,11 @@ def run_monitor(job):
         for s, h in old.items():
             signal.signal(s, h)
     el = time.perf_counter() - t0
+    n = sum(s.n_samples for _, s in mon.streams)
+    if n == 0 and stopping["why"] == "end of input":
+        lines = f"{mon.line_no} line" + ("" if mon.line_no == 1 else "s")
+        raise ConfigError(mon.source, lines,
+                          "no sample before the end of input (nothing to monitor)")
     print(f"monitor: {mon.summary()}, stopped at {stopping['why']} ({el:.2f} s)",
           file=sys.stderr, flush=True)
-    return sum(s.n_samples for _, s in mon.streams)
+    return n

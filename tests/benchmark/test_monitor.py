@@ -236,3 +236,13 @@ def test_detector_latest_without_a_job_directory_exits_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", "detector=latest"],
                        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("error: detector=latest: no job directory")
+
+
+@pytest.mark.parametrize("text", ["", "t_s,u_v,x_m,p1_pa,p2_pa\n"])
+def test_an_input_without_a_sample_exits_2_naming_stdin(fitted, text):
+    tmp, npz, b, csv, env = fitted
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={npz}",
+                        f"hydra.run.dir={tmp / 'empty'}"], input=text,
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert r.returncode == 2 and r.stderr.startswith("error: stdin=") and "no sample" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
