@@ -16,7 +16,7 @@ sets, and the sensors that `SensorPlacementIsolability` proposes adding. Prints 
 - `detectability.png`: the model's Dulmage-Mendelsohn decomposition with its fault equations,
   and the fault signature matrix of the MSO sets.
 
-With `out=DIR` (an existing directory) it also writes `DIR/structure.md` below that file's
+With `out=DIR` (created if missing) it also writes `DIR/structure.md` below that file's
 hand-written head (the commentary above its `<!-- generated -->` line is kept) and
 `DIR/isolability.png`. Progress lines go to stderr (`progress=false` silences them).
 """
@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from datasets.errors import ConfigError
+from benchmark.io_checks import check_dir
 
 __all__ = ["COMMAND", "run_structure"]
 
@@ -67,9 +67,9 @@ def _versions() -> str:
 def run_structure(job, job_dir: Path | None = None) -> dict:
     """Run the analysis, print it, write the job's files (see the module docstring); returns
     the result dict (as `structure.json` holds it)."""
-    out_dir = Path(job.out) if job.out is not None else None
-    if out_dir is not None and not out_dir.is_dir():
-        raise ConfigError("out", str(out_dir), "task=structure needs an existing directory")
+    # a missing directory is created (as task=export creates its file's parent), once the
+    # analysis is done: a failed job leaves nothing behind
+    out_dir = check_dir("out", job.out) if job.out is not None else None
     job_dir = Path(job_dir) if job_dir is not None else _job_dir()
     t0 = time.perf_counter()
     steps = _Steps(job.progress)
@@ -97,6 +97,7 @@ def run_structure(job, job_dir: Path | None = None) -> dict:
     (job_dir / "structure.json").write_text(json.dumps(result, indent=1) + "\n")
     (job_dir / "structure.md").write_text(DEFAULT_HEAD + generated)
     if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
         write_below_head(out_dir / "structure.md", generated, DEFAULT_HEAD)
         shutil.copyfile(job_dir / "isolability.png", out_dir / "isolability.png")
     where = f"{job_dir}" + (f" and {out_dir}" if out_dir is not None else "")

@@ -87,8 +87,17 @@ def test_task_writes_its_files_and_keeps_the_committed_head(tmp_path):
     assert (out / "isolability.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_a_missing_out_directory_is_created(tmp_path):
+    out = tmp_path / "new" / "results"
+    job, _ = compose_job(["task=structure", f"out={out}", "progress=false"])
+    run_structure(job, job_dir=tmp_path / "job")
+    assert (out / "structure.md").stat().st_size > 0
+    assert (out / "isolability.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_out_that_is_not_a_directory_is_a_config_error_and_writes_nothing(tmp_path):
-    job, _ = compose_job(["task=structure", f"out={tmp_path / 'missing'}", "progress=false"])
+    (tmp_path / "a_file").write_text("")
+    job, _ = compose_job(["task=structure", f"out={tmp_path / 'a_file'}", "progress=false"])
     with pytest.raises(ConfigError, match="out"):
         run_structure(job, job_dir=tmp_path / "job")
     assert not (tmp_path / "job").exists()
