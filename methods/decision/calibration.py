@@ -13,8 +13,8 @@ The threshold targets the COUNTED rate: with T_h the monitored hours of a trial,
 healthy trial should carry mu = target_fa_per_h * T_h counted runs on average. A statistic
 that re-alarms (a CUSUM that climbs back over lambda, a moving average that hovers at it) has
 several runs in an alarmed trial, so P(M > lambda) = mu alone would give a multiple of the
-target; `threshold_at_rate` holds the count itself (see `calibrate_threshold`); `Threshold` is
-its result.
+target; `threshold_at_rate` holds the count itself (its tail branch asks `calibrate_threshold`
+for a quantile of M); `Threshold` is its result.
 """
 from __future__ import annotations
 
@@ -166,7 +166,8 @@ def runs_per_alarm(exc: Excursions) -> float:
     smaller sample). A statistic that never re-alarms has c = 1; the largest of these levels'
     means is taken because re-alarms thin out as the level rises, so c read lower in the sample
     can only overstate the runs at the threshold (a conservative threshold)."""
-    peaks = exc.peak[np.isfinite(exc.peak)]
+    finite = np.isfinite(exc.peak)
+    peaks = exc.peak[finite]
     order = np.sort(peaks)[::-1]
     n = order.size
     best = 1.0
@@ -176,7 +177,7 @@ def runs_per_alarm(exc: Excursions) -> float:
         lam = order[r]  # the (r + 1)-th largest maximum: about r trials alarm above it
         alarmed = int((peaks > lam).sum())
         if alarmed:
-            best = max(best, float(exc.runs(lam)[np.isfinite(exc.peak)].sum()) / alarmed)
+            best = max(best, float(exc.runs(lam)[finite].sum()) / alarmed)
     return best
 
 
