@@ -211,8 +211,9 @@ def threshold_at_rate(excursions, target_fa_per_h: float, monitored_h: float,
       `runs_per_alarm`), and lambda = `calibrate_threshold` of the maxima at p = mu / c, the
       extreme-value tail (``tail``) fitted to the M_j. E[N] = P(M > lambda) * c = mu.
 
-    Either way lambda is raised, if need be, to every trial's `Excursions.floor`, where its
-    counts stop being exact. ValueError if no maximum is finite.
+    The tail's lambda is never below lambda_e: below it the calibration trials themselves carry
+    more than the target count. Either way lambda is raised, if need be, to every trial's
+    `Excursions.floor`, where its counts stop being exact. ValueError if no maximum is finite.
     """
     exc = excursions if isinstance(excursions, Excursions) else Excursions.from_maxima(excursions)
     finite = np.isfinite(exc.peak)
@@ -233,7 +234,10 @@ def threshold_at_rate(excursions, target_fa_per_h: float, monitored_h: float,
         c = runs_per_alarm(exc)
         # a p of 1 or more (a huge target on a tiny sample) is every trial alarming
         p = min(mu / c, 1.0 - 0.5 / (n + 1))
-        lam, method = calibrate_threshold(exc.peak[finite], p, tail, min_exceedances)
+        tail_lam, method = calibrate_threshold(exc.peak[finite], p, tail, min_exceedances)
+        # a tail below lambda_e would put more runs than the target on the calibration trials
+        # themselves (a fit that fails on a ragged sample: ekf_paper's NIS gave -1.7e6)
+        lam = max(tail_lam, lam)
     floor = exc.floor[finite]
     if np.isfinite(floor).any():
         lam = max(lam, float(np.nanmax(floor[np.isfinite(floor)])))

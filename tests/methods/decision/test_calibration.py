@@ -99,3 +99,16 @@ def test_beyond_the_sample_the_tail_carries_the_runs_per_alarm():
     assert twice.runs_per_alarm > 1.8 and once.runs_per_alarm < 1.2
     assert twice.probability == pytest.approx(5e-4 / twice.runs_per_alarm)
     assert twice.threshold > once.threshold
+
+
+def test_a_tail_never_lies_below_the_samples_own_count():
+    """A ragged sample (most maxima far below a few, as a diverging filter's NIS gives) can
+    fit a tail whose quantile falls below the calibration trials themselves; the threshold is
+    then the empirical count's level, where the sample carries no more than the target."""
+    rng = np.random.default_rng(5)
+    maxima = np.concatenate([-np.exp(rng.uniform(0, 14, 296)), rng.normal(3.0, 0.1, 4)])
+    exc = Excursions.from_maxima(maxima)
+    th = threshold_at_rate(exc, 1.0, 30 / 3600, "gev")
+    mu_total = 30 / 3600 * maxima.size
+    assert exc.runs(th.threshold).sum() <= mu_total
+    assert th.threshold >= count_threshold(exc, mu_total)
