@@ -32,7 +32,7 @@ __all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "counted_runs", "Cou
            "final_isolated_kind", "first_alarm_time", "hold_samples", "isolated_kind_at_detection",
            "isolation_accuracy", "LABELS", "LEAK_CODES", "level_monotonicity", "LevelTrend",
            "majority_isolated_kind", "minimum_detectable_leak", "missed_detection_rate",
-           "poisson_interval", "time_to_isolate", "us_per_sample_per_trial", "window_change"]
+           "clustered_rate_interval", "clustered_rate_pvalue", "poisson_interval", "time_to_isolate", "us_per_sample_per_trial", "window_change"]
 
 LEAK_CODES = (1, 2, 3)
 LABELS = (0, 1, 2, 3)
@@ -215,6 +215,50 @@ def poisson_interval(count: int, exposure: float, alpha: float = 0.05) -> tuple[
     hi = stats.chi2.ppf(1.0 - alpha / 2.0, 2 * c + 2) / 2.0
     e = float(exposure)
     return (lo / e, hi / e) if e > 0 else (float("nan"), float("nan"))
+
+
+def _dispersion(runs: int, runs_squared: int) -> float:
+    """phi = sum r_j^2 / sum r_j >= 1 over trials j with r_j runs (1 without a run)."""
+    return max(float(runs_squared) / float(runs), 1.0) if runs > 0 else 1.0
+
+
+def clustered_rate_interval(runs: int, runs_squared: int, exposure: float,
+                            alpha: float = 0.05) -> tuple[float, float]:
+    """Two-sided 1 - alpha interval of a false-alarm rate whose runs come in clusters.
+
+    A healthy trial that alarms often alarms again (a CUSUM climbing back over its threshold),
+    so the ``runs`` = sum_j r_j over trials j are not independent events and the plain Poisson
+    interval on them is too narrow. With alarmed trials a Poisson process and r_j runs each
+    (a compound Poisson count), Var(N) = phi E[N], phi = E[r^2] / E[r], estimated as
+    ``runs_squared`` / ``runs`` (``runs_squared`` = sum_j r_j^2). The interval is the exact
+    (Garwood) interval of the effective count n_e = N / phi, in its continuous (gamma) form,
+    times phi, over the ``exposure``: [phi G^-1(alpha/2; n_e), phi G^-1(1 - alpha/2; n_e + 1)]
+    / exposure (lower end 0 without a run). With no trial alarming twice (phi = 1) it is
+    `poisson_interval`. Its coverage falls short of 1 - alpha where phi rests on few alarmed
+    trials (0.91 at a nominal 0.95 with 8 alarmed trials of mean 5 runs; the plain Poisson
+    interval covers 0.5 there, tests/benchmark/test_metrics.py)."""
+    from scipy import stats
+
+    phi = _dispersion(runs, runs_squared)
+    n_e = float(runs) / phi
+    e = float(exposure)
+    if not e > 0:
+        return float("nan"), float("nan")
+    lo = 0.0 if runs == 0 else phi * stats.gamma.ppf(alpha / 2.0, n_e)
+    hi = phi * stats.gamma.ppf(1.0 - alpha / 2.0, n_e + 1.0)
+    return lo / e, hi / e
+
+
+def clustered_rate_pvalue(runs: int, runs_squared: int, exposure: float, target: float) -> float:
+    """One-sided p-value of "rate above ``target``" for clustered runs
+    (`clustered_rate_interval`): P(X >= n_e) for X Poisson of mean target x exposure / phi,
+    in the continuous form P(Gamma(n_e) <= mean) (1 without a run)."""
+    from scipy import stats
+
+    if runs <= 0:
+        return 1.0
+    phi = _dispersion(runs, runs_squared)
+    return float(stats.gamma.cdf(float(target) * float(exposure) / phi, float(runs) / phi))
 
 
 def detection_rate(detected, faulty=None) -> float:

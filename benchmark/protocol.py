@@ -12,7 +12,7 @@ Thresholds and every fitted quantity come from calibration (role 1) or training/
 """
 # The version of what a score means: the metric definitions, the protocol and the simulator
 # together. Every summary.json and committed table carries it; CHANGELOG.md records each change.
-BENCHMARK_VERSION = "3"
+BENCHMARK_VERSION = "4"
 
 __all__ = ["BENCHMARK_VERSION", "decision_windows", "ROLE_CALIBRATION", "ROLE_EVAL_FAULTY", "ROLE_EVAL_HEALTHY",
            "ROLE_NAMES", "ROLE_TRAINING", "ROLE_VALIDATION", "ROLE_VERIFICATION"]

@@ -9,11 +9,22 @@ decision group, `calibration_trials` role-1 healthy trials of seed 0) and then r
 healthy trials of role 6 (`ROLE_VERIFICATION`: seeds that no calibration, training or
 evaluation draws), at least ``--hours`` of monitored operation. The observed rate is the number
 of counted alarm runs (`benchmark.metrics.false_alarm_count`, monitored from max(warm-up,
-reference end)) per monitored hour, with its exact Poisson 95 % interval
-(`benchmark.metrics.poisson_interval`).
+reference end)) per monitored hour. Runs come in clusters (a trial that alarms often alarms
+again), so they are not independent: the 95 % interval is the exact Poisson interval of the
+effective count N / phi, times phi, phi = sum r_j^2 / sum r_j over the trials' runs r_j
+(`benchmark.metrics.clustered_rate_interval`; the plain Poisson interval of the runs is in the
+CSV too, ``poisson_lo``/``poisson_hi``).
 
 A cell **fails** when its rate lies above its target at a family-wise 5 % level: the one-sided
-Poisson p-value P(X >= count | rate = target) of every cell, Holm's step-down over the table.
+p-value of "rate above target" with the same dispersion
+(`benchmark.metrics.clustered_rate_pvalue`), Holm's step-down over the table.
+
+``raw_alarm_fraction`` is the fraction of monitored healthy samples at which the raw alarm
+(statistic above threshold, before the hold) is on. A rule with a large fraction is
+*hold-limited*: its healthy statistic crosses the threshold over and over in runs shorter than
+`metrics.hold_s`, so the hold, not the threshold, sets its false-alarm rate, and a leak that
+begins during one of those runs stretches it into a counted run that began before the onset:
+an early alarm, never a detection (`docs/metrics.md`).
 The table also gives the number of cells expected to lie above their 95 % interval's upper end
 by chance alone (2.5 % of the cells), and each threshold's own sampling spread, which the
 calibration sample leaves (the calibration's `n_calibration_` trials: an empirical quantile
@@ -31,8 +42,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
-
 from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.fitted import fitted_detector
@@ -45,13 +54,17 @@ from datasets.simulator import simulate
 __all__ = ["holm", "main", "markdown", "verify"]
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
+HOLD_LIMITED = 0.05  # raw alarm on over this fraction of healthy monitored time: hold-limited
 CHUNK = 64  # verification trials simulated and scored at a time (bounded memory)
 HEAD = """# Calibration: false alarms per hour on fresh healthy hours
 
 Every threshold is calibrated to `decision.target_fa_per_h` on the healthy calibration trials
 alone. This table checks that claim on healthy trials no calibration ever saw (role 6 seeds),
-as a reviewer would: the observed counted alarm runs per monitored hour, the exact Poisson 95 %
+as a reviewer would: the observed counted alarm runs per monitored hour, a 95 %
 interval, and a Holm-corrected one-sided test of "rate above target" over the whole table.
+A trial that alarms often alarms again, so the interval and the test treat the runs as
+clustered: their spread is widened by the dispersion phi = sum r^2 / sum r of the trials' run
+counts r (the CSV also has the plain Poisson interval of the runs, too narrow for clusters).
 """
 
 
@@ -94,6 +107,10 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
         job0 = next(iter(jobs.values()))[0]
         duration = job0.scenario.duration_s
         counts = {key: 0 for key in jobs}
+        alarmed = {key: 0 for key in jobs}
+        squares = {key: 0 for key in jobs}
+        raw_on = {key: 0 for key in jobs}
+        raw_samples = {key: 0 for key in jobs}
         monitored = {key: 0.0 for key in jobs}
         t_mon = {key: decision_windows(j.decision)[3] for key, (j, _) in jobs.items()}
         per_trial_h = (duration - min(t_mon.values())) / 3600.0
@@ -110,6 +127,11 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
                 n = M.false_alarm_count(out.alarm, data.t_s, job.metrics["hold_s"], t_mon[key],
                                         nan_onset)
                 counts[key] += int(n[ok].sum())
+                alarmed[key] += int((n[ok] > 0).sum())
+                squares[key] += int((np.asarray(n[ok], np.int64) ** 2).sum())
+                mon = np.asarray(data.t_s) >= t_mon[key]
+                raw_on[key] += int(np.asarray(out.alarm)[ok][:, mon].sum())
+                raw_samples[key] += int(ok.sum()) * int(mon.sum())
                 monitored[key] += float(ok.sum()) * (duration - t_mon[key]) / 3600.0
             done = min(c + CHUNK, n_trials)
             el = time.perf_counter() - t0
@@ -118,13 +140,21 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
         for (method, rule), (job, det) in jobs.items():
             target = float(job.decision["target_fa_per_h"])
             k, h = counts[(method, rule)], monitored[(method, rule)]
-            lo, hi = M.poisson_interval(k, h)
+            a = alarmed[(method, rule)]
+            k2 = squares[(method, rule)]
+            lo, hi = M.clustered_rate_interval(k, k2, h)
+            plo, phi = M.poisson_interval(k, h)
             rule_obj = getattr(det, "decision_", None)
             rows.append({
                 "method": method, "decision": rule, "variability": variability,
                 "target_fa_per_h": target, "false_alarms": k, "monitored_h": h,
+                "alarmed_trials": a, "runs_per_alarmed_trial": k / a if a else np.nan,
                 "fa_per_h": k / h if h > 0 else np.nan, "ci_lo": lo, "ci_hi": hi,
-                "p_above_target": float(stats.poisson.sf(k - 1, target * h)) if h > 0 else 1.0,
+                "poisson_lo": plo, "poisson_hi": phi,
+                "dispersion": k2 / k if k else 1.0,
+                "p_above_target": M.clustered_rate_pvalue(k, k2, h, target) if h > 0 else 1.0,
+                "raw_alarm_fraction": (raw_on[(method, rule)] / raw_samples[(method, rule)]
+                                       if raw_samples[(method, rule)] else np.nan),
                 "calibration_method": getattr(rule_obj, "calibration_method_", "none"),
                 "calibration_trials": int(getattr(rule_obj, "n_calibration_",
                                                   job.calibration_trials)),
@@ -144,16 +174,29 @@ def markdown(df: pd.DataFrame) -> str:
              f"**{int(df['failed'].sum())}**. Cells whose interval lies wholly above the target: "
              f"{int(df['above_interval'].sum())}; by chance alone, with every rate exactly at "
              f"its target, about {0.025 * n:.1f} would.", ""]
+    held = df["raw_alarm_fraction"] > HOLD_LIMITED
+    if held.any():
+        names = ", ".join(sorted({f"{r['method']}/{r['decision']}" for _, r in df[held].iterrows()}))
+        lines += [f"**Hold-limited** (raw alarm on over {HOLD_LIMITED:.0%} of the healthy monitored "
+                  f"time): {names}. Their healthy statistic crosses the threshold again and again "
+                  f"in runs shorter than the hold, so the hold sets their rate; a leak that begins "
+                  f"during such a run stretches it into a counted run that began before the "
+                  f"onset, an early alarm and never a detection. Their detection rates fall "
+                  f"with the leak's size wherever detection is quick.", ""]
     for v, g in df.groupby("variability", sort=False):
         lines += [f"## variability={v}", "",
-                  "| method | rule | target /h | false alarms | hours | rate /h | 95 % interval | "
-                  "calibration | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+                  "| method | rule | target /h | false alarms (alarmed trials) | hours | rate /h | "
+                  "95 % interval | raw alarm on | calibration | verdict |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for _, r in g.iterrows():
             verdict = "**failed**" if r["failed"] else ("above (not significant)"
                                                          if r["above_interval"] else "holds")
+            if r["raw_alarm_fraction"] > HOLD_LIMITED:
+                verdict += ", hold-limited"
             lines.append(f"| {r['method']} | {r['decision']} | {r['target_fa_per_h']:g} | "
-                         f"{r['false_alarms']} | {r['monitored_h']:.1f} | {r['fa_per_h']:.2f} | "
-                         f"{r['ci_lo']:.2f}-{r['ci_hi']:.2f} | {r['calibration_method']} "
+                         f"{r['false_alarms']} ({r['alarmed_trials']}) | {r['monitored_h']:.1f} | "
+                         f"{r['fa_per_h']:.2f} | {r['ci_lo']:.2f}-{r['ci_hi']:.2f} | "
+                         f"{r['raw_alarm_fraction']:.1%} | {r['calibration_method']} "
                          f"({r['calibration_trials']} trials) | {verdict} |")
         lines.append("")
     return "\n".join(lines)

@@ -137,7 +137,7 @@ def verification(pairs, variability: str, hours: float, cache, extra=(), targets
         -> pd.DataFrame:
     """`benchmark.reports.calibration.verify` at each target of `targets` (per hour): one row
     per method x rule x target, the rate on ``hours`` fresh healthy hours (role 6) with its
-    exact Poisson 95 % interval. The detectors are the fits of `fit_at_targets` (same
+    95 % interval for clustered runs. The detectors are the fits of `fit_at_targets` (same
     overrides, so the fit cache gives them back)."""
     frames = [verify((variability,), hours, cache=cache, pairs=pairs,
                      extra=[f"decision.target_fa_per_h={t:g}", *extra]) for t in targets]

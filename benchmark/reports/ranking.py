@@ -8,7 +8,7 @@ Every registered method (the reference baselines `never` and `random` included) 
 (`ekf_aug`, `mlp`; rule shown as `own`) calibrates that score with the default decision
 group's keys. Each is fitted
 at 1 false alarm per hour (`decision.target_fa_per_h=1`) under ``--variability`` (default
-`rig`), the rate verified on ``--hours`` fresh healthy hours (role 6, exact Poisson 95 %
+`rig`), the rate verified on ``--hours`` fresh healthy hours (role 6, 95 %
 interval, `benchmark.reports.calibration.verify`), and run on the faulty evaluation trials
 (role 2) of a geometric ladder of leak sizes per kind: factors ``LADDER`` (2^-4 ... 2) of the
 kind's Table 2 low level, the same trials for every method.
@@ -182,7 +182,7 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
     lines = [f"variability={variability}; {trials} faulty evaluation trials per size; sizes "
              f"{', '.join(f'{f:g}' for f in ladder)} x each kind's Table 2 low level; "
              f"thresholds at {TARGET:g} false alarm per hour, the rate verified on {hours:g} "
-             "fresh healthy hours (exact Poisson 95 % interval).", "",
+             "fresh healthy hours (95 % interval for clustered runs, benchmark.metrics.clustered_rate_interval).", "",
              f"**MDL** (L/min): the smallest size of the ladder detected within the trial (a "
              f"counted run beginning at or after the onset) in >= {MDL_RATE:.0%} of its trials, "
              "every larger size too; '-' when the largest fails. **Delay** (s): median "

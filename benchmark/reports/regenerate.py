@@ -29,6 +29,7 @@ import pandas as pd
 
 from benchmark import leaderboard as LB
 from benchmark.provenance import MARKER, stamp
+from benchmark.reports.calibration import HOLD_LIMITED
 
 __all__ = ["DEFAULT_SWEEPS", "calibration_note", "leaderboard", "main", "ranking_head", "RESULTS",
            "ROOT", "run_sweep", "TITLES"]
@@ -36,6 +37,8 @@ __all__ = ["DEFAULT_SWEEPS", "calibration_note", "leaderboard", "main", "ranking
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 DEFAULT_SWEEPS = ("paper", "levels", "rig", "rules")
+# the reference baselines (conf/method/never.yaml, random.yaml): they are meant not to detect
+BASELINES = ("never", "random")
 TITLES = {
     "paper": "paper: every method x 3 leaks x Table 2's 2 levels, 20 + 20 trials per case",
     "levels": "levels: every method x 3 leaks x 11 coefficients (1e-13 to 3e-11 m^3/(s Pa)), 20 + 20 trials per case",
@@ -84,16 +87,42 @@ def calibration_note(out_dir: Path) -> str:
     failed = cal[cal["failed"].astype(bool)]
     cells = ", ".join(f"{r.method}/{r.decision} under {r.variability} ({r.fa_per_h:.2g}/h)"
                       for r in failed.itertuples())
-    return (text + f"[calibration.md](calibration.md) verifies each method x rule x variability "
-            f"on fresh healthy hours: {len(cal) - len(failed)} of {len(cal)} cells hold; "
-            + (f"above target at a family-wise 5 % level: {cells}. A row of those methods with "
-               "those rules runs at more false alarms than the others." if len(failed)
-               else "none is above target at a family-wise 5 % level.") + "\n\n")
+    text += (f"[calibration.md](calibration.md) verifies each method x rule x variability "
+             f"on fresh healthy hours: {len(cal) - len(failed)} of {len(cal)} cells hold; "
+             + (f"above target at a family-wise 5 % level: {cells}. A row of those methods with "
+                "those rules runs at more false alarms than the others." if len(failed)
+                else "none is above target at a family-wise 5 % level."))
+    if "raw_alarm_fraction" in cal:
+        held = cal[cal["raw_alarm_fraction"] > HOLD_LIMITED]
+        names = sorted({f"{r.method}/{r.decision}" for r in held.itertuples()})
+        if names:
+            text += (f" Hold-limited (raw alarm on over {HOLD_LIMITED:.0%} of healthy time, so a "
+                     f"leak arriving during a raw run is scored an early alarm): "
+                     f"{', '.join(names)}.")
+    return text + "\n\n"
+
+
+def saturation_note(board) -> str:
+    """Whether the paper grid ranks: the methods (alarming ones; the reference baselines left
+    out) whose detection rate on it is below 1, read from the sweep's board."""
+    if board is None:
+        return ""
+    m = board.methods
+    m = m[~m["method"].isin(BASELINES)]
+    below = m[m["detection_rate"] < 1.0]
+    if below.empty:
+        return ("On the paper's grid (Table 2's two levels per kind) every method detects every "
+                "leak (detection rate 1 for each row), so those tables do not rank; they are kept "
+                "as the reproduction's record.\n\n")
+    rows = ", ".join(f"{r.method}/{r.decision} {r.detection_rate:.3g}" for r in below.itertuples())
+    return (f"On the paper's grid (Table 2's two levels per kind) the detection rate is below 1 "
+            f"for {rows}; every other method detects every leak there.\n\n")
 
 
 def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, run: bool = True) -> int:
     status = 0
     sections, tables = [], []
+    paper_board = None
     for name in sweeps:
         if run:
             rc, _ = run_sweep(name, extra, sweep_root)
@@ -104,6 +133,8 @@ def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, ru
         if board is None:
             continue
         LB.write(board)
+        if name == "paper":
+            paper_board = board
         status = max(status, int(bool(board.failed_jobs())))
         sections.append(LB.to_markdown(board, title=TITLES.get(name, name), heading="##"))
         t = board.methods.copy()
@@ -116,9 +147,7 @@ def leaderboard(sweeps, extra, sweep_root: Path, out_dir: Path, command: str, ru
             "(`conf/sweep/<name>.yaml`). One row per method; per-kind tables below it.\n\n"
             + stamp(command) + "\n" + ranking_head(out_dir)
             + "## The named sweeps\n\n" + calibration_note(out_dir)
-            + "On the paper's grid (Table 2's two levels per kind) every working method detects "
-              "every leak, so those tables do not rank; they are kept as the reproduction's "
-              "record.\n\n")
+            + saturation_note(paper_board))
     (out_dir / "LEADERBOARD.md").write_text(head + "\n".join(sections))
     pd.concat(tables, ignore_index=True).to_csv(out_dir / "LEADERBOARD.csv", index=False, float_format="%.6g") \
         if tables else None

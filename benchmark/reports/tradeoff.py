@@ -24,7 +24,7 @@ a detection into an early alarm (a run that begins before the onset and is never
 the target, the delay and P(within 5 s) may rise and fall with it.
 
 Beside each target, its false-alarm rate verified on fresh healthy trials (role 6,
-``--hours`` monitored hours, `benchmark.reports.calibration.verify`), with the exact Poisson
+``--hours`` monitored hours, `benchmark.reports.calibration.verify`), with the clustered-runs
 95 % interval, for the targets in ``VERIFIED`` (1 and 10 per hour). A rate of 0.1 per hour
 would need about 100 h to verify; those points say "extrapolated (tail fit)" when the
 threshold came from the fitted extreme-value tail (which it does with 500 calibration trials:
@@ -156,7 +156,7 @@ def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
     lines = [f"variability={variability}; {trials} faulty evaluation trials (role 2) per case, "
              f"the same for every target; cells: median confirmation delay over the detected "
              f"trials (s) / P(detected within {within_s:g} s). FA: the rate verified on "
-             f"{hours:g} fresh healthy hours (role 6), per hour, exact Poisson 95 % interval; "
+             f"{hours:g} fresh healthy hours (role 6), per hour, 95 % interval for clustered runs (benchmark.metrics.clustered_rate_interval); "
              "**above target**: above it at a family-wise 5 % level (Holm over the pairs of a "
              "target, `benchmark.reports.calibration`). 0.1/h is not verifiable in that time: "
              "its threshold is extrapolated from the fitted tail.", ""]

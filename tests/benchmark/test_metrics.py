@@ -305,3 +305,31 @@ def test_split_dev_is_the_trials_of_before_and_test_is_a_fresh_namespace(tmp_pat
     assert set(ev_dev.rows["split"]) == {"dev"}
     det = build_detector(dev.method, dev.decision)
     assert _fit_key(dev, det) != _fit_key(test, det)
+
+
+def test_clustered_rate_interval_is_poisson_without_clusters():
+    np.testing.assert_allclose(M.clustered_rate_interval(10, 10, 2.0), M.poisson_interval(10, 2.0))
+    np.testing.assert_allclose(M.clustered_rate_interval(0, 0, 2.0), M.poisson_interval(0, 2.0))
+    # P(Poisson(1) >= 3)
+    assert M.clustered_rate_pvalue(3, 3, 1.0, 1.0) == pytest.approx(1 - 5 / (2 * np.e))
+
+
+def test_clustered_rate_interval_covers_a_clustered_rate_the_poisson_interval_misses():
+    # alarmed trials Poisson(8 per exposure 4 h), each with 1 + Geometric runs (mean 5): the
+    # true rate is 8 * 5 / 4 = 10 runs per hour
+    rng = np.random.default_rng(1)
+    true_rate, hours = 10.0, 4.0
+    cover = plain = 0
+    reps = 400
+    for _ in range(reps):
+        a = rng.poisson(8)
+        r = rng.geometric(1 / 5, size=a)
+        runs = int(r.sum())
+        lo, hi = M.clustered_rate_interval(runs, int((r ** 2).sum()), hours)
+        cover += lo <= true_rate <= hi
+        plo, phi = M.poisson_interval(runs, hours)
+        plain += plo <= true_rate <= phi
+    # about 0.91 over seeds 0-3 (phi is itself estimated from 8 clusters), the plain interval
+    # about 0.5; bounds three binomial standard errors (0.014) away
+    assert cover / reps >= 0.87
+    assert plain / reps < 0.7
