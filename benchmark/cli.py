@@ -12,6 +12,7 @@ Hydra app (`benchmark.app`, which imports the tasks) is imported once the comman
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -32,6 +33,10 @@ __all__ = ["HYDRA_FLAGS_WITH_VALUE", "PATH_KEYS", "PATH_LIST_KEYS", "UsageError"
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                           "--experimental-rerun", "--info", "-i"}
 INFO_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i")
+# Hydra's modes, of which one command takes one (Hydra itself raises a traceback)
+MODE_FLAGS = {"-m": "--multirun", "--multirun": "--multirun", "-r": "--run", "--run": "--run",
+              "-c": "--cfg", "--cfg": "--cfg", "-i": "--info", "--info": "--info",
+              "-sc": "--shell-completion", "--shell-completion": "--shell-completion"}
 
 
 class UsageError(Exception):
@@ -79,8 +84,31 @@ def _explain(override: str, exc: Exception) -> ConfigError:
         return ConfigError(key, value, f"unknown {key} (one of: {', '.join(options)})")
     text = str(exc).strip()
     if "not in struct" in text or "Could not override" in text or "Key '" in text:
-        return ConfigError(key, value, "unknown key")
+        return ConfigError(key, value, "unknown key" + _options_with(key))
     return ConfigError(key, value, _first_line(exc))
+
+
+def _options_with(key: str) -> str:
+    """For ``group.sub``: a hint naming the options of config group ``group`` whose YAML has the
+    top-level key ``sub`` (``fault.level`` under the default fault=none), else ''."""
+    group, _, sub = key.partition(".")
+    sub = sub.split(".", 1)[0]
+    d = CONF_DIR / group
+    if not sub or not d.is_dir():
+        return ""
+    import yaml
+
+    having = []
+    for p in sorted(d.glob("*.yaml")):
+        try:
+            data = yaml.safe_load(p.read_text())
+        except (OSError, yaml.YAMLError):
+            continue
+        if isinstance(data, dict) and sub in data:
+            having.append(p.stem)
+    if not having:
+        return ""
+    return f" of the chosen {group}; {group}={', '.join(having)} {'has' if len(having) == 1 else 'have'} it"
 
 
 def _named_override(overrides, exc: Exception) -> str | None:
@@ -232,31 +260,54 @@ PATH_LIST_KEYS = ("data", "calibration_data")
 def quote_paths(argv) -> list:
     """argv with each path value that Hydra's grammar would split or refuse quoted: a single
     path (`PATH_KEYS`) holding ``=``, ``,`` or white space, a path list (`PATH_LIST_KEYS`)
-    holding ``=`` or white space (its commas still separate paths). Hydra names run
-    directories ``..._method=ekf,fault=internal``, so a job's own detector.npz has both."""
+    holding ``=`` or white space (its commas still separate paths, unless the whole value is an
+    existing file: then it is one path, commas and all). Hydra names run directories ``..._method=ekf,fault=internal``, so a job's own detector.npz has both."""
     out = []
     for a in argv:
         key, eq, value = a.partition("=")
-        special = "=" + ("" if key in PATH_LIST_KEYS else ",")
-        if (eq and key in PATH_KEYS + PATH_LIST_KEYS and value[:1] not in ("'", '"', "[")
-                and (any(c in value for c in special) or any(c.isspace() for c in value))):
-            a = f"{key}='" + value.replace("'", "\\'") + "'"
+        if not eq or value[:1] in ("'", '"', "[") or key not in PATH_KEYS + PATH_LIST_KEYS:
+            out.append(a)
+            continue
+        if key in PATH_LIST_KEYS and not Path(value).is_file():
+            parts = value.split(",")
+            if len(parts) > 1 and any(_needs_quotes(p, "=") for p in parts):
+                a = f"{key}=[" + ",".join(_quoted(p) for p in parts) + "]"
+            elif _needs_quotes(value, "="):
+                a = f"{key}={_quoted(value)}"
+        elif key in PATH_LIST_KEYS and _needs_quotes(value, "=,"):  # an existing file: one path
+            a = f"{key}=[{_quoted(value)}]"
+        elif _needs_quotes(value, "=,"):
+            a = f"{key}={_quoted(value)}"
         out.append(a)
     return out
+
+
+def _needs_quotes(value: str, special: str) -> bool:
+    return any(c in value for c in special) or any(c.isspace() for c in value)
+
+
+def _quoted(value: str) -> str:
+    return "'" + value.replace("'", "\\'") + "'"
 
 
 def main(argv=None) -> None:
     argv = quote_paths(list(sys.argv[1:] if argv is None else argv))
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
     # can only name a file inside the group)
-    argv = [f"plant_file={a.split('=', 1)[1]}"
-            if a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a) else a
-            for a in argv]
+    as_file = [a.startswith("plant=") and (a.endswith((".yaml", ".yml")) or "/" in a)
+               for a in argv]
+    argv = [f"plant_file={a.split('=', 1)[1]}" if f else a for a, f in zip(argv, as_file)]
+    modes = sorted({MODE_FLAGS[a] for a in argv if a in MODE_FLAGS})
+    if len(modes) > 1:
+        print(f"error: {' '.join(modes)}: only one of them can be given", file=sys.stderr)
+        sys.exit(2)
     composed = None
     if not any(a in INFO_FLAGS for a in argv):
         try:
             composed = check_command_line(argv)
         except (ConfigError, UsageError, registry.RegistryError) as e:
+            if isinstance(e, ConfigError) and e.key == "plant_file" and any(as_file):
+                e = ConfigError("plant", e.value, e.why)  # the key as the user wrote it
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         argv = grid_overrides(argv)

@@ -279,8 +279,13 @@ def _output(task: str, raw: dict) -> Path | None:
             raise ConfigError("data", raw.get("data"), "identify needs data=PATH (a healthy recording)")
         if not out or Path(out).suffix not in (".yaml", ".yml"):
             raise ConfigError("out", out, "identify needs out=PLANT.yaml")
-        out = check_output("out", out)
-        check_output("out", out.with_suffix(".identify.json"))
+        overwrite = bool(raw.get("overwrite", False))
+        out = check_output("out", out, overwrite)
+        side = out.with_suffix(".identify.json")
+        if side.exists() and not overwrite:
+            raise ConfigError("out", str(out), f"{side} beside it exists (add overwrite=true to "
+                                               f"replace both)")
+        check_output("out", side)
         return out
     if task == "monitor":  # a fitted detector on a stream
         det = raw.get("detector")

@@ -158,6 +158,22 @@ def _num(v) -> float:
         return float("nan")
 
 
+TITLE_CHARS = 105  # about what an 11.5 in wide figure holds at the title's font size
+
+
+def wrapped_title(title: str, width: int = TITLE_CHARS) -> str:
+    """``title`` on two lines when it is longer than ``width`` characters: broken after the
+    last ": " (the trial's description before, its outcome after) that leaves the first line
+    at most ``width`` long, else after the last ", " or space that does."""
+    if len(title) <= width:
+        return title
+    for sep in (": ", ", ", " "):
+        cut = title.rfind(sep, 0, width)
+        if cut > 0:
+            return title[:cut + len(sep)].rstrip() + "\n" + title[cut + len(sep):]
+    return title
+
+
 def trial_title(row, method: str, rule: str | None) -> str:
     """The figure's title: method/rule, the fault and its size, trial index and outcome."""
     who = method if rule in (None, "none", "") else f"{method} / {rule}"
@@ -322,10 +338,12 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
     wide = len(view.panels) == 1
     # pressures, the residuals, the statistic (per chamber, or one wide panel), the alarm's
     n_rows = 2 + int(pressure_residual) + int(not wide and view.alarm is not None)
-    height = 2.4 * n_rows + 0.9
+    title = wrapped_title(trial_title(row, method, rule))
+    extra = 0.22 * title.count("\n")  # in: one more title line
+    height = 2.4 * n_rows + 0.9 + extra
     fig = plt.figure(figsize=(11.5, height))
     grid = fig.add_gridspec(n_rows, 2, left=0.08, right=0.985, bottom=0.5 / height,
-                            top=1.0 - 0.72 / height, hspace=0.45, wspace=0.2)
+                            top=1.0 - (0.72 + extra) / height, hspace=0.45, wspace=0.2)
     axes = []
 
     def add(r, c=None):
@@ -393,7 +411,7 @@ def trial_figure(plt, t, batch, det, i: int, row, method: str, rule: str | None,
             _legend_above(ax)
     ax.locator_params(axis="x", nbins=8)
     ax.set_xlim(t[0], t[-1])
-    fig.suptitle(trial_title(row, method, rule), y=1.0 - 0.12 / height, va="top")
+    fig.suptitle(title, y=1.0 - 0.12 / height, va="top")
     return fig
 
 

@@ -19,6 +19,14 @@ COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_ki
            "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
 
 
+def _finite_mean(values):
+    """The mean of the finite values (a change is NaN where the window was cut at an end stop),
+    or None when there is none (numpy would warn "Mean of empty slice")."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else None
+
+
 def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: float,
                reference_start_s: float, nominal_onset_s: float | None) -> pd.DataFrame:
     """One row per trial of `batch` from its `Detections` `det`.
@@ -115,8 +123,8 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
         "early_alarm_rate": float(early[faulty].mean()) if faulty.any() else None,
         "median_detection_delay_s": float(np.median(delays)) if delays.size else None,
         "isolation_accuracy": M.isolation_accuracy(true_code[faulty], iso_code[faulty], det[faulty]) if faulty.any() else None,
-        "mean_change_p1_pa": float(np.nanmean(rows["change_p1_pa"][faulty])) if faulty.any() else None,
-        "mean_change_p2_pa": float(np.nanmean(rows["change_p2_pa"][faulty])) if faulty.any() else None,
+        "mean_change_p1_pa": _finite_mean(rows["change_p1_pa"][faulty]),
+        "mean_change_p2_pa": _finite_mean(rows["change_p2_pa"][faulty]),
     }
     if confounded.any():  # a non-leak fault: its alarms are never detections
         out["n_confounded"] = int(confounded.sum())

@@ -67,6 +67,12 @@ def make_input(kind: str, params: dict, t_s: np.ndarray, rng) -> np.ndarray:
     for k in ("amplitude_v", "f0_hz", "low_hz"):
         if k in params and params[k] < 0:
             raise ConfigError(f"signal.{k}", params[k], "must be >= 0")
+    peak = params.get("amplitude_v", 0.0) + abs(params.get("offset_v", 0.0))
+    if peak > U_LIMIT_V:
+        key = "amplitude_v" if "amplitude_v" in params else "offset_v"
+        raise ConfigError(f"signal.{key}", params[key],
+                          f"amplitude + |offset| must be <= {U_LIMIT_V:g} V (the servo "
+                          f"amplifier's saturation)")
     if params.get("low_hz", 0) >= params.get("bandwidth_hz", np.inf):
         raise ConfigError("signal.low_hz", params["low_hz"], "must be below signal.bandwidth_hz")
     if len(t_s) > 1:

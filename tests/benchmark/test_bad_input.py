@@ -146,6 +146,7 @@ def inputs(tmp_path_factory):
     plants["binary"] = d / "plant_binary.yaml"
     (d / "follow_binary.csv").write_bytes(b"t_s,u_v\n\x00\x01\x02")
     (d / "existing.parquet").write_bytes(b"an earlier export")
+    (d / "existing.yaml").write_text("name: an earlier identification\n")
     (d / "a_dir.yaml").mkdir()
     (d / "a_dir.parquet").mkdir()
     (d / "a_file").write_text("not a directory")
@@ -244,6 +245,12 @@ OVERRIDES = [
     (["signal.frequency_hz=0"], "signal.frequency_hz=0"),
     (["signal.frequency_hz=900"], "signal.frequency_hz=900"),
     (["signal=random", "signal.low_hz=2"], "signal.low_hz=2"),
+    (["signal.amplitude_v=1e9"], "signal.amplitude_v=1000000000.0: amplitude + |offset| must be <= 10 V"),
+    (["signal=steps", "signal.amplitude_v=10.5"], "signal.amplitude_v=10.5"),
+    # a key of another option of the group: the options that have it
+    (["fault.level=high"], "fault.level=high: unknown key of the chosen fault; fault=external_1, external_2, internal have it"),
+    # two of Hydra's modes (Hydra raises a traceback)
+    (["-m", "method=ekf,arx", "--cfg", "job"], "--cfg --multirun: only one"),
     # flags and top-level keys
     (["progress=maybe"], "progress=maybe"),
     (["include_plugins=maybe"], "include_plugins=maybe"),
@@ -283,14 +290,15 @@ PATHS = [
     (["task=export", "out={existing.parquet}"], "out={existing.parquet}: exists"),
     (["task=export", "out={a_dir.parquet}"], "out={a_dir.parquet}: is a directory"),
     (["task=identify", "data={good}", "out=plant.txt"], "out=plant.txt"),
+    (["task=identify", "data={good}", "out={existing.yaml}"], "out={existing.yaml}: exists (add overwrite=true"),
     (["task=identify", "data={good}", "out={a_dir.yaml}"], "out={a_dir.yaml}: is a directory"),
     (["task=identify", "data={good}", "out=/proc/plant.yaml"], "out=/proc/plant.yaml"),
-    (["plant={plant_syntax}"], "plant_file={plant_syntax}: line 3: not valid YAML"),
-    (["plant={plant_unknown}"], "plant_file={plant_unknown}: line 21: colour=red"),
-    (["plant={plant_negative}"], "plant_file={plant_negative}: line 17: beta_pa=-5.0"),
-    (["plant={plant_list}"], "plant_file={plant_list}: must hold a mapping"),
-    (["plant={plant_binary}"], "plant_file={plant_binary}"),
-    (["plant=/no/such/plant.yaml"], "plant_file=/no/such/plant.yaml: no such file"),
+    (["plant={plant_syntax}"], "plant={plant_syntax}: line 3: not valid YAML"),
+    (["plant={plant_unknown}"], "plant={plant_unknown}: line 21: colour=red"),
+    (["plant={plant_negative}"], "plant={plant_negative}: line 17: beta_pa=-5.0"),
+    (["plant={plant_list}"], "plant={plant_list}: must hold a mapping"),
+    (["plant={plant_binary}"], "plant={plant_binary}"),
+    (["plant=/no/such/plant.yaml"], "plant=/no/such/plant.yaml: no such file"),
     (["plant_file={good}"], "plant_file={good}: must end in .yaml"),
     (["task=monitor", "detector={good.npz}", "follow={follow_binary.csv}"],
      "follow={follow_binary.csv}: line 2: a NUL byte"),
@@ -302,7 +310,8 @@ PATHS = [
 def _fill(text: str, inputs) -> str:
     d = inputs["dir"]
     names = {"good": inputs["good"], "dir": d, "a_file": d / "a_file",
-             "existing.parquet": d / "existing.parquet", "a_dir.yaml": d / "a_dir.yaml",
+             "existing.parquet": d / "existing.parquet", "existing.yaml": d / "existing.yaml",
+             "a_dir.yaml": d / "a_dir.yaml",
              "a_dir.parquet": d / "a_dir.parquet",
              "good.npz": d / "good.npz", "follow_binary.csv": d / "follow_binary.csv",
              **{f"plant_{k}": v for k, v in inputs["plants"].items()}}

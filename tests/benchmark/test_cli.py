@@ -83,3 +83,16 @@ def test_a_key_a_list_sweep_varies_is_refused_on_the_command_line(args):
 
 def test_a_key_a_list_sweep_does_not_vary_is_accepted():
     check_command_line(["sweep=rules", "load=spring", "trials=2"])
+
+
+def test_a_path_list_key_keeps_an_existing_file_with_commas_whole(tmp_path):
+    from benchmark.cli import quote_paths
+
+    one = tmp_path / "rec,1.csv"
+    one.write_text("t_s\n")
+    d = tmp_path / "run=2"
+    assert quote_paths([f"data={one}"]) == [f"data=['{one}']"]
+    # not a file: the commas separate paths, each quoted once one of them needs it
+    assert quote_paths(["data=a.csv,b.csv"]) == ["data=a.csv,b.csv"]
+    assert quote_paths([f"data={d}/a.csv,{d}/b.csv"]) == [f"data=['{d}/a.csv','{d}/b.csv']"]
+    assert quote_paths(["out=x,y.parquet"]) == ["out='x,y.parquet'"]

@@ -119,3 +119,13 @@ def test_importing_the_figures_module_does_not_import_matplotlib():
     r = subprocess.run([sys.executable, "-c", "import sys, benchmark.figures; "
                         "print('matplotlib' in sys.modules)"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
+
+
+def test_a_long_title_breaks_after_the_trial_description():
+    from benchmark.figures import TITLE_CHARS, wrapped_title
+
+    title = ("observer / cusum: external_1 leak of 0.597 L/min (k = 1.59e-12 m³/(s·Pa)) from "
+             "18 s, trial 0: detected at 18.53 s (delay 0.53 s), isolated external_1")
+    first, second = wrapped_title(title).split("\n")
+    assert first.endswith("trial 0:") and second.startswith("detected at 18.53 s")
+    assert len(first) <= TITLE_CHARS and wrapped_title("ekf: healthy trial") == "ekf: healthy trial"

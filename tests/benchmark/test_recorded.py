@@ -61,7 +61,8 @@ def test_unlabelled_and_calibration_recordings_cli(tmp_path):
     job, _ = compose_job(["fault=internal", "fault.level=high"] + ONSET + SHORT)
     faulty = simulate(job.scenario, 0, 2, range(1))
     healthy = simulate(job.healthy, 5, 1, range(3))
-    data, cal = tmp_path / "rig.csv", tmp_path / "healthy.csv"
+    # names with a comma and an `=`: each is one path, as written on the command line
+    data, cal = tmp_path / "rig,run=2.csv", tmp_path / "healthy,a.csv"
     recording_frame(faulty, labelled=False).to_csv(data, index=False)
     recording_frame(healthy).to_csv(cal, index=False)
     plant = tmp_path / "myrig.yaml"
