@@ -181,8 +181,8 @@ def markdown(df: pd.DataFrame) -> str:
                   f"time): {names}. Their healthy statistic crosses the threshold again and again "
                   f"in runs shorter than the hold, so the hold sets their rate; a leak that begins "
                   f"during such a run stretches it into a counted run that began before the "
-                  f"onset, an early alarm and never a detection. Their detection rates fall "
-                  f"with the leak's size wherever detection is quick.", ""]
+                  f"onset, an early alarm and never a detection: the quicker such a rule "
+                  f"responds to a leak, the more of its detections can become early alarms.", ""]
     for v, g in df.groupby("variability", sort=False):
         lines += [f"## variability={v}", "",
                   "| method | rule | target /h | false alarms (alarmed trials) | hours | rate /h | "
