@@ -8,7 +8,9 @@ its `conf/method/<name>.yaml` exactly as the benchmark builds it:
   once per trial), best of `repeats` after a warm-up call (numba compilation or cache load and,
   for linear_kf, the gain sequence are outside the timing); target <= 5 us;
 - `<m>_run_us_per_sample_per_trial`: the whole `run()` (generator + the shared moving-average
-  decision layer), one timed call after the warm-up;
+  decision layer), one timed call after the warm-up, on a second batch of as many healthy
+  trials (role 5) that the fit never saw: on the fit's own batch the per-process residual memo
+  would serve the fit's residuals and time only the rule;
 - `arx_fit_s`: the ARX identification (`max_fit_trials` trials, order grid) on the batch;
 - `filterpy_kf_us_per_step`: filterpy's `KalmanFilter` on linear_kf's model, one trial of
   `n_filterpy_steps` steps, and `ratio_filterpy_to_linear_kf`.
@@ -68,10 +70,14 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
         import dataclasses
 
         scenario = dataclasses.replace(scenario, duration_s=n_steps * dt)
-    batch = simulate(scenario, job.seed, 1, range(n_trials))
-    data = Measurements(batch.t_s[:n_steps], dt, batch.u_v[:, :n_steps], batch.x_m[:, :n_steps],
-                        batch.p1_pa[:, :n_steps], batch.p2_pa[:, :n_steps])
-    del batch
+    def measurements(role):
+        batch = simulate(scenario, job.seed, role, range(n_trials))
+        return Measurements(batch.t_s[:n_steps], dt, batch.u_v[:, :n_steps],
+                            batch.x_m[:, :n_steps], batch.p1_pa[:, :n_steps],
+                            batch.p2_pa[:, :n_steps])
+
+    data = measurements(1)
+    fresh = measurements(5)
     k, n = data.n_trials, data.n_samples
     out = {}
     for name in methods:
@@ -88,7 +94,7 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_filterpy_steps: int = 20
         out[f"{name}_us_per_sample_per_trial"] = t / (k * n) * 1e6
         det.fit(data, mjob.plant)
         t0 = time.perf_counter()
-        det.run(data)
+        det.run(fresh)
         out[f"{name}_run_us_per_sample_per_trial"] = (time.perf_counter() - t0) / (k * n) * 1e6
         if name == "linear_kf":
             m = min(n_filterpy_steps, n)
