@@ -33,10 +33,15 @@ from benchmark.reports.calibration import verify
 from benchmark.training import table2_low_levels
 from datasets.simulator import simulate
 
-__all__ = ["KINDS", "OWN", "add_common_arguments", "parse_common", "case_overrides", "rule_label", "fit_at_targets", "leak_cases", "log", "pair_overrides",
+__all__ = ["KINDS", "ONSET_RANGE_S", "OWN", "add_common_arguments", "parse_common", "case_overrides", "rule_label", "fit_at_targets", "leak_cases", "log", "pair_overrides",
            "score_case", "verification"]
 
 KINDS = ("external_1", "external_2", "internal")
+# the leak's onset range (s) each faulty trial draws from, as in every named sweep but the Table 2
+# reproduction (conf/sweep/curve.yaml `fault.onset_s`; tests/benchmark/test_tradeoff.py keeps
+# them equal): a fixed 18 s sits on a zero crossing of the 0.5 Hz input, where the raw alarm of
+# some rules is already on in the leak-free twin, and would score their detections as early
+ONSET_RANGE_S = (14.3, 21.7)
 OWN = "own"  # the rule label of a method that decides on its own score (as the curve's tables)
 
 
@@ -81,8 +86,10 @@ def pair_overrides(method: str, rule: str, target: float, variability: str, extr
 
 
 def case_overrides(kind: str, coefficient: float) -> list[str]:
-    """The fault overrides of a leak of `kind` with `coefficient` (m^3/(s Pa))."""
-    return [f"fault={kind}", f"fault.coefficient={coefficient:.6g}"]
+    """The fault overrides of a leak of `kind` with `coefficient` (m^3/(s Pa)), its onset drawn
+    per trial from `ONSET_RANGE_S`."""
+    lo, hi = ONSET_RANGE_S
+    return [f"fault={kind}", f"fault.coefficient={coefficient:.6g}", f"fault.onset_s=[{lo:g},{hi:g}]"]
 
 
 def leak_cases(factors, kinds=KINDS) -> list[tuple[str, float, float]]:

@@ -50,7 +50,7 @@ from benchmark import metrics as M
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports import critical_difference as CD
-from benchmark.reports.operating_points import (KINDS, add_common_arguments, fit_at_targets, leak_cases, log,
+from benchmark.reports.operating_points import (KINDS, ONSET_RANGE_S, add_common_arguments, fit_at_targets, leak_cases, log,
                                                 parse_common, rule_label, score_case,
                                                 verification)
 from datasets.cache import TrialCache
@@ -179,7 +179,8 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
     """The generated part of ranking.md."""
     kinds = [k for k in KINDS if f"mdl_lpm_{k}" in tab]
     held = "held_out_detection_rate" in tab
-    lines = [f"variability={variability}; {trials} faulty evaluation trials per size; sizes "
+    lines = [f"variability={variability}; {trials} faulty evaluation trials per size, each with its "
+             f"leak's onset drawn from {ONSET_RANGE_S[0]:g}-{ONSET_RANGE_S[1]:g} s; sizes "
              f"{', '.join(f'{f:g}' for f in ladder)} x each kind's Table 2 low level; "
              f"thresholds at {TARGET:g} false alarm per hour, the rate verified on {hours:g} "
              "fresh healthy hours (95 % interval for clustered runs, benchmark.metrics.clustered_rate_interval).", "",

@@ -47,7 +47,7 @@ from benchmark import metrics as M
 from benchmark.figures import pyplot
 from benchmark.provenance import stamp, write_below_head
 from benchmark.registry import valid_pairs
-from benchmark.reports.operating_points import (KINDS, add_common_arguments, fit_at_targets, leak_cases, log,
+from benchmark.reports.operating_points import (KINDS, ONSET_RANGE_S, add_common_arguments, fit_at_targets, leak_cases, log,
                                                 parse_common, rule_label, score_case,
                                                 verification)
 from datasets.cache import TrialCache
@@ -154,7 +154,8 @@ def markdown(tab: pd.DataFrame, trials: int, hours: float, variability: str,
     targets = sorted(tab["target_fa_per_h"].unique())
     heads = [f"{t:g}/h" for t in targets]
     lines = [f"variability={variability}; {trials} faulty evaluation trials (role 2) per case, "
-             f"the same for every target; cells: median confirmation delay over the detected "
+             f"the same for every target, each with its leak's onset drawn from "
+             f"{ONSET_RANGE_S[0]:g}-{ONSET_RANGE_S[1]:g} s; cells: median confirmation delay over the detected "
              f"trials (s) / P(detected within {within_s:g} s). FA: the rate verified on "
              f"{hours:g} fresh healthy hours (role 6), per hour, 95 % interval for clustered runs (benchmark.metrics.clustered_rate_interval); "
              "**above target**: above it at a family-wise 5 % level (Holm over the pairs of a "

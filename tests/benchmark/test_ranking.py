@@ -66,7 +66,7 @@ def test_report_end_to_end_on_three_methods(tmp_path, monkeypatch):
     assert R.main(["--methods", "arx", "never", "random", "--trials", "2", "--hours", "0.05",
                    "--kinds", "internal", "--ladder", "0.25", "0.5", "1", "2", "4",
                    "--out", str(tmp_path), "--robustness", str(tmp_path / "none.csv"),
-                   "calibration_trials=16", "scenario.duration_s=24.0"]) == 0
+                   "calibration_trials=16", "scenario.duration_s=26.0"]) == 0
     t = pd.read_csv(tmp_path / "ranking.csv")
     assert set(t["method"]) == {"arx", "never", "random"}
     assert t.set_index("method")["rule"].to_dict() == {"arx": "ma", "never": "own", "random": "own"}

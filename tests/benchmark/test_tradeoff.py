@@ -8,7 +8,7 @@ import pytest
 
 from benchmark.reports import tradeoff as T
 
-TINY = ["calibration_trials=16", "scenario.duration_s=24.0"]
+TINY = ["calibration_trials=16", "scenario.duration_s=26.0"]  # the onset range ends at 21.7 s, 4 s after-window
 
 
 @pytest.fixture(scope="module")
@@ -73,3 +73,13 @@ def test_each_trials_delay_never_rises_with_the_target_unless_it_alarmed_early(o
     d = d[~early].to_numpy(float)
     assert len(d) and np.isfinite(d).all()
     assert np.all(np.diff(d, axis=1) <= 0)
+
+
+def test_the_cases_draw_their_onsets_from_the_named_sweeps_range():
+    import yaml
+
+    from benchmark.reports import operating_points as O
+
+    curve = yaml.safe_load(open("conf/sweep/curve.yaml"))
+    assert list(O.ONSET_RANGE_S) == curve["fault"]["onset_s"]
+    assert "fault.onset_s=[14.3,21.7]" in O.case_overrides("internal", 1e-12)
