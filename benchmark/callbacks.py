@@ -79,11 +79,16 @@ class LeaderboardCallback(Callback):
         if d is not None:
             d.mkdir(parents=True, exist_ok=True)
             (d / JOB_ERROR_FILE).write_text(text)
-        print(f"error: job {d} failed: {head}", file=sys.stderr)
+        where = f" (traceback in {d / JOB_ERROR_FILE})" if d is not None else ""
+        print(f"error: job {d} failed: {head}{where}", file=sys.stderr, flush=True)
         if OmegaConf.select(config, "hydra.mode") == RunMode.MULTIRUN:
             # keep the sweep going; on_multirun_end reports it (status=error, exit status 1)
             job_return.status = JobStatus.COMPLETED
             job_return.return_value = {"status": "error", "error": head}
+        else:
+            # one run: the line above says it all; Hydra would print the traceback again
+            # (SystemExit passes its report, which catches Exception only)
+            raise SystemExit(1)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         try:

@@ -31,8 +31,17 @@ __all__ = ["HYDRA_FLAGS_WITH_VALUE", "PATH_KEYS", "PATH_LIST_KEYS", "UsageError"
            "check_command_line", "grid_overrides", "main", "quote_paths"]
 
 HYDRA_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
-                          "--experimental-rerun", "--info", "-i"}
-INFO_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i")
+                          "--experimental-rerun", "--info", "-i", "--cfg", "-c", "--package", "-p",
+                          "--shell-completion", "-sc"}
+# every flag Hydra's command line takes (`--hydra-help`); the values some of them allow
+HYDRA_FLAGS = HYDRA_FLAGS_WITH_VALUE | {"--help", "-h", "--hydra-help", "--version", "--resolve",
+                                        "--run", "-r", "--multirun", "-m"}
+FLAG_CHOICES = {"--cfg": ("job", "hydra", "all"), "-c": ("job", "hydra", "all"),
+                "--info": ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath"),
+                "-i": ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath"),
+                "--config-name": ("config",), "-cn": ("config",)}
+OPTIONAL_VALUE = ("--info", "-i")  # a flag whose value may be left out
+HELP_FLAGS = ("--help", "-h", "--hydra-help", "--version", "-sc", "--shell-completion")
 # Hydra's modes, of which one command takes one (Hydra itself raises a traceback)
 MODE_FLAGS = {"-m": "--multirun", "--multirun": "--multirun", "-r": "--run", "--run": "--run",
               "-c": "--cfg", "--cfg": "--cfg", "-i": "--info", "--info": "--info",
@@ -74,11 +83,11 @@ def _first_line(exc: Exception) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def _explain(override: str, exc: Exception) -> ConfigError:
+def _explain(override: str, exc: Exception) -> ConfigError | UsageError:
     """The ConfigError of a composition failure of `override`."""
     key, _, value = override.lstrip("+~").partition("=")
     if not key:
-        return ConfigError(override, "", "not an override (KEY=VALUE)")
+        return UsageError(f"{override}: not an override (KEY=VALUE)")
     options = _group_options(key)
     if options is not None and "/" not in key:
         return ConfigError(key, value, f"unknown {key} (one of: {', '.join(options)})")
@@ -88,11 +97,14 @@ def _explain(override: str, exc: Exception) -> ConfigError:
     return ConfigError(key, value, _first_line(exc))
 
 
+_MISSING = object()
+
+
 def _options_with(key: str) -> str:
     """For ``group.sub``: a hint naming the options of config group ``group`` whose YAML has the
-    top-level key ``sub`` (``fault.level`` under the default fault=none), else ''."""
+    key path ``sub`` (``fault.level`` under the default fault=none), else ''."""
     group, _, sub = key.partition(".")
-    sub = sub.split(".", 1)[0]
+    path = sub.split(".")
     d = CONF_DIR / group
     if not sub or not d.is_dir():
         return ""
@@ -104,7 +116,9 @@ def _options_with(key: str) -> str:
             data = yaml.safe_load(p.read_text())
         except (OSError, yaml.YAMLError):
             continue
-        if isinstance(data, dict) and sub in data:
+        for part in path:  # the whole dotted path: `training.epochs`, not `training` alone
+            data = data.get(part, _MISSING) if isinstance(data, dict) else _MISSING
+        if data is not _MISSING:
             having.append(p.stem)
     if not having:
         return ""
@@ -143,6 +157,46 @@ def check_job_dir(cfg, multirun: bool) -> None:
         check_dir(key, str(d))
 
 
+# the keys that name a config group's option (`fault.kind`, `method.name`): the option sets them
+IDENTITY_KEYS = ("name", "kind")
+# Hydra keys that place files: a value with a `..` component would write outside the job dir
+PLACING_KEYS = ("hydra.job.name", "hydra.output_subdir")
+
+
+def _check_written(parsed, written: dict) -> None:
+    """ConfigError for what composition would accept but no job should run with: an override of
+    a group option's own name or kind (the results would carry a label that is not the option
+    run), a removed or re-added config group, an empty run or sweep directory, a Hydra key that
+    would place files outside the job directory, and method or decision keys under task=monitor
+    (the detector file decides those)."""
+    for o in parsed:
+        key = o.get_key_element()
+        value = written.get(key, "")
+        group, _, sub = key.partition(".")
+        if sub in IDENTITY_KEYS and _group_options(group) is not None and "/" not in group:
+            raise ConfigError(key, value, f"is set by the {group} option; choose "
+                                          f"{group}=OPTION instead (one of: "
+                                          f"{', '.join(_group_options(group))})")
+        bare = o.key_or_group
+        if "." not in bare and _group_options(bare) is not None and key[:1] in ("~", "+"):
+            raise UsageError(f"{o.input_line}: " + ("a config group cannot be removed"
+                                                    if key[0] == "~" else
+                                                    f"{bare} is in the config already: write "
+                                                    f"{bare}=OPTION"))
+        if key in ("hydra.run.dir", "hydra.sweep.dir") and not str(value).strip("'\" "):
+            raise ConfigError(key, value, "must name a directory (empty writes the job's files "
+                                          "into the working directory)")
+        if key in PLACING_KEYS and ".." in str(value).replace("\\", "/").split("/"):
+            raise ConfigError(key, value, "must not contain a '..' component (it would place "
+                                          "files outside the job directory)")
+    if written.get("task") == "monitor":
+        for key in written:
+            if key.split(".")[0] in ("method", "decision"):
+                raise ConfigError(key, written[key], "task=monitor runs the method and rule of "
+                                                     "its detector= file; fit another with "
+                                                     "task=evaluate")
+
+
 def check_command_line(argv):
     """Compose and validate every job the command line would run (each value of each
     override, and each alternative of each axis of a named sweep); raise ConfigError or
@@ -170,6 +224,7 @@ def check_command_line(argv):
     choices = sweep_values(hydra_free)
     base = [c[0] for c in choices]
     written = {o.get_key_element(): o.input_line.split("=", 1)[-1] for o in parsed}
+    _check_written(parsed, written)
     # one job (no -m, no sweep values, no named sweep) and no flag that changes which config
     # is composed: compose the overrides as Hydra will receive them
     single = (not multirun and not any(a.startswith("-") for a in argv)
@@ -290,6 +345,51 @@ def _quoted(value: str) -> str:
     return "'" + value.replace("'", "\\'") + "'"
 
 
+def check_flags(argv) -> None:
+    """UsageError for a flag Hydra does not take, a flag's value outside its choices
+    (`FLAG_CHOICES`: one primary config, conf/config.yaml) or a flag without its value; Hydra's
+    own argparse would print its usage text instead."""
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        flag, eq, inline = a.partition("=") if a.startswith("--") else (a, "", "")
+        if not a.startswith("-") or a == "-":
+            i += 1
+            continue
+        if flag not in HYDRA_FLAGS:
+            raise UsageError(f"{a}: not a flag of python -m benchmark (see --help; "
+                             f"--hydra-help lists Hydra's)")
+        if flag in HYDRA_FLAGS_WITH_VALUE and not eq:
+            nxt = argv[i + 1] if i + 1 < len(argv) else None
+            if flag in OPTIONAL_VALUE and (nxt is None or "=" in nxt or nxt.startswith("-")):
+                i += 1
+                continue
+            if nxt is None or nxt.startswith("-"):
+                raise UsageError(f"{flag}: needs a value")
+            inline, i = nxt, i + 1
+        if flag in FLAG_CHOICES and inline not in FLAG_CHOICES[flag]:
+            raise UsageError(f"{flag} {inline}: must be one of {', '.join(FLAG_CHOICES[flag])}")
+        i += 1
+
+
+def blame_written(e: ConfigError, argv) -> ConfigError:
+    """`e` named by the key the user wrote: when a check between two keys names one the command
+    line did not set (`scenario.duration_s` for `metrics.hold_s=39`) and its reason mentions
+    exactly one key the command line did set, that key and its value lead the line."""
+    written = {}
+    for a in argv:
+        key, eq, value = a.lstrip("+~").partition("=")
+        if eq and not a.startswith("-"):
+            written[key] = value
+    if str(e.key) in written:
+        return e
+    hits = [k for k in written if k in str(e.why)]
+    if len(hits) != 1:
+        return e
+    shown = e.value if isinstance(e.value, str) else repr(e.value)
+    return ConfigError(hits[0], written[hits[0]], f"{e.key}={shown} {e.why}")
+
+
 def main(argv=None) -> None:
     argv = quote_paths(list(sys.argv[1:] if argv is None else argv))
     # `plant=PATH`: a YAML file outside conf/plant/ is the `plant_file` key (a group option
@@ -302,12 +402,15 @@ def main(argv=None) -> None:
         print(f"error: {' '.join(modes)}: only one of them can be given", file=sys.stderr)
         sys.exit(2)
     composed = None
-    if not any(a in INFO_FLAGS for a in argv):
+    if not any(a in HELP_FLAGS for a in argv):
         try:
+            check_flags(argv)
             composed = check_command_line(argv)
         except (ConfigError, UsageError, registry.RegistryError) as e:
             if isinstance(e, ConfigError) and e.key == "plant_file" and any(as_file):
                 e = ConfigError("plant", e.value, e.why)  # the key as the user wrote it
+            elif isinstance(e, ConfigError):
+                e = blame_written(e, argv)
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         argv = grid_overrides(argv)

@@ -26,8 +26,9 @@ from datasets.conditions import Conditions, conditions_from_config
 from datasets.errors import ConfigError
 from datasets.faults_config import leaks_from_config, level_name
 from datasets.cache import default_dir
-from datasets.plant import PlantParams, load_plant
+from datasets.plant import PlantParams, load_plant, plant_yaml_loader
 from datasets.recordings import load_recordings
+from methods.checks import check_number
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.signals import make_input
 from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S, SPLITS
@@ -166,7 +167,7 @@ def load_plant_file(pf: str) -> PlantParams:
         raise ConfigError("plant_file", pf, "must end in .yaml or .yml")
     try:
         text = path.read_text()
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=plant_yaml_loader())
     except UnicodeDecodeError:
         raise ConfigError("plant_file", pf, "not UTF-8 text (a binary file?)") from None
     except OSError as e:
@@ -252,6 +253,36 @@ def _scenarios(raw: dict, plant: PlantParams):
         raise ConfigError("calibration_conditions", cal_cond, "must be same or nominal")
     calibration = healthy if cal_cond == "same" else dataclasses.replace(healthy, conditions=Conditions())
     return scenario, healthy, calibration, fault, leaks
+
+
+# the path keys a task reads; given to another task they would be ignored without a word
+TASK_KEYS = {"data": ("evaluate", "identify"), "calibration_data": ("evaluate",),
+             "detector": ("monitor",), "follow": ("monitor",)}
+# metrics keys (conf/metrics/default.yaml) and what each must be
+METRIC_CHECKS = {
+    "hold_s": ("must be >= 0", lambda v: v >= 0),
+    "mdl_within_s": ("must be > 0", lambda v: v > 0),
+    "mdl_rate": ("must be a fraction in (0, 1]", lambda v: 0 < v <= 1),
+    "settle_s": ("must be >= 0", lambda v: v >= 0),
+    "before_s": ("must be > 0", lambda v: v > 0),
+}
+
+
+def _check_task_keys(task: str, raw: dict) -> None:
+    """ConfigError for a path key the task does not read (`TASK_KEYS`)."""
+    for key, tasks in TASK_KEYS.items():
+        value = raw.get(key)
+        if value not in (None, "", []) and task not in tasks:
+            raise ConfigError(key, value if isinstance(value, str) else str(value),
+                              f"task={task} does not read it (it is for task="
+                              f"{', task='.join(tasks)})")
+
+
+def _check_metrics(metrics: dict) -> None:
+    """ConfigError naming `metrics.KEY` for a value outside its range (`METRIC_CHECKS`)."""
+    for key, (why, ok) in METRIC_CHECKS.items():
+        if key in metrics:
+            check_number(f"metrics.{key}", metrics[key], why, ok)
 
 
 def _output(task: str, raw: dict) -> Path | None:
@@ -392,6 +423,8 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
     cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
     seed = _int("seed", raw.get("seed"), 0)
     split = _split(raw)
+    _check_task_keys(task, raw)
+    _check_metrics(raw.get("metrics") or {})
     out = _output(task, raw)
     warnings = _cache_dir(task, raw)
     decision = _params(raw.get("decision"))

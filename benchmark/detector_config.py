@@ -96,6 +96,32 @@ def _source(group_node, dotted: str) -> str | None:
     return m.group(1) if m else None
 
 
+_NOT_A_NUMBER = re.compile(r"could not convert string to float: '(.*)'")
+
+
+def _key_holding(params: dict, match):
+    """(dotted key, value) of the first parameter whose value is, or holds, the string that a
+    failed float conversion quoted (``match`` of `_NOT_A_NUMBER`); None if none does."""
+    if match is None:
+        return None
+    text = match.group(1)
+
+    def walk(node, prefix):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                found = walk(v, f"{prefix}.{k}" if prefix else str(k))
+                if found is not None:
+                    return found
+        elif isinstance(node, (list, tuple)):
+            if any(isinstance(v, str) and v == text for v in node):
+                return prefix, list(node)
+        elif isinstance(node, str) and node == text:
+            return prefix, node
+        return None
+
+    return walk(params, "")
+
+
 def param_error(exc: ValueError, group: str, name: str, params: dict, group_node=None) -> ConfigError:
     """`exc`, raised by a method (group 'method') or a rule ('decision') built from `params`,
     as a ConfigError naming `group.KEY` (or the key the parameter is taken from) and the
@@ -106,9 +132,12 @@ def param_error(exc: ValueError, group: str, name: str, params: dict, group_node
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         m = _NAMED.match(msg)
         if not m:
+            held = _key_holding(params, _NOT_A_NUMBER.search(msg))
+            if held is not None:  # numpy's "could not convert string to float: 'abc'"
+                return ConfigError(f"{group}.{held[0]}", held[1], "must be a number")
             return ConfigError(group, name, msg)
         key, value, why = m.group(1), m.group(2), m.group(3).strip()
-    if key.split(".")[0] in _OTHER_GROUPS:
+    if "." in key and key.split(".")[0] in _OTHER_GROUPS:
         return ConfigError(key, value, why)
     parts = key.split(".")
     for i in range(len(parts)):  # the longest tail of the key that is a parameter

@@ -107,6 +107,8 @@ def check_memory(job, limit: int | None = None) -> None:
     if total <= limit:
         return
     key = max(parts, key=parts.get)
+    if sum(memory_estimate(job.task, sc.n_samples, 1, 1).values()) > limit:
+        key = "scenario"  # one trial of each kind is already too long: the trial's length is it
     value = {"scenario": sc.duration_s, "trials": job.trials,
              "calibration_trials": job.calibration_trials}[key]
     key = "scenario.duration_s" if key == "scenario" else key

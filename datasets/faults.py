@@ -43,6 +43,11 @@ def _onset(value):
     return float(value)
 
 
+# the largest leak coefficient (m^3/(s Pa)) a trial may carry: three times the largest of
+# sweep=levels (3e-11), and at supply pressure about twice the valve's full-open flow; beyond it
+# the ram stalls and nothing is left to detect
+MAX_COEFFICIENT = 1e-10
+
 @dataclass(frozen=True)
 class Leak:
     """One leak: kind, coefficient k (m^3/(s Pa)), onset (s), profile, ramp time (s), law.
@@ -72,6 +77,10 @@ class Leak:
                 raise ConfigError(cfg_key, v, "must be a finite number")
             if v < 0:
                 raise ConfigError(cfg_key, v, "must be >= 0")
+            if key == "coefficient_m3pspa" and v > MAX_COEFFICIENT:
+                raise ConfigError(cfg_key, v, f"must be <= {MAX_COEFFICIENT:g} m^3/(s Pa): at the "
+                                              f"paper's 13.79 MPa supply that is 83 L/min, twice "
+                                              f"the servovalve's full-open flow")
             object.__setattr__(self, key, float(v))
         if self.profile not in PROFILES:
             raise ConfigError("fault.profile", self.profile, f"must be one of {', '.join(PROFILES)}")

@@ -1,6 +1,8 @@
 """Turn a fault config mapping (conf/fault/<kind>.yaml) into `Leak` records."""
 from __future__ import annotations
 
+import math
+
 from .errors import ConfigError
 from .faults import KINDS, Leak
 from .plant import PlantParams
@@ -31,6 +33,9 @@ def leaks_from_config(fault: dict, plant: PlantParams) -> tuple:
         if level not in levels:
             raise ConfigError("fault.level", level, f"must be one of {', '.join(levels)}")
         coefficient = levels[level]
+        if isinstance(coefficient, bool) or not isinstance(coefficient, (int, float)) \
+                or not math.isfinite(coefficient) or coefficient < 0:
+            raise ConfigError(f"fault.levels.{level}", coefficient, "must be a finite number >= 0")
     dp = fault.get("orifice_dp_pa")
     if dp is None:
         dp = plant.ps_pa / (4.0 if kind == "internal" else 2.0)

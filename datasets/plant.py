@@ -110,6 +110,32 @@ class PlantParams:
         return self.cd * self.w_m * math.sqrt(2.0 / self.rho_kgpm3)
 
 
+def plant_yaml_loader():
+    """A safe YAML loader for plant files that reads ``1e30`` as a number (YAML 1.1 wants a dot,
+    ``1.0e30``; OmegaConf, which reads the config groups, takes both) and refuses a key given
+    twice (a YAML error at its line) instead of keeping the last."""
+    import re
+
+    import yaml
+
+    class PlantLoader(yaml.SafeLoader):
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        problem=f"{key} given twice", problem_mark=key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    PlantLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
+    return PlantLoader
+
+
 def load_plant(name_or_path: str) -> PlantParams:
     """Load `conf/plant/<name>.yaml`, or a YAML file at a path, into a validated `PlantParams`."""
     import yaml
@@ -120,7 +146,7 @@ def load_plant(name_or_path: str) -> PlantParams:
     if not path.exists():
         raise ConfigError("plant", name_or_path, "no such plant (conf/plant/*.yaml or a YAML path)")
     with open(path) as fh:
-        data = yaml.safe_load(fh)
+        data = yaml.load(fh, Loader=plant_yaml_loader())
     if not isinstance(data, dict):
         raise ConfigError("plant", str(name_or_path), "plant file must hold a mapping")
     data.setdefault("name", path.stem)

@@ -28,6 +28,9 @@ def _finite(key, v, positive=False, nonneg=False):
     return float(v)
 
 
+MAX_PRESSURE_SIGMA_PA = 1.379e6  # a tenth of the paper's 13.79 MPa supply
+MAX_ENCODER_STEP_M = 6.06e-3     # a hundredth of the paper's 0.606 m stroke
+
 @dataclass(frozen=True)
 class Noise:
     """Sensor models: pressure noise std (Pa) and encoder quantisation step (m); 0 turns off."""
@@ -38,6 +41,14 @@ class Noise:
     def __post_init__(self):
         object.__setattr__(self, "pressure_sigma_pa", _finite("noise.pressure_sigma_pa", self.pressure_sigma_pa, nonneg=True))
         object.__setattr__(self, "encoder_step_m", _finite("noise.encoder_step_m", self.encoder_step_m, nonneg=True))
+        # a noise std past these buries the signal it is added to: every filter diverges
+        if self.pressure_sigma_pa > MAX_PRESSURE_SIGMA_PA:
+            raise ConfigError("noise.pressure_sigma_pa", self.pressure_sigma_pa,
+                              f"must be <= {MAX_PRESSURE_SIGMA_PA:g} Pa (a tenth of the paper's "
+                              f"supply pressure)")
+        if self.encoder_step_m > MAX_ENCODER_STEP_M:
+            raise ConfigError("noise.encoder_step_m", self.encoder_step_m,
+                              f"must be <= {MAX_ENCODER_STEP_M:g} m (a hundredth of the stroke)")
 
 
 @dataclass(frozen=True)
@@ -86,7 +97,9 @@ class Scenario:
         object.__setattr__(self, "substep_s", _finite("scenario.substep_s", self.substep_s, positive=True))
         object.__setattr__(self, "x0_m", _finite("scenario.x0_m", self.x0_m))
         if self.substep_s > 1.0 / self.sample_rate_hz:
-            raise ConfigError("scenario.substep_s", self.substep_s, "must be <= the sample period")
+            raise ConfigError("scenario.substep_s", self.substep_s,
+                              f"must be <= the sample period 1/scenario.sample_rate_hz = "
+                              f"{1.0 / self.sample_rate_hz:g} s")
         if not (self.plant.x_min_m < self.x0_m < self.plant.x_max_m):
             raise ConfigError("scenario.x0_m", self.x0_m, f"must lie inside ({self.plant.x_min_m}, {self.plant.x_max_m})")
         if self.n_samples < 2:

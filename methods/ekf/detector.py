@@ -13,11 +13,23 @@ from __future__ import annotations
 import numpy as np
 
 from datasets.batch import Measurements
+from datasets.errors import ConfigError
 from methods.base import ResidualDetector
+from methods.checks import check_number
 from methods.ekf.kernel import STATUS_NAMES, ekf_batch, variances
 from methods.ekf.stream import ekf_step, pack_state
 
 __all__ = ["EKFDetector"]
+
+
+def _check_x0(x0) -> None:
+    """ConfigError unless x0 is 6 numbers or nulls (a null takes the first measurement)."""
+    if isinstance(x0, (str, bytes)) or not hasattr(x0, "__len__") or len(x0) != 6:
+        raise ConfigError("x0", x0, "must be 6 values [xsp, xsp', p1, p2, x, v] (null: the first "
+                                    "measurement)")
+    for v in x0:
+        if v is not None:
+            check_number("x0", v, "must hold finite numbers or nulls", lambda _: True)
 
 
 class EKFDetector(ResidualDetector):
@@ -45,6 +57,11 @@ class EKFDetector(ResidualDetector):
                  end_stops=False, decision=None, name="ekf"):
         for key, values, size in (("q_diag", q_diag, 6), ("r_diag", r_diag, 3), ("p0_diag", p0_diag, 6)):
             variances(key, values, size)  # a bad tuning is a config error before any simulation
+        _check_x0(x0)
+        check_number("v0_mps", v0_mps, "must be > 0", lambda v: v > 0)
+        check_number("dp_floor_pa", dp_floor_pa, "must be >= 0", lambda v: v >= 0)
+        if not isinstance(end_stops, (bool, np.bool_)):
+            raise ConfigError("end_stops", end_stops, "must be true or false")
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag

@@ -251,6 +251,45 @@ OVERRIDES = [
     (["fault.level=high"], "fault.level=high: unknown key of the chosen fault; fault=external_1, external_2, internal have it"),
     # two of Hydra's modes (Hydra raises a traceback)
     (["-m", "method=ekf,arx", "--cfg", "job"], "--cfg --multirun: only one"),
+    # flags Hydra's argparse would answer with its usage text, and --cfg validated too
+    (["--nonsense-flag"], "--nonsense-flag: not a flag"),
+    (["--info", "nope"], "--info nope: must be one of all"),
+    (["--config-name", "nope"], "--config-name nope: must be one of config"),
+    (["--cfg", "job", "method=nope"], "method=nope: unknown method"),
+    (["--cfg", "job", "fault.level=high"], "fault.level=high: unknown key of the chosen fault"),
+    # a group option's own name or kind, removed or re-added groups, placing keys
+    (["fault=external_1", "fault.kind=internal"], "fault.kind=internal: is set by the fault option"),
+    (["method.name=evil"], "method.name=evil: is set by the method option"),
+    (["~method"], "~method: a config group cannot be removed"),
+    (["+method=arx"], "+method=arx: method is in the config already"),
+    (["=ekf"], "=ekf: not an override"),
+    (["hydra.run.dir="], "hydra.run.dir=: must name a directory"),
+    (["hydra.job.name=../../x"], "hydra.job.name=../../x: must not contain a '..'"),
+    (["hydra.output_subdir=../esc"], "hydra.output_subdir=../esc: must not contain"),
+    # metrics keys
+    (["metrics.mdl_rate=1.5"], "metrics.mdl_rate=1.5: must be a fraction"),
+    (["metrics.mdl_rate=0"], "metrics.mdl_rate=0"),
+    (["metrics.mdl_within_s=-5"], "metrics.mdl_within_s=-5"),
+    (["metrics.settle_s=-1"], "metrics.settle_s=-1"),
+    (["metrics.before_s=0"], "metrics.before_s=0"),
+    (["metrics.hold_s=abc"], "metrics.hold_s=abc: must be a number"),
+    # a check between two keys names the one the user wrote
+    (["metrics.hold_s=39"], "metrics.hold_s=39: scenario.duration_s=40.0 must be at least"),
+    (["scenario.sample_rate_hz=1e7"], "scenario.sample_rate_hz=1e7: scenario.substep_s"),
+    # keys of another task
+    (["detector=foo.npz"], "detector=foo.npz: task=evaluate does not read it"),
+    (["task=export", "out=x.csv", "data=foo.csv"], "data=foo.csv: task=export does not read it"),
+    (["task=monitor", "detector=x.npz", "method=arx"], "method=arx: task=monitor runs the method"),
+    # method and fault parameters named by their key
+    (["decision=cusum", "decision.drift=-1"], "decision.drift=-1: must be >= 0"),
+    (["method.q_diag=abc"], "method.q_diag=abc: must be a number"),
+    (["method.end_stops=maybe"], "method.end_stops=maybe: must be true or false"),
+    (["method.x0=[0,0,0]"], "method.x0=[0, 0, 0]: must be 6 values"),
+    (["method.v0_mps=0"], "method.v0_mps=0: must be > 0"),
+    (["method=mlp", "method.training.epochs=-1"], "method.training.epochs=-1: unknown key"),
+    (["fault=external_1", "fault.levels.low=-1"], "fault.levels.low=-1: must be a finite number"),
+    (["fault=external_1", "fault.coefficient=1"], "fault.coefficient=1: must be <= 1e-10"),
+    (["noise.pressure_sigma_pa=1e12"], "noise.pressure_sigma_pa=1000000000000.0: must be <="),
     # flags and top-level keys
     (["progress=maybe"], "progress=maybe"),
     (["include_plugins=maybe"], "include_plugins=maybe"),
