@@ -100,6 +100,7 @@ class ARXDetector(ResidualDetector):
         self.rmse_tolerance = rmse_tolerance
         self.decision = decision
         self.name = name
+        self._validate()  # a bad order grid is a config error before any calibration work
 
     def _validate(self):
         na = check_orders(self.na_grid, "method.na_grid")

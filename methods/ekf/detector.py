@@ -10,6 +10,8 @@ needs it.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from datasets.batch import Measurements
@@ -19,7 +21,20 @@ from methods.checks import check_number
 from methods.ekf.kernel import STATUS_NAMES, ekf_batch, variances
 from methods.ekf.stream import ekf_step, pack_state
 
-__all__ = ["EKFDetector"]
+__all__ = ["EKFDetector", "check_filter_keywords"]
+
+
+def check_filter_keywords(q_diag, r_diag, p0_diag, x0, v0_mps, dp_floor_pa, end_stops) -> None:
+    """ConfigError naming the keyword for an invalid keyword of the six-state filter (`EKFDetector`,
+    and `methods.ekf_aug` for the plant's states): variances of the right sizes, x0 as
+    `_check_x0`, v0_mps > 0, dp_floor_pa >= 0, end_stops true or false."""
+    for key, values, size in (("q_diag", q_diag, 6), ("r_diag", r_diag, 3), ("p0_diag", p0_diag, 6)):
+        variances(key, values, size)
+    _check_x0(x0)
+    check_number("v0_mps", v0_mps, "must be > 0", lambda v: v > 0)
+    check_number("dp_floor_pa", dp_floor_pa, "must be >= 0", lambda v: v >= 0)
+    if not isinstance(end_stops, (bool, np.bool_)):
+        raise ConfigError("end_stops", end_stops, "must be true or false")
 
 
 def _check_x0(x0) -> None:
@@ -28,8 +43,9 @@ def _check_x0(x0) -> None:
         raise ConfigError("x0", x0, "must be 6 values [xsp, xsp', p1, p2, x, v] (null: the first "
                                     "measurement)")
     for v in x0:
-        if v is not None:
-            check_number("x0", v, "must hold finite numbers or nulls", lambda _: True)
+        if v is None or (isinstance(v, (float, np.floating)) and math.isnan(v)):
+            continue  # null (NaN in the Python API): the first measurement
+        check_number("x0", v, "must hold finite numbers or nulls", lambda _: True)
 
 
 class EKFDetector(ResidualDetector):
@@ -55,13 +71,8 @@ class EKFDetector(ResidualDetector):
 
     def __init__(self, q_diag, r_diag, p0_diag, x0, v0_mps=1e-3, dp_floor_pa=1e4,
                  end_stops=False, decision=None, name="ekf"):
-        for key, values, size in (("q_diag", q_diag, 6), ("r_diag", r_diag, 3), ("p0_diag", p0_diag, 6)):
-            variances(key, values, size)  # a bad tuning is a config error before any simulation
-        _check_x0(x0)
-        check_number("v0_mps", v0_mps, "must be > 0", lambda v: v > 0)
-        check_number("dp_floor_pa", dp_floor_pa, "must be >= 0", lambda v: v >= 0)
-        if not isinstance(end_stops, (bool, np.bool_)):
-            raise ConfigError("end_stops", end_stops, "must be true or false")
+        # a bad tuning is a config error before any simulation
+        check_filter_keywords(q_diag, r_diag, p0_diag, x0, v0_mps, dp_floor_pa, end_stops)
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag

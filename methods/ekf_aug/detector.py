@@ -74,6 +74,7 @@ from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
 from methods.decision import (NO_DECISION, Excursions, ZScore, held_minimum, held_samples,
                               samples_in)
+from methods.ekf.detector import check_filter_keywords
 from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
@@ -136,6 +137,8 @@ class EKFAugDetector(BaseDetector):
         if not isinstance(self.decision, ZScore):
             raise ConfigError("decision", type(self.decision).__name__,
                               f"{type(self).__name__} takes a ZScore rule (its score_rule)")
+        check_filter_keywords(self.q_diag, self.r_diag, self.p0_diag, self.x0, self.v0_mps,
+                              self.dp_floor_pa, self.end_stops)
         for key in ("leak_q", "leak_p0", "leak_x0"):
             v = getattr(self, key)
             if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
