@@ -19,7 +19,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.detector_config import check_detector, check_detector_file
-from benchmark.io_checks import check_dir, check_output, check_text_file, is_writable
+from benchmark.io_checks import check_dir, check_input_file, check_output, check_text_file, is_writable
 from benchmark.protocol import decision_windows
 from benchmark.setup_checks import calibration_warning, check_memory, check_windows
 from datasets.conditions import Conditions, conditions_from_config
@@ -27,7 +27,7 @@ from datasets.errors import ConfigError
 from datasets.faults_config import leaks_from_config, level_name
 from datasets.cache import default_dir
 from datasets.plant import PlantParams, load_plant
-from datasets.recordings import load_recordings
+from datasets.recordings import load_recordings, require_healthy
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.signals import make_input
 from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S, SPLITS
@@ -85,14 +85,12 @@ def _paths(key, v) -> tuple:
     """A path, a comma-separated string of paths or a list of paths; each must exist."""
     if v is None or v == "":
         return ()
+    if isinstance(v, (list, tuple)) and not v:  # data=[] is not "no data": it simulates
+        raise ConfigError(key, "[]", "names no file")
     items = v if isinstance(v, (list, tuple)) else str(v).split(",")
     out = []
     for p in items:
-        if "\x00" in str(p):
-            raise ConfigError(key, str(p).replace("\x00", "\\0"), "contains a NUL character")
-        p = Path(str(p).strip())
-        if not p.is_file():
-            raise ConfigError(key, str(p), "no such file")
+        p = check_input_file(key, str(p).strip())
         if p.suffix not in (".csv", ".parquet"):
             raise ConfigError(key, str(p), "must end in .csv or .parquet")
         out.append(p)
@@ -157,11 +155,7 @@ def load_plant_file(pf: str) -> PlantParams:
     and the key of the first problem (YAML syntax, an unknown, missing or invalid parameter)."""
     import yaml
 
-    if "\x00" in pf:
-        raise ConfigError("plant_file", pf.replace("\x00", "\\0"), "contains a NUL character")
-    path = Path(pf)
-    if not path.is_file():
-        raise ConfigError("plant_file", pf, "no such file")
+    path = check_input_file("plant_file", pf)
     if path.suffix not in (".yaml", ".yml"):
         raise ConfigError("plant_file", pf, "must end in .yaml or .yml")
     try:
@@ -295,9 +289,9 @@ def _output(task: str, raw: dict) -> Path | None:
             det = latest_detector()
         if not det or not Path(str(det)).is_file() or Path(str(det)).suffix != ".npz":
             raise ConfigError("detector", det, "monitor needs detector=FITTED.npz (an existing file)")
-        check_detector_file(det)
         if raw.get("follow"):
             check_text_file("follow", raw["follow"])
+        check_detector_file(det)
     return Path(out) if out else None
 
 
@@ -370,8 +364,10 @@ def _recordings(task: str, raw: dict, decision, plant, sample_rate_hz) -> tuple[
         min_s = decision_windows(decision)[3]
         for key, paths in (("data", data), ("calibration_data", calibration_data)):
             if paths:
-                load_recordings(list(paths), plant, sample_rate_hz, min_s, key=key,
-                                bad_samples=recording_mode(task, key))
+                batch = load_recordings(list(paths), plant, sample_rate_hz, min_s, key=key,
+                                        bad_samples=recording_mode(task, key))
+                if key == "calibration_data":
+                    require_healthy(batch, key)
     return data, calibration_data
 
 

@@ -15,19 +15,29 @@
 
 A detector file (`detector.npz` with `detector.json` beside it, written by task=evaluate) is
 data: `read_detector_file` accepts a JSON object whose `method` names a registered method (by
-its registry `_target_`, or `method_name`) and whose `decision` names a registered rule,
-with plain parameter values (numbers, strings, booleans, null, lists and mappings of them).
-Any other `_target_`, any other key that Hydra would read as an instruction (`_args_`,
-`_partial_`, ...), an interpolation (`${...}`) or an unknown top-level key is refused with one
-line, before anything is built. `load_detector_file` then builds the detector from the
-registry's own targets (never from the file's) and loads its fitted state (no pickle); a
-non-finite threshold or sample period in that state is refused (a NaN threshold never alarms).
+its registry `_target_`, or `method_name`; its `name`, when given, must be that method's) and
+whose `decision` names a registered rule, with plain parameter values (numbers, strings,
+booleans, null, lists and mappings of them). Any other `_target_`, any other key that Hydra
+would read as an instruction (`_args_`, `_partial_`, ...), an interpolation (`${...}`) or an
+unknown top-level key is refused with one line, before anything is built. Each parameter must
+be one the registered method's (or rule's) YAML gives (`registry.parameters`), of the kind of
+its value there (a number, a string, a boolean, a list or a mapping of the same keys; null is
+left to the method's own check, as is a key the YAML interpolates); `plant` must be a valid
+plant and `sample_rate_hz` a finite number > 0.
+
+`load_detector_file` then builds the detector from the registry's own targets (never from the
+file's), a method's or rule's own error named `method.KEY` or `decision.KEY`, and loads its
+fitted state (no pickle): numbers only (the `plant.*` entries a valid plant, whose name is
+text); a non-finite threshold or sample period is refused (a NaN threshold never alarms); the
+entries must be exactly those the fitted detector's `state()` gives (none missing, none
+unknown). `check_detector_file`, called at validation (before Hydra writes a job directory),
+is that whole load.
 """
 from __future__ import annotations
 
-import re
-
 import json
+import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +49,7 @@ from benchmark import registry
 from benchmark.fitted import build_detector, load_state
 from benchmark.training import training_config
 from datasets.errors import ConfigError
+from datasets.plant import PlantParams
 
 __all__ = ["DETECTOR_FILE_KEYS", "check_detector", "check_detector_file", "check_pair",
            "load_detector_file", "param_error", "read_detector_file"]
@@ -128,23 +139,31 @@ def check_detector(job, cfg, method: str | None, rule: str | None) -> None:
     entry = registry.methods(include_plugins=True).get(method) if method else None
     method_node = OmegaConf.select(cfg, "method") if isinstance(cfg, DictConfig) else None
     decision_node = OmegaConf.select(cfg, "decision") if isinstance(cfg, DictConfig) else None
-    name = job.method.get("name", method)
-    if job.decision is not None and (entry is None or entry.kind == "residual"):
+    _built(job.method, job.decision, entry, method, rule, method_node, decision_node)
+    if (entry.supervised if entry is not None else bool(job.method.get("training"))):
+        training_config(job)  # a supervised method's training keys
+
+
+def _built(method: dict, decision: dict | None, entry, method_name, rule, method_node=None,
+           decision_node=None):
+    """The detector of the `method` and `decision` parameters (the rule built alone first, so
+    that its errors are named by its group); ConfigError naming `method.KEY` or `decision.KEY`
+    (or, through the nodes, the key a parameter is interpolated from) if it cannot be built."""
+    name = method.get("name", method_name)
+    if decision is not None and (entry is None or entry.kind == "residual"):
         try:
-            instantiate(job.decision, _convert_="all")
+            instantiate(decision, _convert_="all")
         except Exception as e:  # noqa: BLE001 - Hydra wraps the rule's own error
             cause = e.__cause__ if e.__cause__ is not None else e
             if not isinstance(cause, (ValueError, TypeError)):
                 raise
-            raise _as_config_error(cause, "decision", rule or "decision", job.decision,
+            raise _as_config_error(cause, "decision", rule or "decision", decision,
                                    decision_node) from None
     try:
-        build_detector(job.method, job.decision)
+        return build_detector(method, decision)
     except ValueError as e:
         cause = e.__cause__ if isinstance(e.__cause__, (ValueError, TypeError)) else e
-        raise _as_config_error(cause, "method", name, job.method, method_node) from None
-    if (entry.supervised if entry is not None else bool(job.method.get("training"))):
-        training_config(job)  # a supervised method's training keys
+        raise _as_config_error(cause, "method", name, method, method_node) from None
 
 
 _UNEXPECTED = re.compile(r"unexpected keyword argument '(\w+)'")
@@ -193,8 +212,10 @@ def _plain(side: Path, value, where: str, top: bool = False) -> None:
 
 def _registered(side: Path, group: dict, name: str | None, entries: dict, what: str):
     """The registry entry a file's method or decision group names (by `name`, or by its
-    `_target_`, which must then be that entry's)."""
+    `_target_`, which must then be that entry's); a group's own `name` (a method's) must be
+    that entry's, and among methods of one `_target_` (ekf, ekf_paper) it picks the entry."""
     target = group.get("_target_")
+    own = group.get("name")
     if name is not None:
         if name not in entries:
             raise _refuse(side, f"{what}_name" if what == "method" else "rule", f"{name!r}: not a "
@@ -202,12 +223,81 @@ def _registered(side: Path, group: dict, name: str | None, entries: dict, what: 
         entry = entries[name]
         if target is not None and target != entry.target:
             raise _refuse(side, f"{what}._target_", f"{target!r} is not {what} {name}'s")
-        return entry
-    matches = [e for e in entries.values() if e.target == target]
+        matches = [entry]
+    else:
+        matches = [e for e in entries.values() if e.target == target]
     if not matches:
         raise _refuse(side, f"{what}._target_", f"{target!r}: not a registered {what} (a detector "
                       f"file names one of {', '.join(entries)})")
-    return matches[0]
+    if own is None:
+        return matches[0]
+    named = [e for e in matches if e.name == own]
+    if not named:
+        raise _refuse(side, f"{what}.name", f"{own!r} is not the {what} these parameters are "
+                      f"for (_target_ {matches[0].target} is registered as "
+                      f"{' or '.join(e.name for e in matches)})")
+    return named[0]
+
+
+def _kind(value) -> str:
+    """The JSON kind of a plain value: number, boolean, string, list, mapping or null."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "boolean"
+    if isinstance(value, (int, float)):
+        return "number"
+    return {str: "string", list: "list", dict: "mapping"}.get(type(value), type(value).__name__)
+
+
+def _conforms(side: Path, value, default, where: str, owner: str) -> None:
+    """ConfigError unless `value` (a file's parameter at `where`) has the kind of `default`, its
+    value in the YAML of `owner` (module doc): a mapping only the YAML's keys, a list entries
+    of its entries' kinds. Null, and a key the YAML interpolates (`${metrics.hold_s}`), are the
+    method's to check: a user may set them so on the command line."""
+    if value is None or default is None or (isinstance(default, str) and "${" in default):
+        return
+    want, got = _kind(default), _kind(value)
+    if want != got:
+        raise _refuse(side, where, f"{value!r} is a {got}; {owner} takes a {want}")
+    if want == "mapping":
+        sub = where.partition(".")[2]
+        label = f"{owner}'s {sub}" if sub else owner
+        for k, v in value.items():
+            if k not in default:
+                raise _refuse(side, f"{where}.{k}", f"unknown key ({label} takes "
+                              f"{', '.join(map(str, default)) or 'none'})")
+            _conforms(side, v, default[k], f"{where}.{k}", owner)
+    elif want == "list":
+        kinds = {_kind(d) for d in default} - {"null"}
+        for i, v in enumerate(value):
+            if kinds and v is not None and _kind(v) not in kinds:
+                raise _refuse(side, f"{where}[{i}]", f"{v!r} is a {_kind(v)}; {owner} takes "
+                              f"{' or '.join(sorted(kinds))} entries")
+
+
+def _check_params(side: Path, group: dict, entry, what: str) -> None:
+    """The parameters of a file's method or decision group against the registered entry's
+    YAML (`_conforms`): an unknown key (one the method or rule would refuse as a keyword, or
+    silently ignore) is refused before anything is built."""
+    owner = f"{what}={entry.name}"
+    params = {k: v for k, v in group.items() if k != "_target_"}
+    _conforms(side, params, registry.parameters(entry), what, owner)
+
+
+def _check_plant_and_rate(side: Path, meta: dict) -> None:
+    """A file's `plant` (when given) a valid plant, its `sample_rate_hz` a finite number > 0."""
+    plant = meta.get("plant")
+    if plant is not None:
+        if not isinstance(plant, dict):
+            raise _refuse(side, "plant", "must be a mapping of the plant's parameters")
+        try:
+            PlantParams.from_mapping(plant)
+        except ConfigError as e:
+            raise _refuse(side, str(e.key), f"{e.value!r}: {e.why}") from None
+    rate = meta.get("sample_rate_hz")
+    if rate is not None and not (_kind(rate) == "number" and math.isfinite(rate) and rate > 0):
+        raise _refuse(side, "sample_rate_hz", f"{rate!r}: must be a finite number > 0 (Hz)")
 
 
 def read_detector_file(npz) -> dict:
@@ -247,9 +337,13 @@ def read_detector_file(npz) -> dict:
             raise _refuse(side, k, "must be a name")
     entry = _registered(side, method, meta.get("method_name"), registry.methods(include_plugins=True),
                         "method")
+    _check_params(side, method, entry, "method")
     rule = None
     if decision is not None:
-        rule = _registered(side, decision, meta.get("rule"), registry.rules(), "rule").name
+        rule_entry = _registered(side, decision, meta.get("rule"), registry.rules(), "rule")
+        _check_params(side, decision, rule_entry, "decision")
+        rule = rule_entry.name
+    _check_plant_and_rate(side, meta)
     try:
         check_pair(entry.name, rule)
     except ConfigError as e:
@@ -268,41 +362,86 @@ def _must_be_finite(name: str) -> bool:
     return last.endswith("threshold_") or last == "dt_s_"
 
 
+def _bad_entry(npz: Path, name: str, why: str) -> ConfigError:
+    return ConfigError("detector", str(npz), f"{npz.name}: {name}: {why}")
+
+
 def _state(npz: Path) -> dict:
+    """The fitted state of `npz`, checked as data (module doc): loaded without pickle, numbers
+    only but the plant's (a valid plant), thresholds and the period finite."""
     try:
         state = load_state(npz)
     except Exception as e:  # noqa: BLE001 - any unreadable file: zip, npy or pickled content
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise ConfigError("detector", str(npz), f"cannot load its fitted state: {msg}") from None
     for name, a in state.items():
+        if not name.startswith("plant.") and a.dtype.kind not in "biuf":
+            # text or bytes where the fitted numbers belong: what a method would compute with
+            raise _bad_entry(npz, name, f"holds {a.dtype} values (a fitted state holds numbers)")
         if _must_be_finite(name) and a.dtype.kind in "fc" and not np.isfinite(a).all():
             # a NaN threshold is never exceeded: the detector would silently never alarm
             bad = a.ravel()[~np.isfinite(a.ravel())][0]
-            raise ConfigError("detector", str(npz), f"{npz.name}: {name}: {bad:g} is not finite "
-                              "(a fitted threshold or period must be a finite number)")
+            raise _bad_entry(npz, name, f"{bad:g} is not finite (a fitted threshold or period "
+                             "must be a finite number)")
+    _state_plant(npz, state)
     return state
 
 
+def _state_plant(npz: Path, state: dict) -> None:
+    """The `plant.*` entries of a fitted state (the detector's nominal plant), when it has
+    them, a valid plant: its name text, every other field a number."""
+    part = {k[len("plant."):]: a for k, a in state.items() if k.startswith("plant.")}
+    if not part:
+        return
+    plant = {}
+    for k, a in part.items():
+        text = k == "name"
+        if a.ndim != 0 or a.dtype.kind not in ("U" if text else "biuf"):
+            raise _bad_entry(npz, f"plant.{k}", f"holds {a.dtype} of shape {a.shape} (the plant's "
+                             f"{'name' if text else 'parameter'}: one {'text' if text else 'number'})")
+        plant[k] = str(a.item()) if text else float(a.item())
+    try:
+        PlantParams.from_mapping(plant)
+    except ConfigError as e:
+        raise _bad_entry(npz, str(e.key), f"{e.value!r}: {e.why}") from None
+
+
+def _restored(npz: Path, det, state: dict):
+    """`det` (built, unfitted) with the fitted `state`, whose entries must be exactly those its
+    `state()` gives: one missing cannot be loaded, one unknown is not what the detector was."""
+    try:
+        fitted = type(det).from_state(det.get_params(), state)
+        expected = fitted.state()
+    except KeyError as e:  # the method names the entry it reads, without its prefix
+        missing = e.args[0] if e.args else "an entry"
+        raise _bad_entry(npz, "state", f"lacks {missing} (a fitted entry of {det.name})") from None
+    except Exception as e:  # noqa: BLE001 - an entry of the wrong shape, met by the method
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError("detector", str(npz), f"cannot load its fitted state: {msg}") from None
+    unknown = sorted(set(state) - set(expected))
+    if unknown:
+        raise _bad_entry(npz, unknown[0], f"unknown entry (not in the fitted state of {det.name})")
+    return fitted
+
+
 def check_detector_file(npz) -> dict:
-    """`read_detector_file`, and the `.npz` readable without pickle (at validation, before any
-    work); returns the config."""
-    meta = read_detector_file(npz)
-    _state(Path(str(npz)))
-    return meta
+    """`load_detector_file` at validation (before any work, and before Hydra writes a job
+    directory): every check a job would meet loading the file; returns the config."""
+    return load_detector_file(npz)[1]
 
 
 def load_detector_file(npz):
     """(fitted detector, its config) of `detector.npz`: built from the registry's method and
     rule with the file's plain parameters (`read_detector_file`), its state loaded from the
-    `.npz` without pickle."""
+    `.npz` without pickle and checked (`_state`, `_restored`)."""
     npz = Path(str(npz))
+    side = npz.with_suffix(".json")
     meta = read_detector_file(npz)
-    try:
-        det = build_detector(meta["method"], meta["decision"])
-    except ValueError as e:
-        raise ConfigError("detector", str(npz), f"{npz.with_suffix('.json').name}: {e}") from None
     state = _state(npz)
+    entry = registry.methods(include_plugins=True)[meta["method_name"]]
     try:
-        return type(det).from_state(det.get_params(), state), meta
-    except Exception as e:  # noqa: BLE001
-        raise ConfigError("detector", str(npz), f"cannot load: {e}") from None
+        det = _built(meta["method"], meta["decision"], entry, meta["method_name"], meta["rule"])
+    except ConfigError as e:
+        shown = e.value if isinstance(e.value, str) else repr(e.value)
+        raise _refuse(side, str(e.key), f"{shown}: {e.why}") from None
+    return _restored(npz, det, state), meta

@@ -7,7 +7,9 @@ its job directory), each a one-line `ConfigError` naming the key and the path.
   `overwrite` (None: existing files are replaced).
 - `check_dir(key, path, must_write)`: a directory the job writes into (a run directory) or
   reads from and writes to (the cache): not a file, and creatable or writable.
-- `check_text_file(key, path)`: a file read as text (a followed CSV): readable, UTF-8, no NUL.
+- `check_input_file(key, path)`: a file the job reads: it exists and is not a directory.
+- `check_text_file(key, path)`: a file read as text (a followed CSV): an input file, readable,
+  UTF-8, no NUL.
 
 Writability is tried, not asked (`os.access` says yes to root everywhere, even on a read-only
 mount).
@@ -19,8 +21,8 @@ from pathlib import Path
 
 from datasets.errors import ConfigError
 
-__all__ = ["check_dir", "check_output", "check_text_file", "existing_ancestor", "is_writable",
-           "make_parent"]
+__all__ = ["check_dir", "check_input_file", "check_output", "check_text_file", "existing_ancestor",
+           "is_writable", "make_parent"]
 
 TEXT_PROBE_BYTES = 65536  # how much of a text file is read to tell it from a binary one
 
@@ -92,12 +94,20 @@ def check_dir(key: str, path, must_write: bool = True) -> Path:
     return d
 
 
-def check_text_file(key: str, path) -> Path:
-    """`path` as an existing text file: readable, UTF-8, without NUL bytes (in its first
-    `TEXT_PROBE_BYTES`)."""
+def check_input_file(key: str, path) -> Path:
+    """`path` as a file the job reads: no NUL character, not a directory, existing."""
     p = _safe_path(key, path)
+    if p.is_dir():
+        raise ConfigError(key, str(p), "is a directory (give a file)")
     if not p.is_file():
         raise ConfigError(key, str(p), "no such file")
+    return p
+
+
+def check_text_file(key: str, path) -> Path:
+    """`path` as an existing text file (`check_input_file`): readable, UTF-8, without NUL
+    bytes (in its first `TEXT_PROBE_BYTES`)."""
+    p = check_input_file(key, path)
     try:
         with open(p, "rb") as fh:
             head = fh.read(TEXT_PROBE_BYTES)

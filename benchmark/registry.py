@@ -42,8 +42,8 @@ import yaml
 from omegaconf import OmegaConf
 
 __all__ = ["CONF_DIR", "ENTRY_POINT_GROUP", "KINDS", "MethodEntry", "RegistryError", "RuleEntry",
-           "cases", "default_rule", "methods", "plugin_config_dirs", "refresh", "register_resolvers",
-           "rules", "valid_pairs"]
+           "cases", "default_rule", "methods", "parameters", "plugin_config_dirs", "refresh",
+           "register_resolvers", "rules", "valid_pairs"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 ENTRY_POINT_GROUP = "leakbench.methods"
@@ -213,6 +213,13 @@ def default_rule() -> str:
         if isinstance(item, dict) and "decision" in item:
             return str(item["decision"])
     raise RegistryError(f"{CONF_DIR / 'config.yaml'}: defaults: no decision group")
+
+
+def parameters(entry) -> dict:
+    """The parameters a registered method's or rule's YAML gives (`entry.path`): its keys but
+    `_target_` and `tags`, each with its value as written (an interpolation as its `${...}`
+    text). A method's or rule's config holds these keys and no other."""
+    return {k: v for k, v in _read(entry.path).items() if k not in ("_target_", "tags")}
 
 
 def refresh() -> None:

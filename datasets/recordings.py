@@ -21,7 +21,12 @@ is linearly resampled onto the nominal grid; a recording already on the grid, to
 period, is used as is); magnitudes that say another unit (pressures in MPa, bar, psi or kPa,
 position in mm); pressures outside `[pe - margin, ps + margin]` with margin
 `PRESSURE_MARGIN` (10%) of `ps - pe`; positions outside the stroke by more than 10% of it; a
-recording shorter than `min_duration_s` (the decision's reference window).
+recording shorter than `min_duration_s` (the decision's reference window); a sample outside the
+bad-sample bounds (`datasets.sample_bounds`, e.g. |u| above 11 V) in a recording that must be
+clean. A file whose header names a column twice is refused naming the column. Labels: an
+`onset_s` before the trial's start or at or after its last sample, and a
+`coefficient_m3pspa` that is negative or not finite, are refused naming the column and the row.
+`require_healthy` refuses a batch with a trial labelled faulty (recordings to calibrate on).
 
 Recordings to monitor (``bad_samples="keep"``, what `task=evaluate data=` loads) may hold bad
 samples (`datasets.sample_bounds`: a value not finite or physically impossible): each is kept,
@@ -43,7 +48,7 @@ import pandas as pd
 from .batch import TrialBatch
 from .errors import ConfigError
 from . import faults as _faults
-from .sample_bounds import bad_sample_mask, sample_bounds
+from .sample_bounds import bad_sample_mask, sample_bounds, why_bad
 
 KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then any non-leak (confounder) kinds
 
@@ -67,18 +72,38 @@ def _err(path, column, row, why):
 def read_table(path) -> pd.DataFrame:
     """The raw table of a .csv or .parquet file (pyarrow for Parquet, pandas' C engine for CSV)."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError("data", str(path), "is a directory (give a .csv or .parquet file)")
     if not path.exists():
         raise ConfigError("data", str(path), "no such file")  # renamed to `key` by load_recording
+    if path.suffix not in (".parquet", ".csv"):
+        raise ConfigError("data", str(path), "must end in .csv or .parquet")
     try:
         if path.suffix == ".parquet":
             import pyarrow.parquet as pq
 
+            _check_unique_columns(path, pq.read_schema(path).names)  # pyarrow reads none of them
             return pq.read_table(path).to_pandas()
-        if path.suffix == ".csv":
-            return pd.read_csv(path, engine="c", low_memory=False)
+        df = pd.read_csv(path, engine="c", low_memory=False)
+        # pandas renames a repeated name (p1_pa, p1_pa.1): the header as written tells
+        _check_unique_columns(path, pd.read_csv(path, engine="c", header=None, nrows=1,
+                                                dtype=str).iloc[0].tolist())
+        return df
+    except ConfigError:
+        raise
     except Exception as e:  # noqa: BLE001
         raise ConfigError("data", str(path), f"cannot read: {str(e).splitlines()[0]}") from None
-    raise ConfigError("data", str(path), "must end in .csv or .parquet")
+
+
+def _check_unique_columns(path, names) -> None:
+    """ConfigError naming the first column name the header holds more than once: which of the
+    columns is the signal cannot be told."""
+    names = [str(n) for n in names]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            first = names.index(name)
+            raise ConfigError("data", str(path), f"column {name}: named twice in the header "
+                              f"(columns {first + 1} and {i + 1})")
 
 
 def _check_trial_ids(path, ids) -> None:
@@ -214,6 +239,31 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
         i = int(np.flatnonzero(bad)[0])
         raise _err(path, "x_m", int(rows[i]),
                    f"position {x[i]:g} m outside the stroke [{x_lo:g}, {x_hi:g}] (with margin)")
+    if good is None:
+        _check_clean(path, sig, rows, plant)
+
+
+def _check_clean(path, sig, rows, plant) -> None:
+    """A recording that must be clean holds no bad sample (`datasets.sample_bounds`): the
+    checks above bound pressures and positions, this also the input |u|."""
+    bounds = sample_bounds(plant)
+    bad = bad_sample_mask(bounds, *(sig[c] for c in REQUIRED[1:]))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        why = why_bad(bounds, *(sig[c][i] for c in REQUIRED[1:]))
+        raise _err(path, why.split("=", 1)[0], int(rows[i]),
+                   f"{why}: a bad sample (this recording must be clean)")
+
+
+def _check_onset(path, tid, onset: float, row: int, end_s: float) -> None:
+    """A labelled onset (s from the trial's first sample; NaN: none) lies within the trial: a
+    leak that starts at or after the last sample leaves none faulty, and its trial would be
+    scored as healthy with an early alarm."""
+    if np.isfinite(onset) and not 0.0 <= onset < end_s:
+        raise _err(path, "onset_s", row, f"onset {onset:g} s is outside trial {tid} "
+                   f"(its samples span 0 to {end_s:g} s from its first)")
+    if np.isinf(onset):
+        raise _err(path, "onset_s", row, f"onset {onset:g} s is not finite")
 
 
 def _trial_labels(path, tid, part: pd.DataFrame, rows, t_rel) -> dict:
@@ -246,6 +296,7 @@ def _trial_labels(path, tid, part: pd.DataFrame, rows, t_rel) -> dict:
     if "onset_s" in part.columns:
         o = _numeric(part, path, "onset_s")
         onset = float(o[0])
+        _check_onset(path, tid, onset, int(rows[0]), float(t_rel[-1]))
     if label is not None:
         nz = np.flatnonzero(label)
         if kind is None:
@@ -259,7 +310,12 @@ def _trial_labels(path, tid, part: pd.DataFrame, rows, t_rel) -> dict:
         label = np.zeros(len(t_rel), np.int8)
         if kind != "none" and np.isfinite(onset):
             label[t_rel >= onset] = KINDS.index(kind)
-    coef = float(_numeric(part, path, "coefficient_m3pspa")[0]) if "coefficient_m3pspa" in part.columns else np.nan
+    coef = np.nan
+    if "coefficient_m3pspa" in part.columns:
+        coef = float(_numeric(part, path, "coefficient_m3pspa")[0])
+        if not (np.isfinite(coef) and coef >= 0):  # a size scored against the method's estimate
+            raise _err(path, "coefficient_m3pspa", int(rows[0]),
+                       f"coefficient {coef:g} m^3/(s Pa) must be finite and >= 0")
     if kind == "none":
         coef = 0.0 if np.isnan(coef) else coef
     return {"labelled": True, "fault_kind": kind, "coefficient_m3pspa": coef, "onset_s": onset,
@@ -295,6 +351,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
     """
     path = Path(path)
     df = read_table(path) if frame is None else frame
+    _check_unique_columns(path, df.columns)
     for col in REQUIRED:
         if col not in df.columns:
             raise _err(path, col, 1, f"missing column (needs {', '.join(REQUIRED)})")
@@ -416,3 +473,15 @@ def load_recordings(paths, plant, sample_rate_hz=1000.0, min_duration_s=0.0,
     cut = [TrialBatch(p.t_s[:n], p.u_v[:, :n], p.x_m[:, :n], p.p1_pa[:, :n], p.p2_pa[:, :n],
                       p.label[:, :n], p.trials) for p in parts]
     return TrialBatch.concat(cut)
+
+
+def require_healthy(batch: TrialBatch, key: str = "calibration_data") -> None:
+    """ConfigError (`key`, the file) naming the first trial of `batch` labelled with a fault:
+    recordings to calibrate on must be healthy (a fault in them would raise the threshold)."""
+    tr = batch.trials
+    faulty = tr["labelled"].to_numpy(bool) & (tr["fault_kind"] != "none").to_numpy()
+    if faulty.any():
+        i = int(np.flatnonzero(faulty)[0])
+        raise ConfigError(key, str(tr["source"].iloc[i]),
+                          f"trial {tr['trial'].iloc[i]} is labelled {tr['fault_kind'].iloc[i]}: "
+                          "calibration recordings must be healthy")

@@ -107,7 +107,7 @@ def run_evaluate(job, choices: dict, hydra_cfg):
     shutil.copyfile(ev.state_path, out_dir / "detector.npz")
     write_detector_json(job, out_dir / "detector.json")
     if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
-        write_timelines(ev, out_dir)
+        write_timelines(ev, out_dir, figures=job.raw.get("figures", True))
     if job.raw.get("figures", True):
         figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {},
                             job.metrics, rows=ev.rows)

@@ -103,12 +103,14 @@ def _float(field: str) -> float:
 class Monitor:
     """Feeds CSV lines to a stream and writes a JSON line per alarm or isolation change and
     per bad sample; ``restart()`` gives the stream of the next trial of a file with a
-    ``trial`` column (None: such a file is refused)."""
+    ``trial`` column (None: such a file is refused). ``key``: the config key the lines come
+    from (``follow``, with `source` its path), None for stdin; errors name it (`error`)."""
 
-    def __init__(self, stream, out=sys.stdout, source="stdin", restart=None):
+    def __init__(self, stream, out=sys.stdout, source="stdin", restart=None, key=None):
         self.stream = stream
         self.out = out
         self.source = source
+        self.key = key
         self.restart = restart
         self.order = None  # column positions, from the header or the default order
         self.trial_at = None  # position of the trial column, if the header has one
@@ -120,11 +122,18 @@ class Monitor:
         self.events = 0
         self.bad = 0
 
+    def error(self, where: str, why: str) -> ConfigError:
+        """The ConfigError of the input at `where` (``line 3``): ``follow=PATH: line 3: why``
+        for a followed file, ``stdin=line 3: why`` for stdin."""
+        if self.key is None:
+            return ConfigError(self.source, where, why)
+        return ConfigError(self.key, self.source, f"{where}: {why}")
+
     def _header(self, fields):
         names = [f.strip() for f in fields]
         missing = [c for c in COLUMNS if c not in names]
         if missing:
-            raise ConfigError(self.source, f"line {self.line_no}", f"header lacks {', '.join(missing)}")
+            raise self.error(f"line {self.line_no}", f"header lacks {', '.join(missing)}")
         self.order = [names.index(c) for c in COLUMNS]
         if TRIAL_COLUMN in names:
             self.trial_at = names.index(TRIAL_COLUMN)
@@ -136,12 +145,12 @@ class Monitor:
 
     def _next_trial(self, tid: str) -> None:
         if tid in {t for t, _ in self.done}:
-            raise ConfigError(self.source, f"line {self.line_no}",
+            raise self.error(f"line {self.line_no}",
                               f"column {TRIAL_COLUMN}: trial {tid!r} resumes after another trial "
                               f"(monitor needs each trial's rows together)")
         if self.trial is not None:
             if self.restart is None:
-                raise ConfigError(self.source, f"line {self.line_no}",
+                raise self.error(f"line {self.line_no}",
                                   f"column {TRIAL_COLUMN}: a second trial ({tid!r}); this monitor "
                                   "takes one trial")
             self.done.append((self.trial, self.stream))
@@ -170,7 +179,7 @@ class Monitor:
             except ValueError:  # an empty field is a missing (NaN) value
                 t, u, x, p1, p2 = (_float(fields[i]) for i in o)
         except (ValueError, IndexError):
-            raise ConfigError(self.source, f"line {self.line_no}", f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
+            raise self.error(f"line {self.line_no}", f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
         if self.trial_at is not None:
             tid = fields[self.trial_at].strip() if self.trial_at < len(fields) else ""
             if tid != self.trial:
@@ -179,7 +188,7 @@ class Monitor:
         try:
             alarm, iso, stat = stream.step(t, u, x, p1, p2)
         except ValueError as e:
-            raise ConfigError(self.source, f"line {self.line_no}", str(e)) from None
+            raise self.error(f"line {self.line_no}", str(e)) from None
         if stream.last_bad:
             self.bad += 1
             j = stream.n_samples - 1
@@ -249,7 +258,7 @@ def run_monitor(job):
         raise ConfigError("detector", str(path), str(e)) from None
     follow = job.raw.get("follow")
     mon = Monitor(stream, sys.stdout, source=str(follow) if follow else "stdin",
-                  restart=lambda: start(detector))
+                  restart=lambda: start(detector), key="follow" if follow else None)
     stopping = {"now": False, "why": "end of input"}
 
     def on_signal(signum, frame):  # noqa: ARG001
@@ -275,8 +284,7 @@ def run_monitor(job):
     n = sum(s.n_samples for _, s in mon.streams)
     if n == 0 and stopping["why"] == "end of input":
         lines = f"{mon.line_no} line" + ("" if mon.line_no == 1 else "s")
-        raise ConfigError(mon.source, lines,
-                          "no sample before the end of input (nothing to monitor)")
+        raise mon.error(lines, "no sample before the end of input (nothing to monitor)")
     print(f"monitor: {mon.summary()}, stopped at {stopping['why']} ({el:.2f} s)",
           file=sys.stderr, flush=True)
     return n

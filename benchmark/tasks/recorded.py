@@ -28,9 +28,8 @@ from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import BENCHMARK_VERSION, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.training import training_specs
-from datasets.errors import ConfigError
 from datasets.faults import KINDS
-from datasets.recordings import load_recordings
+from datasets.recordings import load_recordings, require_healthy
 from datasets.scenario import SIMULATOR_VERSION
 
 __all__ = ["LABEL_DEPENDENT", "evaluate_recordings", "fitted_on_recordings", "load_job_recordings",
@@ -78,12 +77,7 @@ def fitted_on_recordings(job, cache):
         except Exception:  # noqa: BLE001 - a bad file is refitted, never used
             path.unlink(missing_ok=True)
     cal = load_job_recordings(job, job.calibration_data, "calibration_data")
-    faulty = cal.trials["labelled"].to_numpy(bool) & (cal.trials["fault_kind"] != "none").to_numpy()
-    if faulty.any():
-        i = int(np.flatnonzero(faulty)[0])
-        raise ConfigError("calibration_data", cal.trials["source"].iloc[i],
-                          f"trial {cal.trials['trial'].iloc[i]} is labelled {cal.trials['fault_kind'].iloc[i]}: "
-                          "calibration recordings must be healthy")
+    require_healthy(cal)  # checked at validation too (benchmark.config), before any warning
     training = validation = None
     if detector.supervised:
         training, validation = training_specs(job, cache)
@@ -172,8 +166,9 @@ def timeline(det, t_s, i: int) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def write_timelines(ev, out_dir: Path) -> list:
-    """timeline_<trial>.csv and figures/timeline_<trial>.png for every unlabelled trial."""
+def write_timelines(ev, out_dir: Path, figures: bool = True) -> list:
+    """timeline_<trial>.csv for every unlabelled trial, and figures/timeline_<trial>.png beside
+    when `figures` (the job's `figures` key)."""
     tr = ev.batch.trials
     det = ev.detections
     t = ev.batch.t_s
@@ -183,6 +178,9 @@ def write_timelines(ev, out_dir: Path) -> list:
         name = str(tr["trial"].iloc[i]).replace("/", "_")
         csv = out_dir / f"timeline_{name}.csv"
         timeline(det, t, i).to_csv(csv, index=False, float_format="%.10g")
+        written.append(csv)
+        if not figures:
+            continue
         plt = pyplot()
         method = ev.summary["method"]
         rule = str(ev.rows["decision"].iloc[i]) if "decision" in ev.rows else None
@@ -194,5 +192,5 @@ def write_timelines(ev, out_dir: Path) -> list:
         png = out_dir / "figures" / f"timeline_{name}.png"
         fig.savefig(png, dpi=DPI)
         plt.close(fig)
-        written += [csv, png]
+        written.append(png)
     return written
