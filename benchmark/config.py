@@ -19,7 +19,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.detector_config import check_detector, check_detector_file
-from benchmark.io_checks import check_dir, check_input_file, check_output, check_text_file, is_writable
+from benchmark.io_checks import (check_dir, check_input_file, check_output, check_text_file,
+                                 is_writable)
 from benchmark.protocol import decision_windows
 from benchmark.setup_checks import calibration_warning, check_memory, check_windows
 from datasets.conditions import Conditions, conditions_from_config
@@ -82,7 +83,8 @@ class Job:
 
 
 def _paths(key, v) -> tuple:
-    """A path, a comma-separated string of paths or a list of paths; each must exist."""
+    """A path, a comma-separated string of paths or a non-empty list of paths; each must be an
+    existing file (`check_input_file`)."""
     if v is None or v == "":
         return ()
     if isinstance(v, (list, tuple)) and not v:  # data=[] is not "no data": it simulates

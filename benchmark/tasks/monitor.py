@@ -146,13 +146,13 @@ class Monitor:
     def _next_trial(self, tid: str) -> None:
         if tid in {t for t, _ in self.done}:
             raise self.error(f"line {self.line_no}",
-                              f"column {TRIAL_COLUMN}: trial {tid!r} resumes after another trial "
-                              f"(monitor needs each trial's rows together)")
+                             f"column {TRIAL_COLUMN}: trial {tid!r} resumes after another trial "
+                             f"(monitor needs each trial's rows together)")
         if self.trial is not None:
             if self.restart is None:
                 raise self.error(f"line {self.line_no}",
-                                  f"column {TRIAL_COLUMN}: a second trial ({tid!r}); this monitor "
-                                  "takes one trial")
+                                 f"column {TRIAL_COLUMN}: a second trial ({tid!r}); this monitor "
+                                 "takes one trial")
             self.done.append((self.trial, self.stream))
             self.stream = self.restart()
             self.alarm, self.iso = False, -1
@@ -179,7 +179,8 @@ class Monitor:
             except ValueError:  # an empty field is a missing (NaN) value
                 t, u, x, p1, p2 = (_float(fields[i]) for i in o)
         except (ValueError, IndexError):
-            raise self.error(f"line {self.line_no}", f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
+            raise self.error(f"line {self.line_no}",
+                             f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
         if self.trial_at is not None:
             tid = fields[self.trial_at].strip() if self.trial_at < len(fields) else ""
             if tid != self.trial:
