@@ -24,13 +24,13 @@ from benchmark.protocol import decision_windows
 from benchmark.setup_checks import calibration_warning, check_memory, check_windows
 from datasets.conditions import Conditions, conditions_from_config
 from datasets.errors import ConfigError
-from datasets.faults_config import leaks_from_config, level_name
+from datasets.faults_config import faults_from_config, level_name
 from datasets.cache import default_dir
 from datasets.plant import PlantParams, load_plant
 from datasets.recordings import load_recordings
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.signals import make_input
-from datasets.simulator import CONFOUNDER_DEFAULT_ONSET_S, SPLITS
+from datasets.simulator import SPLITS
 
 __all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "recording_mode", "validate"]
 
@@ -40,7 +40,7 @@ TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "met
             # recordings from the user's rig, a plant file, identification, on-line monitoring
             "data", "calibration_data", "plant_file", "detector", "follow",
             # operating conditions (datasets.conditions)
-            "load", "control", "drift", "confounder", "calibration_conditions"}
+            "load", "control", "drift", "calibration_conditions"}
 TASKS = ("evaluate", "export", "identify", "monitor", "structure")
 SCENARIO_KEYS = ("duration_s", "sample_rate_hz", "substep_s", "x0_m")
 # registry data (benchmark.registry), not parameters: the method and rule are built without them
@@ -53,8 +53,8 @@ TASKS_WITH_OUT = ("export", "identify", "structure")
 class Job:
     task: str
     plant: PlantParams
-    scenario: Scenario            # with the configured fault's leaks
-    healthy: Scenario             # the same with no leak (the healthy evaluation trials)
+    scenario: Scenario            # with the configured fault (its leaks or its non-leak fault)
+    healthy: Scenario             # the same with no fault (the healthy evaluation trials)
     fault: dict
     level: str
     seed: int
@@ -203,26 +203,9 @@ def _plant(raw: dict) -> tuple[PlantParams, str | None]:
     return plant_from_config(raw["plant"]), None
 
 
-def _conditions(raw: dict, fault: dict) -> Conditions:
-    """The load/control/drift/confounder groups as `Conditions` (absent groups: off); a
-    confounder's onset_s null takes fault.onset_s (the middle of it when it is a range [lo, hi]:
-    a confounder's onset is one time), else 18 s; a confounder needs fault=none."""
-    cond = conditions_from_config(raw)
-    cf = cond.confounder
-    if cf.kind != "none":
-        if fault.get("kind", "none") != "none":
-            raise ConfigError("confounder", cf.kind, "is used with fault=none (a trial has one fault)")
-        if cf.onset_s is None:
-            onset = fault.get("onset_s", CONFOUNDER_DEFAULT_ONSET_S)
-            if (isinstance(onset, (list, tuple)) and len(onset) == 2
-                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in onset)):
-                onset = (onset[0] + onset[1]) / 2.0
-            cond = dataclasses.replace(cond, confounder=dataclasses.replace(cf, onset_s=onset))
-    return cond
-
-
 def _scenarios(raw: dict, plant: PlantParams):
-    """(scenario with the fault, healthy scenario, calibration scenario, fault dict, leaks)."""
+    """(scenario with the fault, healthy scenario, calibration scenario, fault dict, faults):
+    faults are the scenario's leaks and non-leak faults, with their onsets as configured."""
     sc = dict(raw["scenario"])
     for k in sc:
         if k not in SCENARIO_KEYS:
@@ -238,20 +221,20 @@ def _scenarios(raw: dict, plant: PlantParams):
     except TypeError as e:
         raise ConfigError("variability", raw["variability"], str(e)) from None
     fault = dict(raw["fault"])
-    leaks = leaks_from_config(fault, plant)
-    conditions = _conditions(raw, fault)
+    leaks, nonleak = faults_from_config(fault, plant)
+    conditions = conditions_from_config(raw)
     common = dict(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()), noise=noise,
                   variability=var, **sc)
-    healthy = Scenario(conditions=conditions.without_confounder(), **common)
+    healthy = Scenario(conditions=conditions, **common)
     # validates the keys (256 samples: a filtered input needs more than its filter's padding)
     make_input(kind, signal, np.arange(256) * healthy.dt_s, np.random.default_rng(0))
-    scenario = Scenario(leaks=leaks, conditions=conditions, **common)
+    scenario = Scenario(leaks=leaks, nonleak_faults=nonleak, conditions=conditions, **common)
     # calibration_conditions: nominal judges a detector on conditions it was not tuned on
     cal_cond = raw.get("calibration_conditions", "same")
     if cal_cond not in ("same", "nominal"):
         raise ConfigError("calibration_conditions", cal_cond, "must be same or nominal")
     calibration = healthy if cal_cond == "same" else dataclasses.replace(healthy, conditions=Conditions())
-    return scenario, healthy, calibration, fault, leaks
+    return scenario, healthy, calibration, fault, leaks + nonleak
 
 
 def _output(task: str, raw: dict) -> Path | None:
@@ -317,22 +300,19 @@ def _cache_dir(task: str, raw: dict) -> list[str]:
 
 
 def _onset_bounds(lk) -> tuple:
-    """(value as the user wrote it, lo, hi) of a leak's onset (s): a time, or a range drawn per
+    """(value as the user wrote it, lo, hi) of a fault's onset (s): a time, or a range drawn per
     trial, whose every draw must pass the checks a fixed onset does."""
     lo, hi = lk.onset_range_s
     return (list(lk.onset_s) if lk.drawn else lk.onset_s), lo, hi
 
 
-def _check_onsets(decision: dict, metrics: dict, leaks, conditions, duration_s: float) -> None:
-    """Every fault (and confounder) starts after the reference window and leaves an
+def _check_onsets(decision: dict, metrics: dict, faults, duration_s: float) -> None:
+    """Every fault (a leak or not) starts after the reference window and leaves an
     after-window of metrics.settle_s before the end of the trial; for an onset range [lo, hi],
     lo is checked against the reference window and hi against the end."""
     ref = decision.get("reference_s")
     settle = metrics.get("settle_s", 4.0)
-    onsets = [("fault.onset_s", *_onset_bounds(lk)) for lk in leaks]
-    if conditions.confounder.kind != "none":
-        cf = conditions.confounder.onset_s
-        onsets.append(("confounder.onset_s", cf, cf, cf))
+    onsets = [("fault.onset_s", *_onset_bounds(f)) for f in faults]
     for key, value, lo, hi in onsets:
         if hi >= duration_s:
             raise ConfigError(key, value, f"must be before the end of the trial (scenario.duration_s={duration_s:g})")
@@ -387,7 +367,7 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
     if task not in TASKS:
         raise ConfigError("task", task, f"must be one of {', '.join(TASKS)}")
     plant, plant_label = _plant(raw)
-    scenario, healthy, calibration, fault, leaks = _scenarios(raw, plant)
+    scenario, healthy, calibration, fault, faults = _scenarios(raw, plant)
     trials = _int("trials", raw.get("trials"), 1)
     cal = _int("calibration_trials", raw.get("calibration_trials"), 1)
     seed = _int("seed", raw.get("seed"), 0)
@@ -397,9 +377,9 @@ def validate(cfg: DictConfig, choices: dict | None = None) -> Job:
     decision = _params(raw.get("decision"))
     if task == "evaluate":
         check_windows(decision, raw["metrics"], scenario.duration_s)
-        _check_onsets(decision or {}, raw["metrics"], leaks, scenario.conditions, scenario.duration_s)
+        _check_onsets(decision or {}, raw["metrics"], faults, scenario.duration_s)
     else:
-        for lk in leaks:
+        for lk in faults:
             value, _, hi = _onset_bounds(lk)
             if hi >= scenario.duration_s:
                 raise ConfigError("fault.onset_s", value, "must be before the end of the trial "

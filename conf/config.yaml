@@ -10,7 +10,6 @@ defaults:
   - load: none          # operating conditions (datasets.conditions): none leaves trials as the paper's
   - control: open
   - drift: none
-  - confounder: none    # a non-leak fault, with fault=none
   - method: ekf
   - decision: ma
   - metrics: default

@@ -1,14 +1,14 @@
-"""Operating conditions of a trial beyond the paper's test: four scenario axes.
+"""Operating conditions of a trial beyond the paper's test: three scenario axes.
 
 - `load`: an external load on the ram the detectors do not know: `spring` (F = -k (x - x0) - F0),
   `mass` (an added moving mass) or `force` (a band-limited random force);
 - `control`: `open` (the paper's open-loop input) or `position` (a P/PI loop on the measured
   position, run at the sample rate inside the kernel, output saturated at +-u_limit_v; the
   detectors see its output as u_v);
-- `drift`: `thermal`: bulk modulus and supply pressure drift linearly within the trial;
-- `confounder` (with fault=none): a fault that is not a leak, from its onset on: `sensor_bias`
-  (an offset step on one chamber's pressure transducer) or `supply_drop` (a supply pressure
-  step down). Labelled with codes after the leak codes (`faults.CONFOUNDER_CODES`).
+- `drift`: `thermal`: bulk modulus and supply pressure drift linearly within the trial.
+
+Faults that are not leaks (sensor biases, a supply drop) are faults, not conditions:
+`datasets.faults.NonLeakFault`, held by the scenario beside its leaks.
 
 Every default is "off" and leaves a trial bit-identical to the simulator without conditions: the
 simulator takes its original path, and the scenario's cache key is unchanged. Values given as a
@@ -24,12 +24,10 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from .errors import ConfigError
-from .faults import CODES
 
 LOADS = ("none", "spring", "mass", "force")
 CONTROLS = ("open", "position")
 DRIFTS = ("none", "thermal")
-CONFOUNDERS = ("none", "sensor_bias", "supply_drop")
 REFERENCES = ("sine", "steps", "random")
 
 
@@ -131,49 +129,19 @@ class Drift:
 
 
 @dataclass(frozen=True)
-class Confounder:
-    """kind none|sensor_bias|supply_drop, from onset_s (null: the fault config's onset_s).
-    sensor_bias: offset_pa added to the measured pressure of chamber 1 or 2 (the truth is
-    unchanged); supply_drop: ps falls by the fraction drop_rel (a step)."""
-
-    kind: str = "none"
-    onset_s: float | None = None
-    chamber: int = 1
-    offset_pa: float = 2.0e5
-    drop_rel: float = 0.1
-
-    def __post_init__(self):
-        _kind("confounder.kind", self.kind, CONFOUNDERS)
-        if self.onset_s is not None:
-            object.__setattr__(self, "onset_s", _num("confounder.onset_s", self.onset_s, nonneg=True))
-        if self.chamber not in (1, 2) or isinstance(self.chamber, bool):
-            raise ConfigError("confounder.chamber", self.chamber, "must be 1 or 2")
-        object.__setattr__(self, "offset_pa", _num("confounder.offset_pa", self.offset_pa))
-        object.__setattr__(self, "drop_rel", _num("confounder.drop_rel", self.drop_rel, nonneg=True))
-        if self.drop_rel >= 1:
-            raise ConfigError("confounder.drop_rel", self.drop_rel, "must be < 1")
-
-    @property
-    def code(self) -> int:
-        return CODES[self.kind]
-
-
-@dataclass(frozen=True)
 class Conditions:
     load: Load = Load()
     control: Control = Control()
     drift: Drift = Drift()
-    confounder: Confounder = Confounder()
 
     @property
     def is_default(self) -> bool:
-        return (self.load.kind == "none" and self.control.kind == "open"
-                and self.drift.kind == "none" and self.confounder.kind == "none")
+        return self.load.kind == "none" and self.control.kind == "open" and self.drift.kind == "none"
 
     @property
     def label(self) -> str:
         """The `conditions` column: 'default', or the operating axes in use, e.g.
-        'load=spring,control=position' (a confounder is a fault kind, shown in fault_kind)."""
+        'load=spring,control=position'."""
         parts = []
         if self.load.kind != "none":
             parts.append(f"load={self.load.kind}")
@@ -183,18 +151,15 @@ class Conditions:
             parts.append(f"drift={self.drift.kind}")
         return ",".join(parts) or "default"
 
-    def without_confounder(self) -> "Conditions":
-        return Conditions(self.load, self.control, self.drift, Confounder())
-
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-AXES = {"load": Load, "control": Control, "drift": Drift, "confounder": Confounder}
+AXES = {"load": Load, "control": Control, "drift": Drift}
 
 
 def conditions_from_config(raw: dict) -> Conditions:
-    """Conditions from the composed config's load/control/drift/confounder groups (absent: off)."""
+    """Conditions from the composed config's load/control/drift groups (absent: off)."""
     parts = {}
     for axis, cls in AXES.items():
         data = dict(raw.get(axis) or {})
@@ -238,8 +203,7 @@ def reference_m(control: Control, t_s, center_m: float, rng) -> np.ndarray:
     return center_m + r
 
 
-def realise(cond: Conditions, scenario, dev: dict, P: np.ndarray, t_s: np.ndarray, rng,
-            confounder_onset_s: float):
+def realise(cond: Conditions, scenario, dev: dict, P: np.ndarray, t_s: np.ndarray, rng):
     """One trial's realisation: modifies P (load stiffness, spring origin, added mass) in place
     and returns (ref (n,), ctrl (N_CTRL,), sched (3, n), row) where row holds the drawn values
     for the trials table. rng is the trial's fourth stream; it is drawn from in a fixed order
@@ -274,8 +238,6 @@ def realise(cond: Conditions, scenario, dev: dict, P: np.ndarray, t_s: np.ndarra
         ps = ps * (1.0 + cond.drift.ps_rel_per_s * t_s)
         beta = beta * (1.0 + cond.drift.beta_rel_per_s * t_s)
         row.update(ps_end_pa=float(ps[-1]), beta_end_pa=float(beta[-1]))
-    if cond.confounder.kind == "supply_drop":
-        ps = np.where(t_s >= confounder_onset_s, ps * (1.0 - cond.confounder.drop_rel), ps)
     sched = np.empty((3, n))
     sched[K.S_FEXT] = fext
     sched[K.S_PS] = ps

@@ -45,7 +45,7 @@ from .errors import ConfigError
 from . import faults as _faults
 from .sample_bounds import bad_sample_mask, sample_bounds
 
-KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then any non-leak (confounder) kinds
+KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then the non-leak kinds (sensor biases, supply drop)
 
 REQUIRED = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
 LABEL_COLUMNS = ("label", "fault_kind", "coefficient_m3pspa", "onset_s")

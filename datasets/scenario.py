@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field
 
 from .conditions import Conditions
 from .errors import ConfigError
-from .faults import Leak
+from .faults import Leak, NonLeakFault
 from .plant import PlantParams
 
 SIMULATOR_VERSION = "2"  # 2: a leak switches on at its onset exactly (no early RK4 stage)
@@ -65,7 +65,9 @@ class Scenario:
     duration_s, sample_rate_hz: the trial length (s) and sampling (Hz); substep_s: the
     integrator's largest sub-step (s); x0_m: nominal start position (m); signal: the input's
     kind and parameters (a tuple of (name, value) pairs, so the scenario is hashable);
-    conditions: the operating-condition axes (datasets.conditions; default: all off).
+    conditions: the operating-condition axes (datasets.conditions; default: all off);
+    leaks: `Leak` records; nonleak_faults: at most one `NonLeakFault` (a sensor bias or a supply
+    drop), never beside a leak: a trial's label names one kind.
     """
 
     plant: PlantParams
@@ -79,6 +81,7 @@ class Scenario:
     variability: Variability = field(default_factory=Variability)
     leaks: tuple = ()
     conditions: Conditions = field(default_factory=Conditions)
+    nonleak_faults: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "duration_s", _finite("scenario.duration_s", self.duration_s, positive=True))
@@ -92,21 +95,23 @@ class Scenario:
         if self.n_samples < 2:
             raise ConfigError("scenario.duration_s", self.duration_s, "gives fewer than 2 samples")
         leaks = tuple(self.leaks)
+        nonleak = tuple(self.nonleak_faults)
         for lk in leaks:
             if not isinstance(lk, Leak):
                 raise TypeError("Scenario.leaks holds Leak records")
-            if lk.onset_range_s[1] >= self.duration_s:  # a range's every draw must fall inside
-                raise ConfigError("fault.onset_s", list(lk.onset_s) if lk.drawn else lk.onset_s,
+        for f in nonleak:
+            if not isinstance(f, NonLeakFault):
+                raise TypeError("Scenario.nonleak_faults holds NonLeakFault records")
+        if len(nonleak) > 1 or (nonleak and leaks):
+            raise ConfigError("fault", nonleak[0].kind, "a trial holds leaks or one non-leak fault")
+        for f in leaks + nonleak:
+            if f.onset_range_s[1] >= self.duration_s:  # a range's every draw must fall inside
+                raise ConfigError("fault.onset_s", list(f.onset_s) if f.drawn else f.onset_s,
                                   f"must be < scenario.duration_s={self.duration_s:g}")
         object.__setattr__(self, "leaks", leaks)
+        object.__setattr__(self, "nonleak_faults", nonleak)
         if not isinstance(self.conditions, Conditions):
             raise TypeError("Scenario.conditions is a datasets.conditions.Conditions")
-        cf = self.conditions.confounder
-        if cf.kind != "none":
-            if leaks:
-                raise ConfigError("confounder", cf.kind, "is used with fault=none (a trial has one fault)")
-            if cf.onset_s is not None and cf.onset_s >= self.duration_s:
-                raise ConfigError("confounder.onset_s", cf.onset_s, f"must be < scenario.duration_s={self.duration_s}")
         object.__setattr__(self, "signal_params", tuple(sorted((str(k), float(v)) for k, v in dict(self.signal_params).items())))
 
     @property
@@ -123,6 +128,8 @@ class Scenario:
         if self.conditions.is_default:
             # the default conditions leave trials bit-identical: keep the cache key unchanged
             del d["conditions"]
+        if not self.nonleak_faults:  # likewise: a scenario without one keeps its key
+            del d["nonleak_faults"]
         return d
 
     def canonical_json(self) -> str:

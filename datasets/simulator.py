@@ -5,11 +5,13 @@ Trial i of role r under seed s draws everything random from `SeedSequence([s, r,
 plant deviations, input (for `signal=random`), sensor noise. So trial i has the same deviations
 and noise whatever its fault kind, level or input (common random numbers), and
 `variability=none` changes only the noise between seeds. Operating conditions
-(`datasets.conditions`: load, control, drift, confounder) draw from a fourth child of the same
+(`datasets.conditions`: load, control, drift) draw from a fourth child of the same
 SeedSequence (`condition_stream`), leaving the first three unchanged; with all of them off a
-trial takes exactly the original kernel path (bit-identical, same cache key). A leak onset given
-as a range is drawn per trial from a sequence of its own (`draw_stream`), so a fixed onset's
-trials are unchanged by it.
+trial takes exactly the original kernel path (bit-identical, same cache key). A fault onset
+given as a range is drawn per trial from a sequence of its own (`draw_stream`), so a fixed
+onset's trials are unchanged by it. A non-leak fault (`datasets.faults.NonLeakFault`) acts on
+the sensors after integration (a bias) or on the supply-pressure schedule (a supply drop), so
+its trial takes the kernel path that reads that schedule, as operating conditions do.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ import pandas as pd
 
 from . import kernel as K
 from .batch import TrialBatch
-from .faults import CODES
+from .faults import CODES, LEAK_SIZE_UNIT
 from .plant import PlantParams
 from .scenario import Scenario
 from .signals import make_input
@@ -108,26 +110,48 @@ def draw_stream(seed: int, role: int, index: int, split: str = "dev"):
         trial_entropy(seed, role, index, split) + [DRAW_STREAM]))
 
 
+def _fixed_onsets(faults, rng_of) -> tuple:
+    """`faults` with fixed onsets: each range takes one uniform draw from ``rng_of()`` (called
+    once, only when a range is present), in the order of `faults`; faults given the same range
+    share its draw, so leaks configured together (`fault.with_internal`) start together."""
+    if not any(f.drawn for f in faults):
+        return tuple(faults)
+    rng = rng_of()
+    drawn = {}
+    out = []
+    for f in faults:
+        if f.drawn:
+            r = f.onset_range_s
+            if r not in drawn:
+                drawn[r] = rng.uniform(*r)
+            f = f.at(drawn[r])
+        out.append(f)
+    return tuple(out)
+
+
 def trial_leaks(leaks, seed: int, role: int, index: int, split: str = "dev") -> tuple:
     """The leaks of one trial with fixed onsets (s): a leak whose onset is a range (lo, hi) takes
-    a uniform draw from the trial's `draw_stream` (in the order of `leaks`); a fixed onset draws
-    nothing. Trial i's onsets therefore depend on its seed, role, index and split only, not on
-    how many trials are simulated or in which chunk."""
-    if not any(lk.drawn for lk in leaks):
-        return tuple(leaks)
-    rng = draw_stream(seed, role, index, split)
-    return tuple(lk.at(rng.uniform(*lk.onset_range_s)) if lk.drawn else lk for lk in leaks)
+    a uniform draw from the trial's `draw_stream` (in the order of `leaks`; leaks of one range
+    share a draw); a fixed onset draws nothing. Trial i's onsets therefore depend on its seed,
+    role, index and split only, not on how many trials are simulated or in which chunk."""
+    return _fixed_onsets(leaks, lambda: draw_stream(seed, role, index, split))
 
 
-CONFOUNDER_DEFAULT_ONSET_S = 18.0  # a Confounder without onset_s (build_job sets fault.onset_s)
+def trial_faults(scenario: Scenario, seed: int, role: int, index: int, split: str = "dev"):
+    """(leaks, non-leak faults) of one trial with fixed onsets (s), each drawn as `trial_leaks`
+    draws: a scenario holds leaks or a non-leak fault, so a bias with the onset range of a leak
+    starts on trial i when that leak would (the kinds are compared on matched onsets)."""
+    return (trial_leaks(scenario.leaks, seed, role, index, split),
+            trial_leaks(scenario.nonleak_faults, seed, role, index, split))
 
 
-def confounder_onset(scenario: Scenario):
-    """The confounder's onset (s), or None without one."""
-    cf = scenario.conditions.confounder
-    if cf.kind == "none":
-        return None
-    return CONFOUNDER_DEFAULT_ONSET_S if cf.onset_s is None else cf.onset_s
+def activation(fault, t_s: np.ndarray) -> np.ndarray:
+    """a(t) (n,) of a fault with a fixed onset at the sample times: 0 before onset, then 1
+    (step) or (t - onset) / ramp_s up to 1 (ramp)."""
+    after = t_s >= fault.onset_s
+    if fault.profile == "ramp":
+        return np.where(after, np.minimum((t_s - fault.onset_s) / fault.ramp_s, 1.0), 0.0)
+    return after.astype(np.float64)
 
 
 def draw_deviations(scenario: Scenario, rng) -> dict:
@@ -149,14 +173,11 @@ def _first(leaks):
     return min(leaks, key=lambda lk: lk.onset_s) if leaks else None
 
 
-def _label(scenario: Scenario, t_s: np.ndarray, leaks) -> np.ndarray:
-    """Label codes per sample of a trial with `leaks` (fixed onsets): the kind of the
-    earliest-onset leak from its onset on, else the confounder's from its onset, else 0."""
+def _label(t_s: np.ndarray, leaks, nonleak) -> np.ndarray:
+    """Label codes per sample of a trial with `leaks` or `nonleak` faults (fixed onsets): the
+    kind of the earliest-onset leak, or of the non-leak fault, from its onset on, else 0."""
     lab = np.zeros(t_s.shape[0], dtype=np.int8)
-    cf_onset = confounder_onset(scenario)
-    if cf_onset is not None:
-        lab[t_s >= cf_onset] = scenario.conditions.confounder.code
-    first = _first(leaks)
+    first = _first(leaks) or _first(nonleak)
     if first is not None:
         lab[t_s >= first.onset_s] = first.code
     return lab
@@ -215,7 +236,9 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     dt = scenario.dt_s
     t_s = np.arange(n) * dt
     P = np.empty((k, K.N_PARAMS))
-    per_trial = [trial_leaks(scenario.leaks, seed, role, idx, split) for idx in indices]
+    drawn = [trial_faults(scenario, seed, role, idx, split) for idx in indices]
+    per_trial = [lks for lks, _ in drawn]
+    nonleak = [nl[0] if nl else None for _, nl in drawn]  # a scenario holds at most one
     leaks = np.stack([pack_leaks(lks) for lks in per_trial])
     y0 = np.zeros((k, 6))
     u = np.empty((k, n))
@@ -223,13 +246,14 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     noise_rngs = []
     signal_params = dict(scenario.signal_params)
     cond = scenario.conditions
-    on = not cond.is_default
-    if on:  # operating conditions (datasets.conditions): the kernel's per-sample path
+    # operating conditions (datasets.conditions) and a supply drop need the kernel's per-sample
+    # path; a sensor bias takes it too, as it always has (its trials stay bit-identical)
+    on = not cond.is_default or bool(scenario.nonleak_faults)
+    if on:
         from .conditions import realise
         ref = np.zeros((k, n))
         ctrl = np.zeros((k, K.N_CTRL))
         sched = np.empty((k, 3, n))
-        cf_onset = confounder_onset(scenario)
     for j, idx in enumerate(indices):
         r_dev, r_in, r_noise = trial_streams(seed, role, idx, split)
         dev = draw_deviations(scenario, r_dev)
@@ -241,9 +265,13 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         rows.append({"seed": int(seed), "role": int(role), "index": idx, **dev})
         if on:
             ref[j], ctrl[j], sched[j], extra = realise(cond, scenario, dev, P[j], t_s,
-                                                       condition_stream(seed, role, idx, split),
-                                                       cf_onset if cf_onset is not None else np.inf)
+                                                       condition_stream(seed, role, idx, split))
             rows[-1].update(extra)
+            if nonleak[j] is not None and nonleak[j].kind == "supply_drop":
+                _drop_supply(sched[j, K.S_PS], nonleak[j], t_s)
+            elif nonleak[j] is not None and nonleak[j].kind == "bias_x" and ctrl[j, K.C_ON]:
+                # a position loop acts on the biased reading: e = r - (x + b) = (r - b) - x
+                ref[j] -= nonleak[j].size * activation(nonleak[j], t_s)
     rec = np.empty((k, 5, n))
     flows = np.empty((k, 3, n))
     state = np.empty((k, 2))
@@ -260,24 +288,32 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         e = noise_rngs[j].standard_normal((2, n)) * noise.pressure_sigma_pa
         p1[j] = rec[j, 1] + e[0]
         p2[j] = rec[j, 2] + e[1]
-        if on and cond.confounder.kind == "sensor_bias":  # the transducer, not the chamber
-            (p1 if cond.confounder.chamber == 1 else p2)[j, t_s >= cf_onset] += cond.confounder.offset_pa
         x = rec[j, 3]
-        x_m[j] = np.round(x / noise.encoder_step_m) * noise.encoder_step_m if noise.encoder_step_m > 0 else x
+        x = np.round(x / noise.encoder_step_m) * noise.encoder_step_m if noise.encoder_step_m > 0 else x
+        f = nonleak[j]
+        if f is not None and f.kind in ("bias_p1", "bias_p2"):  # the transducer, not the chamber
+            (p1 if f.kind == "bias_p1" else p2)[j] += f.size * activation(f, t_s)
+        elif f is not None and f.kind == "bias_x":  # the encoder's reading: the ram is where it was
+            x = x + f.size * activation(f, t_s)
+        x_m[j] = x
 
-    label = np.stack([_label(scenario, t_s, lks) for lks in per_trial])
+    label = np.stack([_label(t_s, lks, nonleak[j:j + 1] if nonleak[j] else ())
+                      for j, lks in enumerate(per_trial)])
     mean_lpm = _mean_leak_lpm(np.abs(flows).sum(axis=1), t_s, [_first(lks) for lks in per_trial])
-    cf_kind = cond.confounder.kind
     for j, row in enumerate(rows):
         first = _first(per_trial[j])  # this trial's earliest leak, its onset drawn
+        f = nonleak[j]
+        size, unit = _fault_size(first, f, float(mean_lpm[j]))
         row.update({
-            "fault_kind": first.kind if first else cf_kind,
+            "fault_kind": first.kind if first else (f.kind if f else "none"),
             "coefficient_m3pspa": first.coefficient_m3pspa if first else 0.0,
-            "onset_s": first.onset_s if first else (cf_onset if on and cf_kind != "none" else np.nan),
-            "profile": first.profile if first else "",
+            "onset_s": first.onset_s if first else (f.onset_s if f else np.nan),
+            "profile": first.profile if first else (f.profile if f else ""),
             "law": first.law if first else "",
             "n_leaks": len(scenario.leaks),
             "mean_leak_lpm": float(mean_lpm[j]),
+            "fault_size": size,
+            "fault_size_unit": unit,
             "end_stop_s": float(state[j, 0]),
         })
     trials = pd.DataFrame(rows)
@@ -287,6 +323,21 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
               "x_true_m": rec[:, 3], "v_true_mps": rec[:, 4], "q_el1_m3ps": flows[:, 0],
               "q_el2_m3ps": flows[:, 1], "q_i_m3ps": flows[:, 2]}
     return TrialBatch(t_s, u.astype(np.float32), x_m, p1, p2, label, trials, tr)
+
+
+def _drop_supply(ps: np.ndarray, fault, t_s: np.ndarray) -> None:
+    """ps (n,) (Pa) falls by the fraction fault.size times its activation, in place."""
+    ps[:] = np.where(t_s >= fault.onset_s, ps * (1.0 - fault.size * activation(fault, t_s)), ps)
+
+
+def _fault_size(first_leak, nonleak, mean_lpm: float) -> tuple:
+    """(fault_size, fault_size_unit) of a trial: a leak's mean flow after onset (L/min), a
+    non-leak fault's size in its unit, (NaN, "") when healthy."""
+    if first_leak is not None:
+        return mean_lpm, LEAK_SIZE_UNIT
+    if nonleak is not None:
+        return nonleak.size, nonleak.unit
+    return np.nan, ""
 
 
 def code_of(kind: str) -> int:

@@ -1,2 +1,0 @@
-# No non-leak fault.
-kind: none
