@@ -51,7 +51,7 @@ _NAMED = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(?:=\s*(.*?))?\s*:\s*(.+)$", re.S)
 _SOURCE = re.compile(r"^\$\{([A-Za-z_][\w.]*)\}$")
 # errors that already name a key of another group (e.g. calibration_trials, scenario.duration_s)
 _OTHER_GROUPS = ("plant", "scenario", "fault", "signal", "noise", "variability", "metrics", "seed", "split",
-                 "trials", "calibration_trials", "load", "control", "drift", "confounder")
+                 "trials", "calibration_trials", "load", "control", "drift")
 
 
 def check_pair(method: str | None, rule: str | None) -> None:

@@ -206,7 +206,7 @@ def build(sweep_dir, multirun_cfg=None) -> Leaderboard | None:
     method_rows = []
     for key, gjobs in sorted(groups.items()):
         f = faulty_of(key)
-        # headline figures are over leak trials; a non-leak kind (a confounder) has its own table
+        # headline figures are over leak trials; a non-leak fault (a bias, a supply drop) has its own rates
         f = f[f["fault_kind"].isin(LEAK_KINDS)] if len(f) else f
         h = healthy_of(key)
         out = {c: v for c, v in zip(GROUP, key)}

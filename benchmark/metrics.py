@@ -12,8 +12,9 @@ an early alarm, never a detection; the detection is the first counted run that b
 after the onset, and its delay is its confirmation time minus the onset (the hold included).
 False alarms are counted runs on healthy trials, per monitored healthy hour.
 
-Label codes: 0 healthy, 1 external_1, 2 external_2, 3 internal; codes >= 4 are non-leak kinds
-(confounders), never a correct leak isolation.
+Label codes (`datasets.faults.ALL_KINDS`): 0 healthy, 1 external_1, 2 external_2, 3 internal;
+4 bias_p1, 5 bias_p2, 6 bias_x, 7 supply_drop are the non-leak faults: an alarm on one is never a
+leak detection, and a leak isolated on one is a false isolation.
 """
 from __future__ import annotations
 
@@ -24,9 +25,10 @@ import numpy as np
 # scipy.stats and sklearn.metrics are imported by the few functions that use them: together
 # they cost more start-up than a warm evaluation job's whole run, which needs neither.
 
+from datasets.faults import ALL_KINDS
 from methods.decision.windows import held_samples
 
-__all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "counted_runs", "CountedRuns",
+__all__ = ["auroc", "bootstrap_ci", "confusion_matrix", "confusion_matrix_4x4", "CONFUSION_LABELS", "counted_runs", "CountedRuns",
            "detected_within", "detection_delay", "detection_rate", "detection_time",
            "false_alarm", "false_alarm_count", "false_alarm_rate", "false_alarms_per_h",
            "final_isolated_kind", "first_alarm_time", "hold_samples", "isolated_kind_at_detection",
@@ -36,6 +38,7 @@ __all__ = ["auroc", "bootstrap_ci", "confusion_matrix_4x4", "counted_runs", "Cou
 
 LEAK_CODES = (1, 2, 3)
 LABELS = (0, 1, 2, 3)
+CONFUSION_LABELS = ALL_KINDS  # the rows and columns of `confusion_matrix`, in code order
 
 
 def hold_samples(dt_s: float, hold_s: float) -> int:
@@ -377,6 +380,36 @@ def confusion_matrix_4x4(true_codes, predicted_codes, detected=None):
     from sklearn.metrics import confusion_matrix
 
     return confusion_matrix(true_codes, predicted, labels=labels), labels
+
+
+def confusion_matrix(true_codes, isolated_codes, alarmed=None) -> np.ndarray:
+    """(8, 8) int counts: entry [i, j] is the number of trials of true kind i isolated as kind j.
+
+    Rows and columns are the label codes 0-7 in `CONFUSION_LABELS` order (none, external_1,
+    external_2, internal, bias_p1, bias_p2, bias_x, supply_drop). The true kind of a trial is its
+    fault's code (0 healthy). Its isolated kind is its isolated code (e.g. the majority isolated
+    kind, `majority_isolated_kind`) where it has a counted alarm (``alarmed`` (k,) bool: detected
+    on a faulty trial, a false alarm on a healthy one; default: wherever the code is >= 0), and
+    column 0 ("none") where it has none, or an alarm without an isolated kind (code -1).
+    So row 0 holds the false alarms off its diagonal; on a leak row the diagonal is a correct
+    isolation; on a non-leak row (4-7) columns 1-3 are false isolations (the detector took the
+    sensor or supply fault for a leak), column 0 is "no alarm", and the diagonal counts a
+    detector that isolates that non-leak kind. Codes outside 0-7 are a ValueError.
+    """
+    true_codes = np.asarray(true_codes, dtype=np.int64).ravel()
+    iso = np.asarray(isolated_codes, dtype=np.int64).ravel()
+    if alarmed is not None:
+        iso = np.where(np.asarray(alarmed, dtype=bool).ravel(), iso, -1)
+    iso = np.where(iso < 0, 0, iso)
+    n = len(CONFUSION_LABELS)
+    if true_codes.shape != iso.shape:
+        raise ValueError("true and isolated codes differ in length")
+    for name, codes in (("true", true_codes), ("isolated", iso)):
+        if codes.size and (codes.min() < 0 or codes.max() >= n):
+            raise ValueError(f"{name} codes must lie in 0..{n - 1}")
+    out = np.zeros((n, n), dtype=np.int64)
+    np.add.at(out, (true_codes, iso), 1)
+    return out
 
 
 # --------------------------------------------------------------------------------------------

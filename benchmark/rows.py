@@ -8,12 +8,12 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from datasets.faults import ALL_KINDS, CONFOUNDER_KINDS, KINDS
+from datasets.faults import ALL_KINDS, LEAK_KINDS, LEAK_SIZE_UNIT, NONLEAK_KINDS
 
-__all__ = ["COLUMNS", "summarize", "trial_rows"]
+__all__ = ["COLUMNS", "confusion", "summarize", "trial_rows"]
 
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
-           "coefficient_m3pspa", "mean_leak_lpm", "seed", "split", "role", "index", "onset_s",
+           "coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit", "seed", "split", "role", "index", "onset_s",
            "duration_s", "status", "detected", "first_alarm_s", "detection_delay_s",
            "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm", "change_p1_pa",
            "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
@@ -25,6 +25,22 @@ def _finite_mean(values):
     v = np.asarray(values, dtype=np.float64)
     v = v[np.isfinite(v)]
     return float(v.mean()) if v.size else None
+
+
+def _fault_size(tr: pd.DataFrame, healthy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(fault_size, fault_size_unit) per trial: the size in the fault's own unit (a leak's mean
+    flow after onset in L/min, a bias in Pa or m, a supply drop as a fraction "1"); NaN and ""
+    on healthy trials. A trials table cached before the columns existed holds leak and healthy
+    trials only (a non-leak fault's scenario has a cache key of its own): its leak size is its
+    mean_leak_lpm."""
+    if "fault_size" in tr:
+        size = tr["fault_size"].to_numpy(float)
+        unit = tr["fault_size_unit"].fillna("").astype(str).to_numpy(object)
+    else:
+        leak = np.isin(tr["fault_kind"].to_numpy(), LEAK_KINDS)
+        size = np.where(leak, tr["mean_leak_lpm"].to_numpy(float), np.nan)
+        unit = np.where(leak, LEAK_SIZE_UNIT, "").astype(object)
+    return np.where(healthy, np.nan, size), np.where(healthy, "", unit).astype(object)
 
 
 def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: float,
@@ -64,17 +80,19 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
                              metrics_cfg["settle_s"], metrics_cfg["before_s"],
                              until_s=tr["end_stop_s"].to_numpy(float))
     lvl = np.where(healthy, "none", labels["level"])
+    size, unit = _fault_size(tr, healthy)
     rows = {
         "method": labels["method"], "plant": labels["plant"], "variability": labels["variability"],
         "decision": labels["decision"], "conditions": labels["conditions"],
         "fault_kind": tr["fault_kind"].to_numpy(), "level": lvl,
         "coefficient_m3pspa": np.where(healthy, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
         "mean_leak_lpm": np.where(healthy, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
+        "fault_size": size, "fault_size_unit": unit,
         "seed": tr["seed"].to_numpy(), "split": labels.get("split", ""), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
         "onset_s": onset, "duration_s": duration, "status": det.status,
         "detected": np.where(healthy, None, detected).astype(object),
         "first_alarm_s": first_any, "detection_delay_s": delay,
-        "isolated_kind": np.array([KINDS[c] if c >= 0 else "" for c in iso], dtype=object),
+        "isolated_kind": np.array([ALL_KINDS[c] if c >= 0 else "" for c in iso], dtype=object),
         "time_to_isolate_s": tti,
         "false_alarm": np.where(healthy, n_false, None).astype(object),
         "early_alarm": np.where(healthy, None, early).astype(object),
@@ -97,19 +115,35 @@ def false_alarm_counts(col) -> np.ndarray:
     return np.array([int(v) if v is not None and v == v and v != "" else 0 for v in col])
 
 
+def _codes(kinds) -> np.ndarray:
+    """Label codes of a column of kind names ("" or missing: -1)."""
+    return np.array([ALL_KINDS.index(x) if isinstance(x, str) and x else -1 for x in kinds])
+
+
+def confusion(rows: pd.DataFrame) -> dict:
+    """The rows' 8 x 8 confusion matrix (`benchmark.metrics.confusion_matrix`) as summary.json
+    holds it: {"labels": the kinds in code order, "counts": rows = true kind, columns =
+    isolated kind}. A trial's alarm is its detection (faulty) or a false alarm (healthy)."""
+    healthy = rows["fault_kind"].to_numpy() == "none"
+    alarmed = np.where(healthy, false_alarm_counts(rows["false_alarm"]) > 0, _flag(rows["detected"]))
+    counts = M.confusion_matrix(_codes(rows["fault_kind"]), _codes(rows["isolated_kind"].fillna("")),
+                                alarmed)
+    return {"labels": list(M.CONFUSION_LABELS), "counts": counts.tolist()}
+
+
 def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
     """The aggregates of `summary.json` over one job's rows (faulty and healthy trials)."""
     healthy = rows["fault_kind"].to_numpy() == "none"
-    # A confounder (a non-leak fault, codes >= 4) is neither healthy nor a leak: its alarms are
-    # confounder alarms and a leak isolated on it is a false isolation, never a detection.
-    confounded = np.isin(rows["fault_kind"].to_numpy(), CONFOUNDER_KINDS)
-    faulty = ~healthy & ~confounded
+    # A non-leak fault (codes >= 4) is neither healthy nor a leak: its alarms are never leak
+    # detections, and a leak isolated on it is a false isolation.
+    nonleak = np.isin(rows["fault_kind"].to_numpy(), NONLEAK_KINDS)
+    faulty = ~healthy & ~nonleak
     det = _flag(rows["detected"])
     fa = _flag(rows["false_alarm"])
     n_false = false_alarm_counts(rows["false_alarm"])
     early = _flag(rows["early_alarm"])
-    true_code = np.array([ALL_KINDS.index(x) for x in rows["fault_kind"]])
-    iso_code = np.array([KINDS.index(x) if x else -1 for x in rows["isolated_kind"].fillna("")])
+    true_code = _codes(rows["fault_kind"])
+    iso_code = _codes(rows["isolated_kind"].fillna(""))
     delays = rows["detection_delay_s"].to_numpy(float)[faulty & det]
     n_h = int(healthy.sum())
     out = {
@@ -126,8 +160,10 @@ def summarize(rows: pd.DataFrame, monitored_h_per_trial: float) -> dict:
         "mean_change_p1_pa": _finite_mean(rows["change_p1_pa"][faulty]),
         "mean_change_p2_pa": _finite_mean(rows["change_p2_pa"][faulty]),
     }
-    if confounded.any():  # a non-leak fault: its alarms are never detections
-        out["n_confounded"] = int(confounded.sum())
-        out["confounder_alarm_rate"] = float(det[confounded].mean())
-        out["false_isolation_rate"] = float((iso_code[confounded] >= 1).mean())
-    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
+    if nonleak.any():  # a non-leak fault: its alarms are never detections
+        out["n_nonleak"] = int(nonleak.sum())
+        out["nonleak_alarm_rate"] = float(det[nonleak].mean())
+        out["false_isolation_rate"] = float(np.isin(iso_code[nonleak], M.LEAK_CODES).mean())
+    out = {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
+    out["confusion_matrix"] = confusion(rows)
+    return out

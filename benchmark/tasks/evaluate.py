@@ -22,7 +22,7 @@ from benchmark.tasks.recorded import evaluate_recordings, write_timelines
 from datasets.batch import TrialBatch
 from datasets.cache import TrialCache
 from datasets.scenario import SIMULATOR_VERSION
-from datasets.simulator import trial_leaks
+from datasets.simulator import trial_faults
 
 __all__ = ["PAPER_METHODS", "evaluate", "healthy_onsets", "print_summary", "run_evaluate", "write_detector_json"]
 
@@ -38,8 +38,8 @@ def healthy_onsets(job, k: int) -> np.ndarray:
     healthy trial's windows are distributed as the faulty trials' are. NaN on the other rows."""
     out = np.full(k, np.nan)
     for j, i in enumerate(range(job.trials)):
-        leaks = trial_leaks(job.scenario.leaks, job.seed, ROLE_EVAL_HEALTHY, i, job.split)
-        out[k - job.trials + j] = min(lk.onset_s for lk in leaks)
+        leaks, nonleak = trial_faults(job.scenario, job.seed, ROLE_EVAL_HEALTHY, i, job.split)
+        out[k - job.trials + j] = min(f.onset_s for f in leaks + nonleak)
     return out
 
 
@@ -51,9 +51,6 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
         return evaluate_recordings(job, choices, cache)
     detector, fit_s, from_cache, state_path = fitted_detector(job, cache)
     fault_kind = job.fault.get("kind", "none")
-    confounder = job.scenario.conditions.confounder  # a non-leak fault (with fault=none)
-    if confounder.kind != "none":
-        fault_kind = confounder.kind
     parts = []
     if fault_kind != "none":
         parts.append(simulate_with_progress(job.scenario, job.seed, ROLE_EVAL_FAULTY, job.trials,
@@ -66,9 +63,7 @@ def evaluate(job, choices: dict, cache=None) -> Evaluation:
 
     warmup, ref_start, _, t_monitor = decision_windows(job.decision)
     nominal_onset = None  # no fault: the healthy trials' change columns stay empty
-    if confounder.kind != "none":
-        nominal_onset = confounder.onset_s
-    elif job.scenario.leaks:
+    if job.scenario.leaks or job.scenario.nonleak_faults:
         nominal_onset = healthy_onsets(job, batch.n_trials)
     labels = {"split": job.split, "method": detector.name, "plant": choices.get("plant", job.plant.name),
               "variability": choices.get("variability", "custom"),
@@ -140,6 +135,9 @@ def print_summary(s: dict, rows) -> None:
     print(f"  detection rate {_fmt(s['detection_rate'])}, median delay {_fmt(s['median_detection_delay_s'])} s, "
           f"isolation accuracy {_fmt(s['isolation_accuracy'])}, false-alarm rate {_fmt(s['false_alarm_rate'])} "
           f"({_fmt(s['false_alarms_per_h'], digits=2)} per h), early alarms {_fmt(s['early_alarm_rate'])}")
+    if s.get("n_nonleak"):  # not a leak: its alarms are not detections
+        print(f"  {s['fault_kind']} (not a leak): alarm rate {_fmt(s['nonleak_alarm_rate'])}, "
+              f"false isolation (a leak isolated) rate {_fmt(s['false_isolation_rate'])}")
     if s["n_faulty"]:
         decision = str(rows["decision"].iloc[0]) if len(rows) else "none"
         if decision == "ma":

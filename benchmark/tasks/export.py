@@ -21,7 +21,7 @@ __all__ = ["PROVENANCE_CONFIG_KEYS", "provenance", "run_export"]
 
 # the parts of the job's config that decide what is simulated
 PROVENANCE_CONFIG_KEYS = ("plant", "plant_file", "scenario", "fault", "signal", "noise",
-                          "variability", "load", "control", "drift", "confounder", "seed", "split",
+                          "variability", "load", "control", "drift", "seed", "split",
                           "trials")
 
 
