@@ -27,8 +27,8 @@ kind's Table 2 low level, the same trials for every method.
   Friedman's test over the cases and Nemenyi's post-hoc test
   (`benchmark.reports.critical_difference`).
 
-Robustness (operating conditions, confounders) is not re-run here: the columns
-`worst_condition_fa_rate` and `confounder_alarm_rate` are read from results/ROBUSTNESS.csv when
+Robustness (operating conditions, non-leak faults) is not re-run here: the columns
+`worst_condition_fa_rate` and `nonleak_alarm_rate` are read from results/ROBUSTNESS.csv when
 it exists (its own sweep: variability=paper, the default rule), and so are
 `held_out_detection_rate` and `held_out_fa_rate`, the rates under its held-out input signal
 (`signal=chirp`, which no method was tuned, calibrated or trained on).
@@ -125,7 +125,7 @@ def case_scores(rows: pd.DataFrame) -> pd.DataFrame:
 def robustness_columns(path: Path) -> pd.DataFrame:
     """Per method, from a robustness table (results/ROBUSTNESS.csv) if it exists: the largest
     false-alarm rate (healthy trials with an alarm) over its conditions, with the condition,
-    the confounder alarm rate under the default condition, and the detection and false-alarm
+    the non-leak fault alarm rate under the default condition, and the detection and false-alarm
     rates under the held-out input signal (`HELD_OUT`) when the table has it. Empty when there
     is none."""
     if not Path(path).exists():
@@ -134,8 +134,10 @@ def robustness_columns(path: Path) -> pd.DataFrame:
     fa = t[t["metric"] == "false_alarm_rate"].sort_values("value", ascending=False, kind="stable")
     worst = fa.drop_duplicates("method")[["method", "value", "conditions"]].rename(
         columns={"value": "worst_condition_fa_rate", "conditions": "worst_condition"})
-    conf = t[(t["metric"] == "confounder_alarm_rate") & (t["conditions"] == "default")]
-    conf = conf[["method", "value"]].rename(columns={"value": "confounder_alarm_rate"})
+    # a table written before the non-leak faults replaced the confounders names the rate so
+    nonleak = "nonleak_alarm_rate" if (t["metric"] == "nonleak_alarm_rate").any() else "confounder_alarm_rate"
+    conf = t[(t["metric"] == nonleak) & (t["conditions"] == "default")]
+    conf = conf[["method", "value"]].rename(columns={"value": "nonleak_alarm_rate"})
     out = worst.merge(conf, on="method", how="outer")
     held = t[(t["conditions"] == HELD_OUT) & t["metric"].isin(["detection_rate", "false_alarm_rate"])]
     if len(held):
@@ -194,7 +196,7 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
              "diagram below (1 = best).", "",
              "| rank | method | rule | " + " | ".join(f"MDL {k}" for k in kinds) + " | "
              + " | ".join(f"delay {k}" for k in kinds) + " | FA/h verified | "
-             + ("worst-condition FA rate | confounder alarm rate |" if "worst_condition" in tab else "")
+             + ("worst-condition FA rate | non-leak fault alarm rate |" if "worst_condition" in tab else "")
              + (" held-out input: detection, FA rate |" if held else ""),
              "|---|---|---|" + "---|" * (2 * len(kinds) + 1)
              + ("---|---|" if "worst_condition" in tab else "") + ("---|" if held else "")]
@@ -209,7 +211,7 @@ def markdown(tab: pd.DataFrame, result, trials: int, hours: float, variability: 
         if "worst_condition" in tab:
             cells += [f"{_f(r['worst_condition_fa_rate'], '{:.2f}')} ({r['worst_condition']})"
                       if isinstance(r["worst_condition"], str) else "-",
-                      _f(r["confounder_alarm_rate"], "{:.2f}")]
+                      _f(r["nonleak_alarm_rate"], "{:.2f}")]
         if held:
             cells.append(f"{_f(r.get('held_out_detection_rate'), '{:.2f}')}, "
                          f"{_f(r.get('held_out_fa_rate'), '{:.2f}')}")

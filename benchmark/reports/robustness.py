@@ -4,10 +4,12 @@
     python -m benchmark.reports.robustness --table-only    # rebuild the table from multirun/robustness
 
 runs `python -m benchmark sweep=robustness` (conf/sweep/robustness.yaml: every method x every
-leak at the low level and each confounder with fault=none, under the default scenario and each
-condition in turn, detectors calibrated under the default conditions) into
-multirun/robustness/, then reads every job's trials.csv and writes results/ROBUSTNESS.csv, results/ROBUSTNESS.md and
-the same rates as heatmaps, results/ROBUSTNESS.png (`--figure-only` redraws it from the CSV).
+leak at the low level, each non-leak fault (bias_p1, bias_p2, bias_x, supply_drop) and the
+simultaneous leaks external_1 + internal, under the default scenario and each condition in
+turn, detectors calibrated under the default conditions) into multirun/robustness/, then reads
+every job's trials.csv and writes results/ROBUSTNESS.csv, results/ROBUSTNESS.md, the same rates
+as heatmaps, results/ROBUSTNESS.png (`--figure-only` redraws it from the CSV), and the confusion
+counts, results/ROBUSTNESS_CONFUSION.csv (`confusion_table`).
 
 Metrics per method and condition, each with a 95 % percentile bootstrap interval
 (`benchmark.metrics.bootstrap_ci`, over trials) and its change from the `default` condition
@@ -16,9 +18,17 @@ Metrics per method and condition, each with a 95 % percentile bootstrap interval
 - detection_rate: leak trials with a counted alarm after the onset;
 - false_alarm_rate: healthy trials with a counted alarm after the warm-up;
 - isolation_accuracy: detected leak trials whose majority isolated kind is the true kind;
-- confounder_alarm_rate: confounder trials (sensor_bias, supply_drop) with an alarm after its
-  onset; never a detection;
-- false_isolation_rate: confounder trials on which a leak kind was isolated (never correct).
+- nonleak_alarm_rate: non-leak fault trials (bias_p1, bias_p2, bias_x, supply_drop) with a
+  counted alarm after its onset; never a detection;
+- false_isolation_rate: non-leak fault trials on which a leak kind was isolated (never correct);
+- simultaneous_detection_rate, simultaneous_isolation_accuracy: the same two rates as for a
+  single leak over the simultaneous case (external_1 with an internal leak from the same onset;
+  its label is external_1, so isolating external_1 is the correct isolation). Its trials are
+  left out of the single-leak rates.
+
+The confusion counts (`confusion_table`) are `benchmark.metrics.confusion_matrix` per method and
+condition over the single-fault trials (8 x 8: true kind x isolated kind, "none" = no counted
+alarm), plus a row of true kind `external_1+internal` for the simultaneous case.
 
 Healthy trials are the same in every job of a method and condition (same seeds, same
 calibration), so they are counted once.
@@ -36,10 +46,10 @@ import pandas as pd
 from benchmark import metrics as M
 from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
-from datasets.faults import CONFOUNDER_KINDS
+from datasets.faults import ALL_KINDS, NONLEAK_KINDS
 
-__all__ = ["collect", "CONDITIONS", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
-           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SWEEP_DIR",
+__all__ = ["collect", "CONDITIONS", "CONFUSION", "confusion_table", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
+           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS", "SWEEP_DIR",
            "table", "trial_values", "write", "write_heatmaps", "write_sweep_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,19 +60,27 @@ RESULTS = ROOT / "results"
 CONDITIONS = ("default", "load=spring", "load=mass", "load=force", "control=position", "drift=thermal",
               "signal=chirp")
 LEAK_KINDS = ("external_1", "external_2", "internal")
-METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "confounder_alarm_rate",
-           "false_isolation_rate")
+METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "nonleak_alarm_rate",
+           "false_isolation_rate", "simultaneous_detection_rate", "simultaneous_isolation_accuracy")
+SIMULTANEOUS = "external_1+internal"  # the `case` of a job with fault.with_internal set
+CONFUSION = "ROBUSTNESS_CONFUSION.csv"
 N_BOOT = 2000
 
 
 def _condition(trials_csv: Path, rows: pd.DataFrame) -> pd.DataFrame:
     """The job's rows with the input signal in their condition when it is not the default
-    sine (the held-out condition): a trial's `conditions` names the operating-condition axes
-    (load, control, drift) only, and the signal is read from the job's summary.json."""
+    sine (the held-out condition), and with their `case`: SIMULTANEOUS for the faulty trials of
+    a job with a second, internal leak (`fault.with_internal`), else "". A trial's `conditions`
+    names the operating-condition axes (load, control, drift) only, and its `fault_kind` the
+    earliest leak, so the signal and the second leak are read from the job's summary.json."""
+    rows = rows.assign(case="")
     summary = trials_csv.parent / "summary.json"
     if not summary.exists():
         return rows
-    kind = (json.loads(summary.read_text()).get("config", {}).get("signal") or {}).get("kind")
+    config = json.loads(summary.read_text()).get("config", {})
+    if (config.get("fault") or {}).get("with_internal") is not None:
+        rows = rows.assign(case=np.where(rows["fault_kind"] == "none", "", SIMULTANEOUS))
+    kind = (config.get("signal") or {}).get("kind")
     if kind in (None, "sine"):
         return rows
     label = f"signal={kind}"
@@ -96,16 +114,58 @@ def trial_values(rows: pd.DataFrame) -> dict:
     kind = rows["fault_kind"].to_numpy()
     iso = rows["isolated_kind"].fillna("").astype(str).to_numpy()
     det = _flag(rows["detected"])
-    leak = np.isin(kind, LEAK_KINDS)
-    conf = np.isin(kind, CONFOUNDER_KINDS)
+    both = _simultaneous(rows)
+    leak = np.isin(kind, LEAK_KINDS) & ~both
+    nonleak = np.isin(kind, NONLEAK_KINDS)
     healthy = kind == "none"
     return {
         "detection_rate": det[leak].astype(float),
         "false_alarm_rate": _flag(rows["false_alarm"])[healthy].astype(float),
         "isolation_accuracy": (iso[leak & det] == kind[leak & det]).astype(float),
-        "confounder_alarm_rate": det[conf].astype(float),
-        "false_isolation_rate": np.isin(iso[conf], LEAK_KINDS).astype(float),
+        "nonleak_alarm_rate": det[nonleak].astype(float),
+        "false_isolation_rate": np.isin(iso[nonleak], LEAK_KINDS).astype(float),
+        "simultaneous_detection_rate": det[both].astype(float),
+        "simultaneous_isolation_accuracy": (iso[both & det] == kind[both & det]).astype(float),
     }
+
+
+def _simultaneous(rows: pd.DataFrame) -> np.ndarray:
+    """(k,) bool: the trials of the simultaneous case (`_condition`)."""
+    if "case" not in rows:
+        return np.zeros(len(rows), dtype=bool)
+    return rows["case"].fillna("").astype(str).to_numpy() == SIMULTANEOUS
+
+
+def _alarmed(rows: pd.DataFrame) -> np.ndarray:
+    """(k,) bool: a counted alarm: a detection on a faulty trial, a false alarm on a healthy one."""
+    healthy = rows["fault_kind"].to_numpy() == "none"
+    return np.where(healthy, _flag(rows["false_alarm"]), _flag(rows["detected"]))
+
+
+def _codes(kinds) -> np.ndarray:
+    return np.array([ALL_KINDS.index(k) if isinstance(k, str) and k else -1 for k in kinds])
+
+
+def confusion_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Confusion counts per (method, conditions), long form: method, conditions, true_kind,
+    isolated_kind, count. Each (method, conditions) has the 64 cells of
+    `benchmark.metrics.confusion_matrix` over its single-fault trials (healthy ones counted
+    once, as in `table`), then the 8 cells of the simultaneous case's row, true_kind
+    SIMULTANEOUS, where it has trials."""
+    out = []
+    for (method, cond), g in rows.groupby(["method", "conditions"], sort=True):
+        both = _simultaneous(g)
+        iso, alarmed = _codes(g["isolated_kind"].fillna("").astype(str)), _alarmed(g)
+        cm = M.confusion_matrix(_codes(g["fault_kind"])[~both], iso[~both], alarmed[~both])
+        cells = [(ALL_KINDS[i], ALL_KINDS[j], int(cm[i, j]))
+                 for i in range(len(ALL_KINDS)) for j in range(len(ALL_KINDS))]
+        if both.any():
+            # one row: the true-kind index is irrelevant here, every trial is counted in row 0
+            row = M.confusion_matrix(np.zeros(int(both.sum()), int), iso[both], alarmed[both])[0]
+            cells += [(SIMULTANEOUS, ALL_KINDS[j], int(row[j])) for j in range(len(ALL_KINDS))]
+        out += [{"method": method, "conditions": cond, "true_kind": t, "isolated_kind": i,
+                 "count": c} for t, i, c in cells]
+    return pd.DataFrame(out, columns=["method", "conditions", "true_kind", "isolated_kind", "count"])
 
 
 def delta_ci(a, b, n_boot: int = N_BOOT, alpha: float = 0.05, seed: int = 0):
@@ -154,7 +214,11 @@ def markdown(t: pd.DataFrame, command: str) -> str:
     lines = [stamp(command), "",
              "Each cell: rate [95 % bootstrap interval] (change from the "
              "`default` condition [its interval]); n = trials the rate is over. Leaks at Table 2's "
-             "low level; confounders (`sensor_bias`, `supply_drop`) with fault=none. Detectors are "
+             "low level; the non-leak faults (`bias_p1`, `bias_p2`, `bias_x`, `supply_drop`, at "
+             "their conf/fault sizes) count as alarms and false isolations, never as detections; "
+             "the simultaneous case is external_1 with an internal leak from the same onset "
+             f"(its label external_1). Confusion counts per method and condition: `{CONFUSION}`. "
+             "Detectors are "
              "calibrated (and the MLP trained) under the default conditions only "
              "(`calibration_conditions: nominal`): they meet the load, the loop and the drift for the "
              "first time on the evaluation trials, and no model knows them.", "",
@@ -173,7 +237,8 @@ def markdown(t: pd.DataFrame, command: str) -> str:
 
 # a rate where more is better is drawn in greens, one where more is worse in reds
 HIGHER_IS_BETTER = {"detection_rate": True, "false_alarm_rate": False, "isolation_accuracy": True,
-                    "confounder_alarm_rate": False, "false_isolation_rate": False}
+                    "nonleak_alarm_rate": False, "false_isolation_rate": False,
+                    "simultaneous_detection_rate": True, "simultaneous_isolation_accuracy": True}
 FIGURE = "ROBUSTNESS.png"
 
 
@@ -243,14 +308,16 @@ def write_heatmaps(t: pd.DataFrame, path: Path) -> Path:
 
 def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
           command: str = "python -m benchmark.reports.robustness") -> pd.DataFrame:
-    t = table(collect(sweep_dir))
+    rows = collect(sweep_dir)
+    t = table(rows)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
+    confusion_table(rows).to_csv(out_dir / CONFUSION, index=False)
     write_heatmaps(t, out_dir / FIGURE)
     write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
-    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}", file=sys.stderr)
+    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}", file=sys.stderr)
     return t
 
 

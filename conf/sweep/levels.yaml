@@ -27,5 +27,5 @@ figures: false  # PNGs per job cost a quarter of a sweep; run one job to look at
 fault:
   # each trial draws its onset uniformly from this range, from its own seed stream: a fixed 18 s
   # sits on one of the 0.5 Hz sine's zero crossings (docs/protocol.md#onsets); only sweep=paper
-  # (the Table 2 reproduction) keeps 18 s. A confounder takes the middle, 18 s.
+  # (the Table 2 reproduction) keeps 18 s. A non-leak fault draws its onset from the same range.
   onset_s: [14.3, 21.7]

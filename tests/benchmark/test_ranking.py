@@ -81,9 +81,9 @@ def test_report_end_to_end_on_three_methods(tmp_path, monkeypatch):
 
 def test_robustness_columns_read_the_worst_condition_and_the_held_out_input(tmp_path):
     rows = [("a", "default", "false_alarm_rate", 0.05), ("a", "load=mass", "false_alarm_rate", 0.2),
-            ("a", "default", "confounder_alarm_rate", 0.5),
+            ("a", "default", "nonleak_alarm_rate", 0.5),
             ("a", R.HELD_OUT, "detection_rate", 0.7), ("a", R.HELD_OUT, "false_alarm_rate", 0.1),
-            ("b", "default", "false_alarm_rate", 0.0), ("b", "default", "confounder_alarm_rate", 0.0)]
+            ("b", "default", "false_alarm_rate", 0.0), ("b", "default", "nonleak_alarm_rate", 0.0)]
     path = tmp_path / "ROBUSTNESS.csv"
     pd.DataFrame(rows, columns=["method", "conditions", "metric", "value"]).to_csv(path, index=False)
     cols = R.robustness_columns(path).set_index("method")
@@ -91,3 +91,9 @@ def test_robustness_columns_read_the_worst_condition_and_the_held_out_input(tmp_
     assert cols.loc["a", "worst_condition_fa_rate"] == 0.2
     assert cols.loc["a", "held_out_detection_rate"] == 0.7 and cols.loc["a", "held_out_fa_rate"] == 0.1
     assert np.isnan(cols.loc["b", "held_out_detection_rate"])  # b was not run on the held-out input
+    assert cols.loc["a", "nonleak_alarm_rate"] == 0.5 and cols.loc["b", "nonleak_alarm_rate"] == 0.0
+    # a table written before the non-leak faults replaced the confounders: its name is read
+    old = pd.DataFrame(rows, columns=["method", "conditions", "metric", "value"])
+    old["metric"] = old["metric"].replace("nonleak_alarm_rate", "confounder_alarm_rate")
+    old.to_csv(path, index=False)
+    assert R.robustness_columns(path).set_index("method").loc["a", "nonleak_alarm_rate"] == 0.5

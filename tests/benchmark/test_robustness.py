@@ -20,10 +20,10 @@ def _rows():
                 recs.append(dict(method="m", conditions=cond, fault_kind=kind, seed=0, role=2, index=i,
                                  detected=detected, false_alarm=None,
                                  isolated_kind=kind if detected else ""))
-            for kind in ("sensor_bias", "supply_drop"):
+            for kind in ("bias_p1", "supply_drop"):
                 recs.append(dict(method="m", conditions=cond, fault_kind=kind, seed=0, role=2, index=i,
                                  detected=True, false_alarm=None,
-                                 isolated_kind="external_1" if kind == "sensor_bias" else ""))
+                                 isolated_kind="external_1" if kind == "bias_p1" else ""))
             recs.append(dict(method="m", conditions=cond, fault_kind="none", seed=0, role=5, index=i,
                              detected=None, false_alarm=i < fa, isolated_kind=""))
     return pd.DataFrame(recs)
@@ -39,8 +39,8 @@ def test_table_rates_deltas_and_intervals():
     assert c["lo"] < 0.5 < c["hi"]
     assert t.loc[("control=position", "false_alarm_rate")]["value"] == 0.25
     assert t.loc[("default", "isolation_accuracy")]["value"] == 1.0
-    # confounders never count as detections; a leak isolated on one is a false isolation
-    assert t.loc[("default", "confounder_alarm_rate")]["value"] == 1.0
+    # non-leak faults never count as detections; a leak isolated on one is a false isolation
+    assert t.loc[("default", "nonleak_alarm_rate")]["value"] == 1.0
     assert t.loc[("default", "false_isolation_rate")]["value"] == 0.5
     assert t.loc[("default", "false_isolation_rate")]["n"] == 8
 
@@ -84,19 +84,17 @@ def _axes():
 def test_sweep_crosses_every_method_with_each_case_under_each_condition():
     methods, cases, conditions = _axes()
     assert [m for (m,) in methods] == [f"method={name}" for name in registry.methods()]
-    # the three leaks with no confounder, then each confounder with fault=none
-    assert [c for c in cases if "confounder=none" in c] == [
-        ["fault=external_1", "confounder=none"], ["fault=external_2", "confounder=none"],
-        ["fault=internal", "confounder=none"]]
-    assert ["fault=none", "confounder=sensor_bias"] in cases and ["fault=none", "confounder=supply_drop"] in cases
+    # the three leaks, the four non-leak faults, then the simultaneous leaks
+    assert cases == [[f"fault={k}"] for k in ("external_1", "external_2", "internal", "bias_p1",
+                                               "bias_p2", "bias_x", "supply_drop",
+                                               "external_1_internal")]
     # one condition at a time: the default (no change), then one axis each, as the table names them
     labels = ["default"] + [",".join(c) for c in conditions[1:]]
     assert conditions[0] == [] and labels == list(R.CONDITIONS)
 
 
 def test_robustness_calibrates_under_the_default_conditions():
-    job, _ = compose_job(["sweep=robustness", "load=spring", "method=ekf", "fault=internal",
-                          "confounder=none"])
+    job, _ = compose_job(["sweep=robustness", "load=spring", "method=ekf", "fault=internal"])
     assert job.scenario.conditions.label == "load=spring"
     assert job.healthy.conditions.label == "load=spring"       # healthy evaluation trials: the condition's
     assert job.calibration.conditions.label == "default"       # calibration: the nominal conditions
@@ -125,3 +123,82 @@ def test_heatmaps_one_per_metric_every_cell_written_and_a_100_dpi_png(tmp_path):
     with Image.open(path) as im:
         assert im.size[0] >= 800
     assert f"]({R.FIGURE})" in R.markdown(t, "cmd")
+
+
+def test_every_case_of_the_sweep_composes_with_its_faults():
+    """The non-leak cases hold one non-leak fault whose onset range is the leaks'; the
+    simultaneous case holds external_1 and an internal leak with one onset range."""
+    from benchmark.sweep_grid import sweep_jobs
+
+    jobs = sweep_jobs("robustness")
+    assert len(jobs) == len(registry.methods()) * 8 * len(R.CONDITIONS)
+    got = {}
+    for case in _axes()[1]:
+        job, _ = compose_job(["sweep=robustness", "method=arx"] + case)
+        got[case[0]] = job.scenario
+    for kind in ("bias_p1", "bias_p2", "bias_x", "supply_drop"):
+        sc = got[f"fault={kind}"]
+        assert sc.leaks == () and [f.kind for f in sc.nonleak_faults] == [kind]
+        assert sc.nonleak_faults[0].onset_s == got["fault=external_1"].leaks[0].onset_s == (14.3, 21.7)
+    both = got["fault=external_1_internal"].leaks
+    assert [lk.kind for lk in both] == ["external_1", "internal"]
+    assert both[0].onset_s == both[1].onset_s == (14.3, 21.7)
+    assert both[0].coefficient_m3pspa == got["fault=external_1"].leaks[0].coefficient_m3pspa
+    assert both[1].coefficient_m3pspa == 8.854e-12  # Table 2's low internal
+
+
+def _job(tmp_path, name, rows, config):
+    import json
+
+    d = tmp_path / "sweep" / name
+    d.mkdir(parents=True)
+    rows.to_csv(d / "trials.csv", index=False)
+    (d / "summary.json").write_text(json.dumps({"config": config}))
+
+
+def test_the_simultaneous_case_is_scored_on_its_own_and_counted_in_the_confusion(tmp_path):
+    rows = _rows()
+    rows = rows[rows.conditions == "default"]
+    single = rows[rows.fault_kind.isin(["external_1", "none"])]
+    _job(tmp_path, "single", single, {"fault": {"kind": "external_1"}})
+    # the simultaneous job: 4 trials labelled external_1, 3 detected (2 isolated external_1,
+    # 1 internal), plus the shared healthy trials
+    both = single[single.fault_kind == "none"]
+    leaks = pd.DataFrame([dict(method="m", conditions="default", fault_kind="external_1", seed=0,
+                               role=2, index=i, detected=i < 3, false_alarm=None,
+                               isolated_kind=["external_1", "external_1", "internal", ""][i])
+                          for i in range(4)])
+    _job(tmp_path, "both", pd.concat([leaks, both]),
+         {"fault": {"kind": "external_1", "with_internal": 8.854e-12}})
+    got = R.collect(tmp_path / "sweep")
+    assert (got.case == R.SIMULTANEOUS).sum() == 4 and (got.fault_kind == "none").sum() == 4
+    t = R.table(got).set_index(["conditions", "metric"])
+    assert t.loc[("default", "detection_rate")]["n"] == 4  # the single leak's trials only
+    assert t.loc[("default", "detection_rate")]["value"] == 1.0
+    assert t.loc[("default", "simultaneous_detection_rate")]["value"] == 0.75
+    assert t.loc[("default", "simultaneous_isolation_accuracy")]["value"] == pytest.approx(2 / 3)
+    c = R.confusion_table(got).set_index(["true_kind", "isolated_kind"])["count"]
+    assert c[(R.SIMULTANEOUS, "external_1")] == 2 and c[(R.SIMULTANEOUS, "internal")] == 1
+    assert c[(R.SIMULTANEOUS, "none")] == 1
+    assert c[("external_1", "external_1")] == 4  # the single-leak row holds no simultaneous trial
+
+
+def test_confusion_table_counts_each_method_and_condition_over_its_trials(tmp_path):
+    c = R.confusion_table(_rows())
+    assert set(c.groupby(["method", "conditions"]).size()) == {64}  # no simultaneous case here
+    d = c[c.conditions == "control=position"].set_index(["true_kind", "isolated_kind"])["count"]
+    # 4 trials per kind: 2 of each leak detected and isolated; bias_p1 taken for external_1;
+    # supply_drop alarmed without an isolated kind (column none); 1 of 4 healthy trials alarmed
+    # without an isolated kind (none)
+    assert d[("external_1", "external_1")] == 2 and d[("external_1", "none")] == 2
+    assert d[("internal", "internal")] == 2 and d[("bias_p1", "external_1")] == 4
+    assert d[("supply_drop", "none")] == 4 and d[("none", "none")] == 4
+    assert d.sum() == 20
+    R.write_sweep_tables  # noqa: B018 - the writer the sweep's callback names exists
+    for j, kind in enumerate(("external_1", "bias_p1")):
+        part = _rows()[lambda r: (r.fault_kind == kind) | (r.fault_kind == "none")]
+        _job(tmp_path, f"job{j}", part, {"fault": {"kind": kind}})
+    R.write(tmp_path / "sweep", tmp_path / "out", command="cmd")
+    written = pd.read_csv(tmp_path / "out" / R.CONFUSION)
+    assert list(written.columns) == ["method", "conditions", "true_kind", "isolated_kind", "count"]
+    assert written["count"].sum() == 2 * (4 + 4 + 4)  # per condition: 4 leak, 4 bias, 4 healthy
