@@ -13,10 +13,11 @@ from datasets.faults import ALL_KINDS, LEAK_KINDS, LEAK_SIZE_UNIT, NONLEAK_KINDS
 __all__ = ["COLUMNS", "confusion", "summarize", "trial_rows"]
 
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
-           "coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit", "seed", "split", "role", "index", "onset_s",
-           "duration_s", "status", "detected", "first_alarm_s", "detection_delay_s",
-           "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm", "change_p1_pa",
-           "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score", "end_stop_s")
+           "coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit", "seed", "split",
+           "role", "index", "onset_s", "duration_s", "status", "detected", "first_alarm_s",
+           "detection_delay_s", "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm",
+           "change_p1_pa", "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score",
+           "end_stop_s")
 
 
 def _finite_mean(values):
@@ -28,18 +29,17 @@ def _finite_mean(values):
 
 
 def _fault_size(tr: pd.DataFrame, healthy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(fault_size, fault_size_unit) per trial: the size in the fault's own unit (a leak's mean
-    flow after onset in L/min, a bias in Pa or m, a supply drop as a fraction "1"); NaN and ""
-    on healthy trials. A trials table cached before the columns existed holds leak and healthy
-    trials only (a non-leak fault's scenario has a cache key of its own): its leak size is its
-    mean_leak_lpm."""
-    if "fault_size" in tr:
-        size = tr["fault_size"].to_numpy(float)
-        unit = tr["fault_size_unit"].fillna("").astype(str).to_numpy(object)
-    else:
-        leak = np.isin(tr["fault_kind"].to_numpy(), LEAK_KINDS)
-        size = np.where(leak, tr["mean_leak_lpm"].to_numpy(float), np.nan)
-        unit = np.where(leak, LEAK_SIZE_UNIT, "").astype(object)
+    """(fault_size, fault_size_unit) per trial: the size in the fault's own unit, a leak's mean
+    flow after onset (its mean_leak_lpm, L/min), a non-leak fault's size as the simulator
+    recorded it (Pa for a pressure bias, m for bias_x, "1" for a supply drop's fraction); NaN
+    and "" on healthy trials."""
+    leak = np.isin(tr["fault_kind"].to_numpy(), LEAK_KINDS)
+    nonleak = np.isin(tr["fault_kind"].to_numpy(), NONLEAK_KINDS) & ~healthy
+    size = np.where(leak, tr["mean_leak_lpm"].to_numpy(float), np.nan)
+    unit = np.where(leak, LEAK_SIZE_UNIT, "").astype(object)
+    if "fault_size" in tr:  # only a table with a non-leak trial has the columns
+        size = np.where(nonleak, tr["fault_size"].to_numpy(float), size)
+        unit = np.where(nonleak, tr["fault_size_unit"].fillna("").astype(str).to_numpy(object), unit)
     return np.where(healthy, np.nan, size), np.where(healthy, "", unit).astype(object)
 
 

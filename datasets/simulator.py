@@ -23,7 +23,7 @@ import pandas as pd
 
 from . import kernel as K
 from .batch import TrialBatch
-from .faults import CODES, LEAK_SIZE_UNIT
+from .faults import CODES
 from .plant import PlantParams
 from .scenario import Scenario
 from .signals import make_input
@@ -303,7 +303,6 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     for j, row in enumerate(rows):
         first = _first(per_trial[j])  # this trial's earliest leak, its onset drawn
         f = nonleak[j]
-        size, unit = _fault_size(first, f, float(mean_lpm[j]))
         row.update({
             "fault_kind": first.kind if first else (f.kind if f else "none"),
             "coefficient_m3pspa": first.coefficient_m3pspa if first else 0.0,
@@ -312,10 +311,12 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
             "law": first.law if first else "",
             "n_leaks": len(scenario.leaks),
             "mean_leak_lpm": float(mean_lpm[j]),
-            "fault_size": size,
-            "fault_size_unit": unit,
             "end_stop_s": float(state[j, 0]),
         })
+        if f is not None:
+            # a leak's size is its mean_leak_lpm (benchmark.rows), so a table without a non-leak
+            # trial keeps the columns it always had
+            row.update(fault_size=f.size, fault_size_unit=f.unit)
     trials = pd.DataFrame(rows)
     tr = None
     if truth:
@@ -328,16 +329,6 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
 def _drop_supply(ps: np.ndarray, fault, t_s: np.ndarray) -> None:
     """ps (n,) (Pa) falls by the fraction fault.size times its activation, in place."""
     ps[:] = np.where(t_s >= fault.onset_s, ps * (1.0 - fault.size * activation(fault, t_s)), ps)
-
-
-def _fault_size(first_leak, nonleak, mean_lpm: float) -> tuple:
-    """(fault_size, fault_size_unit) of a trial: a leak's mean flow after onset (L/min), a
-    non-leak fault's size in its unit, (NaN, "") when healthy."""
-    if first_leak is not None:
-        return mean_lpm, LEAK_SIZE_UNIT
-    if nonleak is not None:
-        return nonleak.size, nonleak.unit
-    return np.nan, ""
 
 
 def code_of(kind: str) -> int:

@@ -208,7 +208,19 @@ OVERRIDES = [
     (["fault=external_1", "fault.onset_s=38"], "fault.onset_s=38"),
     (["fault=external_1", "fault.level=medium"], "fault.level=medium"),
     (["fault.level=high"], "fault.level=high"),
-    (["confounder=sensor_bias", "fault=external_1"], "confounder=sensor_bias"),
+    (["confounder=sensor_bias", "fault=external_1"], "confounder=sensor_bias"),  # removed group
+    # non-leak faults and the second leak
+    (["fault=bias_p1", "fault.offset_pa=nan"], "fault.offset_pa=nan"),
+    (["fault=bias_p2", "fault.offset_pa=-1"], "fault.offset_pa=-1"),
+    (["fault=bias_x", "fault.offset_m=-1"], "fault.offset_m=-1"),
+    (["fault.offset_m=-1"], "fault.offset_m=-1"),
+    (["fault=supply_drop", "fault.drop_rel=1"], "fault.drop_rel=1"),
+    (["fault=bias_p1", "+fault.offset_m=1e-3"], "fault.offset_m"),
+    (["fault=bias_x", "fault.onset_s=[20,12]"], "fault.onset_s=[20"),
+    (["fault=bias_x", "fault.onset_s=3"], "fault.onset_s=3"),
+    (["fault=supply_drop", "fault.profile=ramp", "fault.ramp_s=0"], "fault.ramp_s=0"),
+    (["fault=internal", "+fault.with_internal=1e-12"], "fault.with_internal=1e-12"),
+    (["fault=external_1_internal", "fault.with_internal=-1"], "fault.with_internal=-1"),
     # sizes, seeds and the memory they need
     (["trials=0"], "trials=0"),
     (["calibration_trials=0"], "calibration_trials=0"),

@@ -155,6 +155,61 @@ def test_isolation_accuracy_and_confusion_with_a_confounder():
     assert labels == [0, 1, 2, 3] and cm.shape == (4, 4)
 
 
+def test_confusion_matrix_is_8x8_over_every_kind_with_no_alarm_in_column_none():
+    # (true, isolated, alarmed): a healthy trial quiet, and one false alarm isolated internal;
+    # leaks right and wrong; a bias_p2 taken for external_2; bias_x quiet; a supply drop
+    # alarmed without an isolated kind; an undetected leak whose code must not count
+    trials = [(0, -1, False), (0, 3, True), (1, 1, True), (1, 3, True), (2, 2, True),
+              (3, 3, True), (5, 2, True), (6, -1, False), (7, -1, True), (2, 2, False),
+              (4, 1, True)]
+    true, iso, alarmed = (np.array(c) for c in zip(*trials))
+    cm = M.confusion_matrix(true, iso, alarmed)
+    assert cm.shape == (8, 8) and cm.sum() == len(trials)
+    expected = np.zeros((8, 8), dtype=int)
+    for t, p in [(0, 0), (0, 3), (1, 1), (1, 3), (2, 2), (3, 3), (5, 2), (6, 0), (7, 0), (2, 0),
+                 (4, 1)]:
+        expected[t, p] += 1
+    np.testing.assert_array_equal(cm, expected)
+    assert M.CONFUSION_LABELS[4:] == ("bias_p1", "bias_p2", "bias_x", "supply_drop")
+    # without `alarmed`, a code -1 is "none"; codes outside 0-7 are refused
+    np.testing.assert_array_equal(M.confusion_matrix([4, 0], [-1, 2]),
+                                  M.confusion_matrix([4, 0], [0, 2], [True, True]))
+    with pytest.raises(ValueError):
+        M.confusion_matrix([8], [0])
+    with pytest.raises(ValueError):
+        M.confusion_matrix([0, 1], [0])
+
+
+def test_summary_holds_the_confusion_matrix_and_the_non_leak_rates():
+    import pandas as pd
+
+    from benchmark.rows import summarize
+
+    rows = pd.DataFrame({
+        "fault_kind": ["bias_x", "bias_x", "bias_x", "none", "none"],
+        "detected": [True, True, False, None, None],
+        "false_alarm": [None, None, None, 0, 2],
+        "early_alarm": [False, False, False, None, None],
+        "isolated_kind": ["internal", "", "", "", "external_1"],
+        "status": ["ok"] * 5,
+        "detection_delay_s": [1.0, 2.0, np.nan, np.nan, np.nan],
+        "change_p1_pa": [1.0] * 5, "change_p2_pa": [1.0] * 5,
+    })
+    s = summarize(rows, 0.01)
+    assert s["n_faulty"] == 0 and s["detection_rate"] is None  # a bias is never a detection
+    assert s["n_nonleak"] == 3 and s["nonleak_alarm_rate"] == pytest.approx(2 / 3)
+    assert s["false_isolation_rate"] == pytest.approx(1 / 3)
+    cm = s["confusion_matrix"]
+    assert cm["labels"] == list(M.CONFUSION_LABELS)
+    counts = np.array(cm["counts"])
+    assert counts[6, 3] == 1 and counts[6, 0] == 2  # bias_x: once taken for internal
+    assert counts[0, 0] == 1 and counts[0, 1] == 1  # healthy: one false alarm on external_1
+    assert counts.sum() == 5
+    import json
+
+    assert json.loads(json.dumps(s))["confusion_matrix"] == cm  # plain JSON
+
+
 def test_window_change():
     t = np.arange(400) * 0.1  # 0 .. 39.9 s
     stat = np.zeros((3, t.size, 2))

@@ -1,4 +1,4 @@
-"""Operating-condition axes: load, control, drift, confounder.
+"""Operating-condition axes: load, control, drift (non-leak faults: test_nonleak_faults.py).
 
 Each default must leave today's trials bit-identical (hashes captured before the axes existed);
 each axis is checked against the physics it claims.
@@ -13,10 +13,10 @@ import pandas as pd
 import pytest
 
 from datasets import kernel as K
-from datasets.conditions import (Conditions, Confounder, Control, Drift, Load, conditions_from_config,
+from datasets.conditions import (Conditions, Control, Drift, Load, conditions_from_config,
                                  hydraulic_stiffness_npm, realise, reference_m, velocity_gain_mps_per_v)
 from datasets.errors import ConfigError
-from datasets.faults import ALL_KINDS, CODES, Leak
+from datasets.faults import Leak
 from datasets.plant import load_plant
 from datasets.scenario import Noise, Scenario, Variability
 from datasets.simulator import (condition_stream, pack_leaks, pack_params, simulate, trial_streams)
@@ -55,7 +55,7 @@ def _hash(b) -> str:
 
 @pytest.mark.parametrize("explicit", [False, True])
 def test_defaults_are_bit_identical_to_before_the_axes(explicit):
-    kw = {"conditions": Conditions(Load("none"), Control("open"), Drift("none"), Confounder("none"))} if explicit else {}
+    kw = {"conditions": Conditions(Load("none"), Control("open"), Drift("none"))} if explicit else {}
     for name, sc in _reference_scenarios(**kw).items():
         b = simulate(sc, 3, 2, [0, 5], truth=True)
         assert _hash(b) == REFERENCE[name][0], name
@@ -82,7 +82,6 @@ def test_an_axis_on_changes_the_cache_key_and_label():
     assert sc.conditions.label == "control=position"
     both = Conditions(load=Load("mass", mass_kg=5.0), drift=Drift("thermal"))
     assert both.label == "load=mass,drift=thermal"
-    assert Conditions(confounder=Confounder("sensor_bias")).label == "default"
 
 
 def test_config_groups_compose_into_conditions():
@@ -95,13 +94,6 @@ def test_config_groups_compose_into_conditions():
     assert (c.load.kind, c.control.kind, c.drift.kind) == ("spring", "position", "thermal")
     assert c.label == "load=spring,control=position,drift=thermal"
     assert job.healthy.conditions == c
-    job, _ = compose_job(["confounder=sensor_bias"])
-    assert job.scenario.conditions.confounder.onset_s == 18.0
-    assert job.healthy.conditions.confounder.kind == "none"  # calibration never sees it
-    job, _ = compose_job(["confounder=supply_drop", "confounder.onset_s=20.0"])
-    assert job.scenario.conditions.confounder.onset_s == 20.0
-    with pytest.raises(ConfigError, match="fault=none"):
-        compose_job(["confounder=sensor_bias", "fault=internal"])
     with pytest.raises(ConfigError, match="load.stiffnes"):
         compose_job(["load=spring", "+load.stiffnes=3.0"])
 
@@ -110,14 +102,9 @@ def test_bad_condition_values_are_config_errors():
     for bad in ({"load": {"kind": "bungee"}}, {"load": {"kind": "mass", "mass_kg": -1.0}},
                 {"load": {"kind": "spring", "stiffness_npm": [3.0, 1.0]}},
                 {"control": {"kind": "position", "u_limit_v": 0.0}},
-                {"control": {"kind": "position", "reference": "chirp"}},
-                {"confounder": {"kind": "sensor_bias", "chamber": 3}},
-                {"confounder": {"kind": "supply_drop", "drop_rel": 1.0}}):
+                {"control": {"kind": "position", "reference": "chirp"}}):
         with pytest.raises(ConfigError):
             conditions_from_config(bad)
-    with pytest.raises(ConfigError, match="fault=none"):
-        Scenario(PLANT, leaks=(Leak("internal", 1e-12),),
-                 conditions=Conditions(confounder=Confounder("sensor_bias", onset_s=18.0)))
 
 
 # --- load ------------------------------------------------------------------------------------
@@ -281,89 +268,20 @@ def test_thermal_drift_follows_the_configured_rate():
     assert psum[late].mean() == pytest.approx((tr["ps_pa"].iloc[0] * (1 - 5e-3 * b.t_s[late])).mean(), rel=0.02)
 
 
-# --- confounders -----------------------------------------------------------------------------
-
-def test_confounders_take_codes_after_the_leak_codes():
-    assert CODES["sensor_bias"] == 4 and CODES["supply_drop"] == 5
-    assert ALL_KINDS[:4] == ("none", "external_1", "external_2", "internal")
-    with pytest.raises(ConfigError):
-        Leak("sensor_bias", 1e-12)
-
-
-@pytest.mark.parametrize("chamber", [1, 2])
-def test_sensor_bias_offsets_one_transducer_from_onset_and_is_labelled(chamber):
-    cf = Confounder("sensor_bias", onset_s=2.0, chamber=chamber, offset_pa=3.0e5)
-    sc = Scenario(PLANT, duration_s=4.0, conditions=Conditions(confounder=cf))
-    b = simulate(sc, 0, 2, [0, 1], truth=True)
-    plain = simulate(Scenario(PLANT, duration_s=4.0), 0, 2, [0, 1], truth=True)
-    on = b.t_s >= 2.0
-    biased, other = (b.p1_pa, b.p2_pa) if chamber == 1 else (b.p2_pa, b.p1_pa)
-    pb, po = (plain.p1_pa, plain.p2_pa) if chamber == 1 else (plain.p2_pa, plain.p1_pa)
-    assert np.allclose(biased[:, on] - pb[:, on], 3.0e5, atol=0.1)
-    assert np.array_equal(biased[:, ~on], pb[:, ~on]) and np.array_equal(other, po)
-    assert np.array_equal(b.truth["p1_true_pa"], plain.truth["p1_true_pa"])  # the chamber is fine
-    assert (b.label[:, on] == 4).all() and (b.label[:, ~on] == 0).all()
-    assert (b.trials["fault_kind"] == "sensor_bias").all() and (b.trials["onset_s"] == 2.0).all()
-
-
-def test_supply_drop_lowers_ps_from_onset_and_is_identical_before():
-    cf = Confounder("supply_drop", onset_s=2.0, drop_rel=0.2)
-    b = simulate(Scenario(PLANT, duration_s=4.0, conditions=Conditions(confounder=cf)), 0, 2, [0], truth=True)
-    plain = simulate(Scenario(PLANT, duration_s=4.0), 0, 2, [0], truth=True)
-    before = b.t_s <= 2.0
-    for k in b.truth:
-        assert np.array_equal(b.truth[k][:, before], plain.truth[k][:, before]), k
-    psum = b.truth["p1_true_pa"][0] + b.truth["p2_true_pa"][0]
-    ps = b.trials["ps_pa"].iloc[0]
-    assert psum[b.t_s > 3.0].mean() == pytest.approx(0.8 * ps, rel=0.02)
-    assert (b.label[0, b.t_s >= 2.0] == 5).all()
-    assert b.trials["fault_kind"].iloc[0] == "supply_drop"
-
-
-def test_a_leak_isolated_on_a_confounder_is_a_false_isolation_never_a_correct_one():
-    from benchmark import metrics as M
-    from benchmark.rows import summarize
-
-    true = np.array([CODES["sensor_bias"], CODES["supply_drop"], 1])
-    iso = np.array([1, 3, 1])
-    det = np.array([True, True, True])
-    assert M.isolation_accuracy(true, iso, det) == 1.0  # only the real leak counts
-    assert M.isolation_accuracy(true[:2], iso[:2], det[:2]) != M.isolation_accuracy(true[:2], iso[:2], det[:2])  # NaN
-    cm, labels = M.confusion_matrix_4x4(true, iso, det)
-    assert labels == [0, 1, 2, 3, 4, 5]
-    assert cm[1, 1] == 1 and cm[4, 1] == 1 and cm[5, 3] == 1  # rows 4, 5: false isolations
-    assert cm[4, 4] == 0 and cm[5, 5] == 0
-    rows = pd.DataFrame({
-        "fault_kind": ["sensor_bias", "sensor_bias", "supply_drop", "none", "external_1"],
-        "detected": [True, True, False, None, True],
-        "false_alarm": [None, None, None, False, None],
-        "early_alarm": [False, False, False, None, False],
-        "isolated_kind": ["external_1", "", "", "", "external_1"],
-        "status": ["ok"] * 5,
-        "detection_delay_s": [1.0, 1.0, np.nan, np.nan, 2.0],
-        "change_p1_pa": [1.0] * 5, "change_p2_pa": [1.0] * 5,
-    })
-    s = summarize(rows, 0.01)
-    assert s["n_faulty"] == 1 and s["detection_rate"] == 1.0 and s["isolation_accuracy"] == 1.0
-    assert s["n_confounded"] == 3
-    assert s["confounder_alarm_rate"] == pytest.approx(2 / 3)
-    assert s["false_isolation_rate"] == pytest.approx(1 / 3)
-
-
-def test_evaluate_labels_conditions_and_confounders(tmp_path):
+def test_evaluate_labels_conditions_and_nonleak_faults(tmp_path):
     from benchmark.compose import compose_job
     from benchmark.tasks.evaluate import evaluate
     from datasets.cache import TrialCache
 
     common = ["method=arx", "trials=2", "calibration_trials=4", f"cache_dir={tmp_path}", "progress=false"]
-    job, ch = compose_job(["confounder=sensor_bias"] + common)
+    job, ch = compose_job(["fault=bias_p1"] + common)
     ev = evaluate(job, ch, TrialCache(str(tmp_path)))
     r = ev.rows
-    assert list(r["fault_kind"]) == ["sensor_bias"] * 2 + ["none"] * 2
+    assert list(r["fault_kind"]) == ["bias_p1"] * 2 + ["none"] * 2
     assert (r["conditions"] == "default").all()
-    assert ev.summary["fault_kind"] == "sensor_bias" and ev.summary["n_faulty"] == 0
-    assert ev.summary["detection_rate"] is None and ev.summary["n_confounded"] == 2
-    assert "false_isolation_rate" in ev.summary
+    assert ev.summary["fault_kind"] == "bias_p1" and ev.summary["n_faulty"] == 0
+    assert ev.summary["detection_rate"] is None and ev.summary["n_nonleak"] == 2
+    assert "false_isolation_rate" in ev.summary and "nonleak_alarm_rate" in ev.summary
     job, ch = compose_job(["control=position", "fault=external_1"] + common)
     ev = evaluate(job, ch, TrialCache(str(tmp_path)))
     assert (ev.rows["conditions"] == "control=position").all()
