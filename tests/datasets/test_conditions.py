@@ -149,7 +149,7 @@ def _ring_frequency_hz(added_kg: float) -> tuple[float, float]:
     t_s = np.arange(n) * sc.dt_s
     P = pack_params(plant)
     dev = {"ps_pa": plant.ps_pa, "beta_pa": plant.beta_pa}
-    ref, ctrl, sched, row = realise(sc.conditions, sc, dev, P, t_s, condition_stream(0, 0, 0), np.inf)
+    ref, ctrl, sched, row = realise(sc.conditions, sc, dev, P, t_s, condition_stream(0, 0, 0))
     assert row["load_mass_kg"] == added_kg and P[K.P_M] == plant.mass_kg + added_kg
     ps = plant.ps_pa
     y0 = np.array([0.0, 0.0, ps / 2 + 1.0e5, ps / 2, 0.21, 0.0])
@@ -177,9 +177,9 @@ def test_random_force_load_is_drawn_from_the_fourth_stream():
     sc = Scenario(PLANT, duration_s=4.0, conditions=c)
     t_s = np.arange(sc.n_samples) * sc.dt_s
     dev = {"ps_pa": PLANT.ps_pa, "beta_pa": PLANT.beta_pa}
-    a = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 4), np.inf)[2][K.S_FEXT]
-    b = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 4), np.inf)[2][K.S_FEXT]
-    other = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 5), np.inf)[2][K.S_FEXT]
+    a = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 4))[2][K.S_FEXT]
+    b = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 4))[2][K.S_FEXT]
+    other = realise(c, sc, dev, pack_params(PLANT), t_s, condition_stream(0, 2, 5))[2][K.S_FEXT]
     assert np.array_equal(a, b) and not np.array_equal(a, other)
     assert np.std(a) == pytest.approx(300.0, rel=1e-9)
     # Same noise and deviations as the trial without the load (common random numbers).
@@ -254,7 +254,7 @@ def test_thermal_drift_follows_the_configured_rate():
     sc = Scenario(PLANT, duration_s=40.0, conditions=Conditions(drift=d))
     t_s = np.arange(sc.n_samples) * sc.dt_s
     dev = {"ps_pa": 13.7e6, "beta_pa": 700e6}
-    _, _, sched, row = realise(sc.conditions, sc, dev, pack_params(PLANT), t_s, None, np.inf)
+    _, _, sched, row = realise(sc.conditions, sc, dev, pack_params(PLANT), t_s, None)
     assert np.allclose(sched[K.S_BETA], 700e6 * (1 - 1.25e-3 * t_s), rtol=1e-14)
     assert np.allclose(sched[K.S_PS], 13.7e6 * (1 - 5e-3 * t_s), rtol=1e-14)
     b = simulate(sc, 0, 2, [0, 1], truth=True)
@@ -274,15 +274,22 @@ def test_evaluate_labels_conditions_and_nonleak_faults(tmp_path):
     from datasets.cache import TrialCache
 
     common = ["method=arx", "trials=2", "calibration_trials=4", f"cache_dir={tmp_path}", "progress=false"]
-    job, ch = compose_job(["fault=bias_p1"] + common)
+    job, ch = compose_job(["fault=bias_x"] + common)
     ev = evaluate(job, ch, TrialCache(str(tmp_path)))
     r = ev.rows
-    assert list(r["fault_kind"]) == ["bias_p1"] * 2 + ["none"] * 2
+    assert list(r["fault_kind"]) == ["bias_x"] * 2 + ["none"] * 2
     assert (r["conditions"] == "default").all()
-    assert ev.summary["fault_kind"] == "bias_p1" and ev.summary["n_faulty"] == 0
+    assert list(r["fault_size_unit"]) == ["m", "m", "", ""]
+    assert list(r["fault_size"][:2]) == [5.0e-4] * 2 and r["fault_size"][2:].isna().all()
+    assert list(r.columns[7:11]) == ["coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit"]
+    assert ev.summary["fault_kind"] == "bias_x" and ev.summary["n_faulty"] == 0
     assert ev.summary["detection_rate"] is None and ev.summary["n_nonleak"] == 2
     assert "false_isolation_rate" in ev.summary and "nonleak_alarm_rate" in ev.summary
+    assert np.array(ev.summary["confusion_matrix"]["counts"])[6].sum() == 2  # row bias_x
     job, ch = compose_job(["control=position", "fault=external_1"] + common)
     ev = evaluate(job, ch, TrialCache(str(tmp_path)))
     assert (ev.rows["conditions"] == "control=position").all()
+    leak = ev.rows[ev.rows["fault_kind"] == "external_1"]
+    assert (leak["fault_size_unit"] == "L/min").all()
+    assert np.array_equal(leak["fault_size"], leak["mean_leak_lpm"]) and (leak["fault_size"] > 0).all()
     assert np.abs(ev.batch.u_v).max() <= 10.0
