@@ -27,8 +27,9 @@
   `gate_rms_p_pa` (5e3) and `gate_max_x_m` (1e-5).
 
 `measure_conditions()` (the operating conditions): `cpu_ms_per_trial_default` and, for each operating-condition
-axis on (one at a time, the conf/ defaults of its group), `cpu_ms_per_trial_<axis>=<kind>` and
-its ratio to the default `ratio_<axis>=<kind>` (target `target_condition_ratio`, 1.2); the same
+axis on (one at a time, the conf/ defaults of its group) and for a sensor bias and a supply drop
+(`fault=bias_p1`, `fault=supply_drop`, which take the same per-sample kernel path),
+`cpu_ms_per_trial_<axis>=<kind>` and its ratio to the default `ratio_<axis>=<kind>` (target `target_condition_ratio`, 1.2); the same
 best-of-n protocol as `cpu_ms_per_trial`.
 
 Reports, never asserts. The reference costs about 30-40 s of CPU per 40 s trajectory.
@@ -180,20 +181,25 @@ TARGET_CONDITION_RATIO = 1.2
 
 
 def condition_cases() -> dict:
-    """'<axis>=<kind>' -> Conditions with that one axis on, with its conf/<axis>/<kind>.yaml values."""
+    """'<axis>=<kind>' -> (Conditions with that one axis on, with its conf/<axis>/<kind>.yaml
+    values, ()), then 'fault=<kind>' -> (default Conditions, the non-leak fault of
+    conf/fault/<kind>.yaml): the cases that take the kernel's per-sample path."""
     from omegaconf import OmegaConf
 
-    from datasets.conditions import conditions_from_config
-    from datasets.plant import CONF_DIR
+    from datasets.conditions import Conditions, conditions_from_config
+    from datasets.faults_config import faults_from_config
+    from datasets.plant import CONF_DIR, load_plant
 
     cases = {}
     for axis, kinds in (("load", ("spring", "mass", "force")), ("control", ("position",)),
-                        ("drift", ("thermal",)), ("confounder", ("sensor_bias", "supply_drop"))):
+                        ("drift", ("thermal",))):
         for kind in kinds:
             data = OmegaConf.to_container(OmegaConf.load(CONF_DIR / axis / f"{kind}.yaml"))
-            if axis == "confounder" and data.get("onset_s") is None:
-                data["onset_s"] = 18.0
-            cases[f"{axis}={kind}"] = conditions_from_config({axis: data})
+            cases[f"{axis}={kind}"] = (conditions_from_config({axis: data}), ())
+    plant = load_plant("paper_stable")
+    for kind in ("bias_p1", "supply_drop"):
+        data = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "fault" / f"{kind}.yaml"))
+        cases[f"fault={kind}"] = (Conditions(), faults_from_config(data, plant)[1])
     return cases
 
 
@@ -204,8 +210,9 @@ def measure_conditions(n_cpu_trials: int = 5) -> dict:
     default = Scenario(load_plant("paper_stable"))
     out = {"target_condition_ratio": TARGET_CONDITION_RATIO,
            "cpu_ms_per_trial_default": _simulate_cpu_ms(default, n_cpu_trials)}
-    for name, cond in condition_cases().items():
-        ms = _simulate_cpu_ms(dataclasses.replace(default, conditions=cond), n_cpu_trials)
+    for name, (cond, nonleak) in condition_cases().items():
+        ms = _simulate_cpu_ms(dataclasses.replace(default, conditions=cond, nonleak_faults=nonleak),
+                              n_cpu_trials)
         out[f"cpu_ms_per_trial_{name}"] = ms
         out[f"ratio_{name}"] = ms / out["cpu_ms_per_trial_default"]
     return out

@@ -6,7 +6,7 @@ pressures against time), with the leak flow below.
 Each figure is trial 0 of the evaluation role (seed 0, `variability=paper`, noise on) with an
 external leak from chamber 1 at Table 2's high level from 18 s, under one condition of
 `sweep=robustness` (default, load=spring|mass|force, control=position, drift=thermal), and the
-two confounders with no leak. Rows: ram position x (m, measured and true); chamber pressures
+two non-leak faults (bias_p1, supply_drop at their conf/fault sizes) with no leak. Rows: ram position x (m, measured and true); chamber pressures
 p1, p2 (MPa, measured and true); the true leak flows q_el1, q_el2, q_i (L/min). The title names
 the condition and the fault with its size (the trial's mean leak flow in L/min); the onset is
 labelled. The figures are made from the same trials the benchmark evaluates, so they show what
@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "conditions"
 COMMAND = "python -m benchmark.reports.condition_figures"
 LEAK = ["fault=external_1", "fault.level=high"]
-# file stem -> overrides (the conditions of conf/sweep/robustness.yaml, then the confounders)
+# file stem -> overrides (the conditions of conf/sweep/robustness.yaml, then non-leak faults)
 FIGURES = {
     "default": LEAK,
     "load_spring": LEAK + ["load=spring"],
@@ -39,23 +39,25 @@ FIGURES = {
     "load_force": LEAK + ["load=force"],
     "control_position": LEAK + ["control=position"],
     "drift_thermal": LEAK + ["drift=thermal"],
-    "confounder_sensor_bias": ["fault=none", "confounder=sensor_bias"],
-    "confounder_supply_drop": ["fault=none", "confounder=supply_drop"],
+    "bias_p1": ["fault=bias_p1"],
+    "supply_drop": ["fault=supply_drop"],
 }
 LPM = 6e4  # (L/min) per (m^3/s)
 
 
-def _what(row, confounder) -> str:
-    """The fault of a figure's trial: the leak and its size, or the confounder and its size."""
+def _what(row) -> str:
+    """The fault of a figure's trial: the leak or the non-leak fault, with its size."""
     kind = row["fault_kind"]
     if kind in ("external_1", "external_2", "internal"):
         return (f"{kind} leak of {row['mean_leak_lpm']:.3g} L/min "
                 f"(k = {row['coefficient_m3pspa']:.3g} m³/(s·Pa)) from {row['onset_s']:g} s")
-    if kind == "sensor_bias":
-        return (f"sensor bias of {confounder.offset_pa / 1e3:g} kPa on p{confounder.chamber} "
+    if kind in ("bias_p1", "bias_p2"):
+        return (f"sensor bias of {row['fault_size'] / 1e3:g} kPa on p{kind[-1]} "
                 f"from {row['onset_s']:g} s, no leak")
+    if kind == "bias_x":
+        return f"position sensor bias of {row['fault_size'] * 1e3:g} mm from {row['onset_s']:g} s, no leak"
     if kind == "supply_drop":
-        return f"supply pressure drop of {confounder.drop_rel:.0%} from {row['onset_s']:g} s, no leak"
+        return f"supply pressure drop of {row['fault_size']:.0%} from {row['onset_s']:g} s, no leak"
     return f"{kind}, no leak"
 
 
@@ -101,7 +103,7 @@ def figure(stem: str, overrides, out_dir: Path) -> Path:
         a.tick_params(labelbottom=False)
     ax[0].set_xlim(t[0], t[-1])
     fig.suptitle(f"{job.scenario.conditions.label}: "
-                 f"{_what(row, job.scenario.conditions.confounder)}", y=0.985, va="top")
+                 f"{_what(row)}", y=0.985, va="top")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{stem}.png"
     save_small_png(fig, path)
