@@ -81,12 +81,14 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
                              until_s=tr["end_stop_s"].to_numpy(float))
     lvl = np.where(healthy, "none", labels["level"])
     size, unit = _fault_size(tr, healthy)
+    leakless = healthy | np.isin(tr["fault_kind"].to_numpy(), NONLEAK_KINDS)
     rows = {
         "method": labels["method"], "plant": labels["plant"], "variability": labels["variability"],
         "decision": labels["decision"], "conditions": labels["conditions"],
         "fault_kind": tr["fault_kind"].to_numpy(), "level": lvl,
-        "coefficient_m3pspa": np.where(healthy, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
-        "mean_leak_lpm": np.where(healthy, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
+        # a leak's own columns, not applicable (empty) without one
+        "coefficient_m3pspa": np.where(leakless, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
+        "mean_leak_lpm": np.where(leakless, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
         "fault_size": size, "fault_size_unit": unit,
         "seed": tr["seed"].to_numpy(), "split": labels.get("split", ""), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
         "onset_s": onset, "duration_s": duration, "status": det.status,
