@@ -48,9 +48,11 @@ from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
 
-__all__ = ["collect", "CONDITIONS", "CONFUSION", "confusion_table", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
-           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS", "SWEEP_DIR",
-           "table", "trial_values", "write", "write_heatmaps", "write_sweep_tables"]
+__all__ = ["collect", "CONDITIONS", "CONFUSION", "CONFUSION_FIGURE", "confusion_figure",
+           "confusion_table", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
+           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS",
+           "SWEEP_DIR", "table", "trial_values", "write", "write_confusion_figure",
+           "write_heatmaps", "write_sweep_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_DIR = ROOT / "multirun" / "robustness"
@@ -64,6 +66,7 @@ METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "nonleak_
            "false_isolation_rate", "simultaneous_detection_rate", "simultaneous_isolation_accuracy")
 SIMULTANEOUS = "external_1+internal"  # the `case` of a job with fault.with_internal set
 CONFUSION = "ROBUSTNESS_CONFUSION.csv"
+CONFUSION_FIGURE = "ROBUSTNESS_CONFUSION.png"
 N_BOOT = 2000
 
 
@@ -217,7 +220,8 @@ def markdown(t: pd.DataFrame, command: str) -> str:
              "low level; the non-leak faults (`bias_p1`, `bias_p2`, `bias_x`, `supply_drop`, at "
              "their conf/fault sizes) count as alarms and false isolations, never as detections; "
              "the simultaneous case is external_1 with an internal leak from the same onset "
-             f"(its label external_1). Confusion counts per method and condition: `{CONFUSION}`. "
+             f"(its label external_1). Confusion counts per method and condition: `{CONFUSION}` "
+             f"(under `default`: `{CONFUSION_FIGURE}`). "
              "Detectors are "
              "calibrated (and the MLP trained) under the default conditions only "
              "(`calibration_conditions: nominal`): they meet the load, the loop and the drift for the "
@@ -306,6 +310,56 @@ def write_heatmaps(t: pd.DataFrame, path: Path) -> Path:
     return Path(path)
 
 
+def confusion_figure(c: pd.DataFrame, condition: str = "default"):
+    """One heatmap per method of the confusion counts `c` (`confusion_table`) under
+    `condition`: rows the true kind (then the simultaneous case, when present), columns the
+    isolated kind, each cell its count, coloured by its share of the row (a row's trials that
+    were isolated so). Returns the Figure."""
+    from benchmark.figures import pyplot
+
+    plt = pyplot()
+    sub = c[c["conditions"] == condition]
+    methods = sorted(set(sub["method"]))
+    rows = list(ALL_KINDS) + ([SIMULTANEOUS] if (sub["true_kind"] == SIMULTANEOUS).any() else [])
+    ncol = min(3, max(1, len(methods)))
+    nrow = max(1, -(-len(methods) // ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.3 * nrow + 0.6), squeeze=False)
+    for ax in axes.ravel()[len(methods):]:
+        ax.set_axis_off()
+    for ax, method in zip(axes.ravel(), methods):
+        m = sub[sub["method"] == method].pivot_table(index="true_kind", columns="isolated_kind",
+                                                       values="count", aggfunc="sum")
+        counts = m.reindex(index=rows, columns=list(ALL_KINDS)).fillna(0).to_numpy(int)
+        n = counts.sum(axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            share = np.where(n > 0, counts / np.maximum(n, 1), np.nan)
+        ax.imshow(np.ma.masked_invalid(share), cmap="Blues", vmin=0.0, vmax=1.0, aspect="auto")
+        for i in range(len(rows)):
+            for j in range(len(ALL_KINDS)):
+                if n[i, 0]:
+                    ax.text(j, i, str(counts[i, j]), ha="center", va="center", fontsize=7,
+                            color="white" if share[i, j] > 0.6 else "black")
+        ax.set_xticks(range(len(ALL_KINDS)), ALL_KINDS, rotation=45, ha="right", fontsize=7)
+        ax.set_yticks(range(len(rows)), rows, fontsize=7)
+        ax.set_title(method, fontsize=9)
+        ax.grid(False)
+    fig.supxlabel("isolated kind (none: no counted alarm)", fontsize=9)
+    fig.supylabel("true kind", fontsize=9)
+    fig.suptitle(f"Confusion counts under {condition} (colour: share of the row)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def write_confusion_figure(c: pd.DataFrame, path: Path) -> Path:
+    """`confusion_figure` of `c` written to ``path`` (a 256-colour PNG at 100 dpi)."""
+    from benchmark.figures import pyplot, save_small_png
+
+    fig = confusion_figure(c)
+    save_small_png(fig, path)
+    pyplot().close(fig)
+    return Path(path)
+
+
 def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
           command: str = "python -m benchmark.reports.robustness") -> pd.DataFrame:
     rows = collect(sweep_dir)
@@ -313,11 +367,14 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
-    confusion_table(rows).to_csv(out_dir / CONFUSION, index=False)
+    confusion = confusion_table(rows)
+    confusion.to_csv(out_dir / CONFUSION, index=False)
+    write_confusion_figure(confusion, out_dir / CONFUSION_FIGURE)
     write_heatmaps(t, out_dir / FIGURE)
     write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
-    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}", file=sys.stderr)
+    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}, {CONFUSION_FIGURE}",
+          file=sys.stderr)
     return t
 
 
@@ -339,6 +396,10 @@ def main(argv=None) -> None:
         out = write_heatmaps(pd.read_csv(Path(a.out_dir) / "ROBUSTNESS.csv"),
                              Path(a.out_dir) / FIGURE)
         print(f"wrote {out}", file=sys.stderr)
+        if (Path(a.out_dir) / CONFUSION).exists():  # a table from before the confusion counts has none
+            out = write_confusion_figure(pd.read_csv(Path(a.out_dir) / CONFUSION, keep_default_na=False),
+                                         Path(a.out_dir) / CONFUSION_FIGURE)
+            print(f"wrote {out}", file=sys.stderr)
         return
     if not a.table_only:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)

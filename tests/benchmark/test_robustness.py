@@ -202,3 +202,22 @@ def test_confusion_table_counts_each_method_and_condition_over_its_trials(tmp_pa
     written = pd.read_csv(tmp_path / "out" / R.CONFUSION)
     assert list(written.columns) == ["method", "conditions", "true_kind", "isolated_kind", "count"]
     assert written["count"].sum() == 2 * (4 + 4 + 4)  # per condition: 4 leak, 4 bias, 4 healthy
+    assert (tmp_path / "out" / R.CONFUSION_FIGURE).stat().st_size > 5_000
+
+
+def test_confusion_figure_one_panel_per_method_with_the_counts_of_rows_that_have_trials():
+    from benchmark.figures import pyplot
+
+    c = R.confusion_table(pd.concat([_rows(), _rows().assign(method="n")], ignore_index=True))
+    fig = R.confusion_figure(c)
+    try:
+        panels = [a for a in fig.axes if a.images]
+        assert [a.get_title() for a in panels] == ["m", "n"]
+        a = panels[0]
+        assert a.images[0].get_array().shape == (8, 8)
+        # five kinds have trials (none, external_1, internal, bias_p1, supply_drop): 5 x 8 cells
+        assert len(a.texts) == 40
+        ext1 = [t.get_text() for t in a.texts if t.get_position()[1] == 1]
+        assert ext1 == ["0", "4", "0", "0", "0", "0", "0", "0"]  # under default: all isolated
+    finally:
+        pyplot().close(fig)
