@@ -21,10 +21,14 @@ Metrics per method and condition, each with a 95 % percentile bootstrap interval
 - nonleak_alarm_rate: non-leak fault trials (bias_p1, bias_p2, bias_x, supply_drop) with a
   counted alarm after its onset; never a detection;
 - false_isolation_rate: non-leak fault trials on which a leak kind was isolated (never correct);
-- simultaneous_detection_rate, simultaneous_isolation_accuracy: the same two rates as for a
-  single leak over the simultaneous case (external_1 with an internal leak from the same onset;
-  its label is external_1, so isolating external_1 is the correct isolation). Its trials are
-  left out of the single-leak rates.
+- simultaneous_detection_rate: trials of the simultaneous case (external_1 with an internal
+  leak from the same onset) with a counted alarm after the onset;
+- simultaneous_isolation_accuracy: its detected trials whose majority isolated kind is one of
+  the two leaks present (`SIMULTANEOUS_KINDS`). Its label (and so its summary.json's
+  isolation_accuracy) names external_1 alone, the first listed of two leaks with one onset,
+  though the internal leak carries most of the flow (Table 2's low internal coefficient is
+  5.6 times external_1's): naming either leak is counted correct here, and the confusion counts
+  show which one was named. Its trials are left out of the single-leak rates.
 
 The confusion counts (`confusion_table`) are `benchmark.metrics.confusion_matrix` per method and
 condition over the single-fault trials (8 x 8: true kind x isolated kind, "none" = no counted
@@ -50,7 +54,7 @@ from datasets.faults import ALL_KINDS, NONLEAK_KINDS
 
 __all__ = ["collect", "CONDITIONS", "CONFUSION", "CONFUSION_FIGURE", "confusion_figure",
            "confusion_table", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
-           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS",
+           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS", "SIMULTANEOUS_KINDS",
            "SWEEP_DIR", "table", "trial_values", "write", "write_confusion_figure",
            "write_heatmaps", "write_sweep_tables"]
 
@@ -65,6 +69,7 @@ LEAK_KINDS = ("external_1", "external_2", "internal")
 METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "nonleak_alarm_rate",
            "false_isolation_rate", "simultaneous_detection_rate", "simultaneous_isolation_accuracy")
 SIMULTANEOUS = "external_1+internal"  # the `case` of a job with fault.with_internal set
+SIMULTANEOUS_KINDS = ("external_1", "internal")  # the leaks its trials hold
 CONFUSION = "ROBUSTNESS_CONFUSION.csv"
 CONFUSION_FIGURE = "ROBUSTNESS_CONFUSION.png"
 N_BOOT = 2000
@@ -128,7 +133,7 @@ def trial_values(rows: pd.DataFrame) -> dict:
         "nonleak_alarm_rate": det[nonleak].astype(float),
         "false_isolation_rate": np.isin(iso[nonleak], LEAK_KINDS).astype(float),
         "simultaneous_detection_rate": det[both].astype(float),
-        "simultaneous_isolation_accuracy": (iso[both & det] == kind[both & det]).astype(float),
+        "simultaneous_isolation_accuracy": np.isin(iso[both & det], SIMULTANEOUS_KINDS).astype(float),
     }
 
 
@@ -220,7 +225,7 @@ def markdown(t: pd.DataFrame, command: str) -> str:
              "low level; the non-leak faults (`bias_p1`, `bias_p2`, `bias_x`, `supply_drop`, at "
              "their conf/fault sizes) count as alarms and false isolations, never as detections; "
              "the simultaneous case is external_1 with an internal leak from the same onset "
-             f"(its label external_1). Confusion counts per method and condition: `{CONFUSION}` "
+             "(its isolation is correct when it names either leak). Confusion counts per method and condition: `{CONFUSION}` "
              f"(under `default`: `{CONFUSION_FIGURE}`). "
              "Detectors are "
              "calibrated (and the MLP trained) under the default conditions only "

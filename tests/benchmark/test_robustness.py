@@ -161,25 +161,27 @@ def test_the_simultaneous_case_is_scored_on_its_own_and_counted_in_the_confusion
     rows = rows[rows.conditions == "default"]
     single = rows[rows.fault_kind.isin(["external_1", "none"])]
     _job(tmp_path, "single", single, {"fault": {"kind": "external_1"}})
-    # the simultaneous job: 4 trials labelled external_1, 3 detected (2 isolated external_1,
-    # 1 internal), plus the shared healthy trials
+    # the simultaneous job: 5 trials labelled external_1, 4 detected (2 isolated external_1,
+    # 1 internal, 1 external_2: wrong, neither leak is in chamber 2's path), plus the shared
+    # healthy trials
     both = single[single.fault_kind == "none"]
     leaks = pd.DataFrame([dict(method="m", conditions="default", fault_kind="external_1", seed=0,
-                               role=2, index=i, detected=i < 3, false_alarm=None,
-                               isolated_kind=["external_1", "external_1", "internal", ""][i])
-                          for i in range(4)])
+                               role=2, index=i, detected=i < 4, false_alarm=None,
+                               isolated_kind=["external_1", "external_1", "internal", "external_2", ""][i])
+                          for i in range(5)])
     _job(tmp_path, "both", pd.concat([leaks, both]),
          {"fault": {"kind": "external_1", "with_internal": 8.854e-12}})
     got = R.collect(tmp_path / "sweep")
-    assert (got.case == R.SIMULTANEOUS).sum() == 4 and (got.fault_kind == "none").sum() == 4
+    assert (got.case == R.SIMULTANEOUS).sum() == 5 and (got.fault_kind == "none").sum() == 4
     t = R.table(got).set_index(["conditions", "metric"])
     assert t.loc[("default", "detection_rate")]["n"] == 4  # the single leak's trials only
     assert t.loc[("default", "detection_rate")]["value"] == 1.0
-    assert t.loc[("default", "simultaneous_detection_rate")]["value"] == 0.75
-    assert t.loc[("default", "simultaneous_isolation_accuracy")]["value"] == pytest.approx(2 / 3)
+    assert t.loc[("default", "simultaneous_detection_rate")]["value"] == 0.8
+    # either leak present is a correct isolation; external_2 is not
+    assert t.loc[("default", "simultaneous_isolation_accuracy")]["value"] == 0.75
     c = R.confusion_table(got).set_index(["true_kind", "isolated_kind"])["count"]
     assert c[(R.SIMULTANEOUS, "external_1")] == 2 and c[(R.SIMULTANEOUS, "internal")] == 1
-    assert c[(R.SIMULTANEOUS, "none")] == 1
+    assert c[(R.SIMULTANEOUS, "none")] == 1 and c[(R.SIMULTANEOUS, "external_2")] == 1
     assert c[("external_1", "external_1")] == 4  # the single-leak row holds no simultaneous trial
 
 
