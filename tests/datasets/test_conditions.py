@@ -9,7 +9,6 @@ import hashlib
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from datasets import kernel as K
