@@ -28,7 +28,7 @@ import numpy as np
 
 from benchmark.metrics import counted_runs
 from benchmark.protocol import decision_windows
-from datasets.faults import KINDS
+from datasets.faults import KINDS, NONLEAK_KINDS
 
 __all__ = ["DPI", "MAX_POINTS", "STYLE", "StatisticView", "counted_run_mask", "paper_style",
            "pyplot", "residual_channels", "save_small_png", "spans", "statistic_view", "timeline_figure",
@@ -191,6 +191,10 @@ def trial_title(row, method: str, rule: str | None) -> str:
             what += f" leak of {lpm:.3g} L/min"
         if np.isfinite(coef) and coef > 0:
             what += f" (k = {coef:.3g} m³/(s·Pa))"
+        size = _num(row.get("fault_size"))
+        if kind in NONLEAK_KINDS and np.isfinite(size):
+            unit = row.get("fault_size_unit")
+            what += f" of {size:.3g}" + ("" if unit in (None, "", "1") else f" {unit}")
         if np.isfinite(onset):
             what += f" from {onset:g} s"
     head = f"{who}: {what}" + (f", trial {row['index']}" if kind not in (None, "") else "")
@@ -210,11 +214,14 @@ def trial_title(row, method: str, rule: str | None) -> str:
     if str(row.get("early_alarm")).lower() == "true":
         out.append("early alarm before the onset")
     delay = _num(row.get("detection_delay_s"))
+    # a non-leak fault's alarm is not a leak detection (benchmark.metrics)
+    leak = kind not in NONLEAK_KINDS
     if np.isfinite(delay):
         iso = row.get("isolated_kind") or "no kind"
-        out.append(f"detected at {onset + delay:.2f} s (delay {delay:.2f} s), isolated {iso}")
+        out.append(f"{'detected' if leak else 'alarm'} at {onset + delay:.2f} s "
+                   f"(delay {delay:.2f} s), isolated {iso}")
     else:
-        out.append("not detected")
+        out.append("not detected" if leak else "no alarm")
     return f"{head}: {'; '.join(out)}"
 
 

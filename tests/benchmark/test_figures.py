@@ -66,6 +66,12 @@ def test_trial_title_names_method_rule_fault_size_in_lpm_and_outcome():
     healthy = F.trial_title({"fault_kind": "none", "index": 0, "status": "ok", "false_alarm": 0},
                             "ekf_aug", "none")
     assert healthy == "ekf_aug: healthy trial, trial 0: no false alarm"
+    # a non-leak fault's alarm is not a detection
+    bias = dict(row, fault_kind="bias_p2", mean_leak_lpm=float("nan"), coefficient_m3pspa=float("nan"),
+                fault_size=2e5, fault_size_unit="Pa")
+    title = F.trial_title(bias, "arx", "ma")
+    assert "bias_p2 of 2e+05 Pa from" in title and "alarm at 13.50 s (delay 1.50 s)" in title and "detected" not in title
+    assert "no alarm" in F.trial_title(dict(bias, detection_delay_s=float("nan")), "arx", "ma")
 
 
 @pytest.mark.parametrize("rule,method,unit", [("ma", "ekf", "kPa"), ("cusum", "arx", "-"),
