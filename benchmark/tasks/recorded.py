@@ -36,9 +36,10 @@ from datasets.scenario import SIMULATOR_VERSION
 __all__ = ["LABEL_DEPENDENT", "evaluate_recordings", "fitted_on_recordings", "load_job_recordings",
            "min_duration_s", "timeline", "write_timelines"]
 
-LABEL_DEPENDENT = ("fault_kind", "level", "coefficient_m3pspa", "mean_leak_lpm", "onset_s",
-                   "detected", "detection_delay_s", "time_to_isolate_s", "false_alarm",
-                   "early_alarm", "change_p1_pa", "change_p2_pa")
+LABEL_DEPENDENT = ("fault_kind", "level", "coefficient_m3pspa", "mean_leak_lpm", "fault_size",
+                   "fault_size_unit", "onset_s", "detected", "detection_delay_s",
+                   "time_to_isolate_s", "false_alarm", "early_alarm", "change_p1_pa",
+                   "change_p2_pa")
 
 
 def min_duration_s(job) -> float:
