@@ -6,7 +6,7 @@ The recording format (CSV or Parquet, one row per sample, SI units):
   chamber pressures Pa);
 - optional `trial`: several recordings in one file, one id per recording (rows of a trial in
   time order; trials need not be contiguous);
-- optional labels for scoring: `label` (per-sample int code 0..3, `datasets.faults.KINDS`),
+- optional labels for scoring: `label` (per-sample int code 0..7, `datasets.faults.ALL_KINDS`),
   `fault_kind` (per trial), `coefficient_m3pspa`, `onset_s`. A trial with none of these is
   *unlabelled*: `fault_kind` is the empty string and `labelled` is False in `trials`.
 
