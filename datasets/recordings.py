@@ -6,7 +6,7 @@ The recording format (CSV or Parquet, one row per sample, SI units):
   chamber pressures Pa);
 - optional `trial`: several recordings in one file, one id per recording (rows of a trial in
   time order; trials need not be contiguous);
-- optional labels for scoring: `label` (per-sample int code 0..3, `datasets.faults.KINDS`),
+- optional labels for scoring: `label` (per-sample int code 0..7, `datasets.faults.ALL_KINDS`),
   `fault_kind` (per trial), `coefficient_m3pspa`, `onset_s`. A trial with none of these is
   *unlabelled*: `fault_kind` is the empty string and `labelled` is False in `trials`.
 
@@ -50,7 +50,7 @@ from .errors import ConfigError
 from . import faults as _faults
 from .sample_bounds import bad_sample_mask, sample_bounds, why_bad
 
-KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then any non-leak (confounder) kinds
+KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then the non-leak kinds (sensor biases, supply drop)
 
 REQUIRED = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
 LABEL_COLUMNS = ("label", "fault_kind", "coefficient_m3pspa", "onset_s")
