@@ -139,7 +139,9 @@ def inputs(tmp_path_factory):
                      for k, v in load_plant("paper_stable").to_dict().items()) + "\n"
     for name, body in {"syntax": "area_m2: [1\n mass_kg 3\n", "unknown": text + "colour: red\n",
                        "negative": text.replace("beta_pa: 689000000.0", "beta_pa: -5.0"),
-                       "list": "- 1\n- 2\n"}.items():
+                       "list": "- 1\n- 2\n", "twice": text + "mass_kg: 12.0\n",
+                       # YAML 1.1 reads 1e30 (no dot) as text: a plant file reads it as a number
+                       "exponent": text.replace("beta_pa: 689000000.0", "beta_pa: -7e8")}.items():
         (d / f"plant_{name}.yaml").write_text(body)
         plants[name] = d / f"plant_{name}.yaml"
     (d / "plant_binary.yaml").write_bytes(b"\xff\xfe\x00\x01" * 8)
@@ -340,6 +342,8 @@ PATHS = [
     (["plant={plant_unknown}"], "plant={plant_unknown}: line 21: colour=red"),
     (["plant={plant_negative}"], "plant={plant_negative}: line 17: beta_pa=-5.0"),
     (["plant={plant_list}"], "plant={plant_list}: must hold a mapping"),
+    (["plant={plant_twice}"], "plant={plant_twice}: line 21: not valid YAML (mass_kg given twice)"),
+    (["plant={plant_exponent}"], "beta_pa=-700000000.0"),
     (["plant={plant_binary}"], "plant={plant_binary}"),
     (["plant=/no/such/plant.yaml"], "plant=/no/such/plant.yaml: no such file"),
     (["plant_file={good}"], "plant_file={good}: must end in .yaml"),
