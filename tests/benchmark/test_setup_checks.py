@@ -12,7 +12,7 @@ import pytest
 from benchmark import app
 from benchmark.compose import CONF_DIR, compose_job
 from benchmark.setup_checks import (MIN_EXPECTED_ALARMS, calibration_warning, check_memory,
-                                    end_stop_warning)
+                                    end_stop_warning, memory_estimate)
 from datasets.errors import ConfigError
 
 
@@ -40,9 +40,18 @@ def test_healthy_trials_at_an_end_stop_warn_and_faulty_ones_do_not():
 
 def test_a_job_that_cannot_fit_in_memory_is_refused_by_its_largest_size():
     job, _ = compose_job(["trials=50"])
+    one = sum(memory_estimate(job.task, job.scenario.n_samples, 1, 1).values())
+    # one trial of each kind fits, the job's 50 + 500 do not: the larger count is named
     with pytest.raises(ConfigError, match=r"^calibration_trials=500: needs about"):
-        check_memory(job, limit=2**20)
+        check_memory(job, limit=int(2 * one))
     check_memory(job, limit=2**40)
+
+
+def test_a_trial_too_long_for_any_count_is_refused_by_its_duration():
+    job, _ = compose_job(["trials=1", "calibration_trials=1"])
+    one = sum(memory_estimate(job.task, job.scenario.n_samples, 1, 1).values())
+    with pytest.raises(ConfigError, match=r"^scenario.duration_s=40.0: needs about"):
+        check_memory(job, limit=int(one / 2))
 
 
 def _plant_file(tmp_path) -> Path:
