@@ -377,9 +377,9 @@ def blame_written(e: ConfigError, argv) -> ConfigError:
     line did not set (`scenario.duration_s` for `metrics.hold_s=39`) and its reason mentions
     exactly one key the command line did set, that key and its value lead the line."""
     written = {}
-    for a in argv:
-        key, eq, value = a.lstrip("+~").partition("=")
-        if eq and not a.startswith("-"):
+    for o in _split_argv(argv)[0]:  # the overrides alone, flags and their values left out
+        key, eq, value = o.lstrip("+~").partition("=")
+        if eq:
             written[key] = value
     if str(e.key) in written:
         return e
