@@ -130,7 +130,7 @@ class ChunkedMeasurements:
             m = self._chunk(int(chunks[0])).measurements()
             lo, hi = int(idx[0] - chunks[0] * self.chunk), int(idx[-1] - chunks[0] * self.chunk + 1)
             return Measurements(m.t_s, m.dt_s, m.u_v[lo:hi], m.x_m[lo:hi], m.p1_pa[lo:hi],
-                                m.p2_pa[lo:hi])
+                                m.p2_pa[lo:hi], None if m.ps_pa is None else m.ps_pa[lo:hi])
         parts = {}
         for c in dict.fromkeys(chunks.tolist()):  # in order of first appearance
             m = self._chunk(c).measurements()
@@ -165,3 +165,7 @@ class ChunkedMeasurements:
     @property
     def p2_pa(self):
         return self._all().p2_pa
+
+    @property
+    def ps_pa(self):
+        return self._all().ps_pa

@@ -36,7 +36,7 @@ from datasets.simulator import SPLITS
 
 __all__ = ["Job", "TASKS", "TOP_KEYS", "plant_from_config", "recording_mode", "validate"]
 
-TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "variability", "method", "decision",
+TOP_KEYS = {"plant", "scenario", "fault", "signal", "noise", "sensors", "variability", "method", "decision",
             "metrics", "task", "sweep", "seed", "split", "trials", "calibration_trials", "out",
             "cache_dir", "progress", "figures", "include_plugins", "overwrite",
             # recordings from the user's rig, a plant file, identification, on-line monitoring
@@ -221,7 +221,7 @@ def _scenarios(raw: dict, plant: PlantParams):
     leaks, nonleak = faults_from_config(fault, plant)
     conditions = conditions_from_config(raw)
     common = dict(plant=plant, signal_kind=kind, signal_params=tuple(signal.items()), noise=noise,
-                  variability=var, **sc)
+                  variability=var, supply_pressure_sensor=_supply_sensor(raw), **sc)
     healthy = Scenario(conditions=conditions, **common)
     # validates the keys (256 samples: a filtered input needs more than its filter's padding)
     make_input(kind, signal, np.arange(256) * healthy.dt_s, np.random.default_rng(0))
@@ -232,6 +232,18 @@ def _scenarios(raw: dict, plant: PlantParams):
         raise ConfigError("calibration_conditions", cal_cond, "must be same or nominal")
     calibration = healthy if cal_cond == "same" else dataclasses.replace(healthy, conditions=Conditions())
     return scenario, healthy, calibration, fault, leaks + nonleak
+
+
+def _supply_sensor(raw: dict) -> bool:
+    """sensors.supply_pressure (conf/sensors/): whether the trials carry a measured ps_pa."""
+    sensors = dict(raw.get("sensors") or {})
+    for k in sensors:
+        if k != "supply_pressure":
+            raise ConfigError(f"sensors.{k}", sensors[k], "unknown sensors key (supply_pressure)")
+    value = sensors.get("supply_pressure", False)
+    if not isinstance(value, bool):
+        raise ConfigError("sensors.supply_pressure", value, "must be true or false")
+    return value
 
 
 # the path keys a task reads; given to another task they would be ignored without a word

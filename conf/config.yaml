@@ -6,6 +6,7 @@ defaults:
   - fault: none
   - signal: sine
   - noise: default
+  - sensors: three       # three: x, p1, p2 (the paper's); supply_pressure adds p_s
   - variability: paper
   - load: none          # operating conditions (datasets.conditions): none leaves trials as the paper's
   - control: open

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .batch import TrialBatch
+from .batch import OPTIONAL_MEASURED, TrialBatch
 
 ARRAYS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa", "label")
 
@@ -77,12 +77,15 @@ class TrialCache:
             return None
         self.hits += 1
         return TrialBatch(arrays["t_s"], arrays["u_v"], arrays["x_m"], arrays["p1_pa"],
-                          arrays["p2_pa"], arrays["label"], trials)
+                          arrays["p2_pa"], arrays["label"], trials, ps_pa=arrays.get("ps_pa"))
 
     def save(self, scenario, seed, role, indices, batch: TrialBatch, split: str = "dev") -> None:
         """Store `batch`; on a read-only cache (a warm one used as it is) nothing is stored."""
         path = self.path(scenario, seed, role, indices, split)
         arrays = {name: getattr(batch, name) for name in ARRAYS}
+        for name in OPTIONAL_MEASURED:  # an added sensor's channel, only where it was measured
+            if getattr(batch, name) is not None:
+                arrays[name] = getattr(batch, name)
         arrays["columns"] = np.array(list(batch.trials.columns), dtype=str)
         for c in batch.trials.columns:
             col = batch.trials[c].to_numpy()

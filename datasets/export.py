@@ -21,7 +21,9 @@ EXPORT_COLUMNS = ("trial", "t_s", "u_v", "x_m", "p1_pa", "p2_pa", "x_true_m", "v
 def to_frame(batch: TrialBatch) -> pd.DataFrame:
     """The long table: one row per (trial, sample), columns `EXPORT_COLUMNS` in that order.
 
-    `trial` is the trial's index within its role; `seed` the job's base seed.
+    `trial` is the trial's index within its role; `seed` the job's base seed. A batch with the
+    added supply-pressure transducer (`sensors=supply_pressure`) also has `ps_pa` (Pa), after
+    `p2_pa`; the recordings loader reads it back.
     """
     k, n = batch.n_trials, batch.n_samples
     tr = batch.trials
@@ -41,7 +43,11 @@ def to_frame(batch: TrialBatch) -> pd.DataFrame:
     data["coefficient_m3pspa"] = rep("coefficient_m3pspa").astype(np.float64)
     data["onset_s"] = rep("onset_s").astype(np.float64)
     data["seed"] = rep("seed")
-    return pd.DataFrame(data, columns=list(EXPORT_COLUMNS))
+    columns = list(EXPORT_COLUMNS)
+    if batch.ps_pa is not None:
+        data["ps_pa"] = batch.ps_pa.ravel().astype(np.float64)
+        columns.insert(columns.index("p2_pa") + 1, "ps_pa")
+    return pd.DataFrame(data, columns=columns)
 
 
 def _atomic(path: Path, write):

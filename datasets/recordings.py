@@ -4,6 +4,8 @@ The recording format (CSV or Parquet, one row per sample, SI units):
 
 - required columns `t_s, u_v, x_m, p1_pa, p2_pa` (time s, valve input V, ram position m,
   chamber pressures Pa);
+- optional `ps_pa`: the measured supply pressure (Pa) of an added transducer, checked as the
+  chamber pressures are (finite, in Pa, within the range) and carried as `TrialBatch.ps_pa`;
 - optional `trial`: several recordings in one file, one id per recording (rows of a trial in
   time order; trials need not be contiguous);
 - optional labels for scoring: `label` (per-sample int code 0..7, `datasets.faults.ALL_KINDS`),
@@ -53,6 +55,8 @@ from .sample_bounds import bad_sample_mask, sample_bounds, why_bad
 KINDS = getattr(_faults, "ALL_KINDS", _faults.KINDS)  # leak kinds, then the non-leak kinds (sensor biases, supply drop)
 
 REQUIRED = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
+OPTIONAL = ("ps_pa",)  # an added sensor's channel (datasets.batch.OPTIONAL_MEASURED)
+PRESSURES = ("p1_pa", "p2_pa", "ps_pa")
 LABEL_COLUMNS = ("label", "fault_kind", "coefficient_m3pspa", "onset_s")
 FLOW_COLUMNS = ("q_el1_m3ps", "q_el2_m3ps", "q_i_m3ps")
 RATE_TOL = 0.01         # relative deviation of the sample rate that is resampled, not refused
@@ -166,8 +170,9 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
     ``good`` (n,) bool: the good samples of a recording that keeps its bad samples (their
     values are not checked and the range checks are the bad-sample bounds'); None: every
     sample must pass."""
+    extra = tuple(c for c in OPTIONAL if c in sig)
     if good is None:
-        for col in REQUIRED:
+        for col in REQUIRED + extra:
             a = t if col == "t_s" else sig[col]
             bad = ~np.isfinite(a)
             if bad.any():
@@ -180,6 +185,11 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
                        "(every sample is non-finite or outside the physical bounds)")
         sig = {c: v[good] for c, v in sig.items()}
         rows_good = rows[good]
+        for col in extra:  # the bad-sample bounds judge the paper's channels only
+            bad = ~np.isfinite(sig[col])
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise _err(path, col, int(rows_good[i]), f"value {sig[col][i]:g} is not finite")
     dt_nom = 1.0 / sample_rate_hz
     n = t.shape[0]
     if n < 2:
@@ -207,16 +217,17 @@ def _check_trial(path, tid, t, sig, rows, plant, sample_rate_hz, min_duration_s,
     rows = rows_good
     span = plant.ps_pa - plant.pe_pa
     p_lo, p_hi = plant.pe_pa - PRESSURE_MARGIN * span, plant.ps_pa + PRESSURE_MARGIN * span
-    for col in ("p1_pa", "p2_pa"):
+    pressures = [c for c in PRESSURES if c in sig]
+    for col in pressures:
         e = _unit_check(path, col, sig[col], rows, p_lo, p_hi,
                         (("MPa", 1e6), ("bar", 1e5), ("psi", PSI_PA), ("kPa", 1e3)))
         if e is None and np.abs(sig[col]).max() <= span * 1e-3:
             e = _err(path, col, int(rows[0]), "pressures near zero throughout: not in Pa?")
         if e is not None:
             raise e
-    for col in ("p1_pa", "p2_pa"):
-        if good is not None:
-            break  # the bad-sample bounds took the samples outside the range out
+    for col in pressures:
+        if good is not None and col in REQUIRED:
+            continue  # the bad-sample bounds took the samples outside the range out
         a = sig[col]
         if np.abs(a).max() > 1e3 * p_hi:
             i = int(np.argmax(np.abs(a)))
@@ -357,7 +368,8 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
             raise _err(path, col, 1, f"missing column (needs {', '.join(REQUIRED)})")
     if len(df) == 0:
         raise _err(path, "t_s", 1, "no rows")
-    cols = {c: _numeric(df, path, c) for c in REQUIRED}
+    present = tuple(c for c in OPTIONAL if c in df.columns)
+    cols = {c: _numeric(df, path, c) for c in REQUIRED + present}
     if "trial" in df.columns:
         tid_all = df["trial"].to_numpy()
         _check_trial_ids(path, tid_all)
@@ -377,7 +389,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
         sl = slice(idx[0], idx[-1] + 1) if contiguous else idx
         rows = idx + 1
         t = cols["t_s"][sl]
-        sig = {c: cols[c][sl] for c in REQUIRED[1:]}
+        sig = {c: cols[c][sl] for c in REQUIRED[1:] + present}
         good = None
         if keep_bad:
             good = np.isfinite(t) & ~bad_sample_mask(bounds, *(sig[c] for c in REQUIRED[1:]))
@@ -431,7 +443,7 @@ def _load_recording(path, plant, sample_rate_hz: float = 1000.0, min_duration_s:
              "end_stop_s", "labelled", "source", "trial", "t0_s", "resampled", "n_bad_samples"]
     table = pd.DataFrame(trials)[order]
     return TrialBatch(np.arange(n) * dt, stack("u_v"), stack("x_m"), stack("p1_pa"),
-                      stack("p2_pa"), label, table)
+                      stack("p2_pa"), label, table, ps_pa=stack("ps_pa") if "ps_pa" in present else None)
 
 
 _MEMO: dict = {}  # the last few loads, so a file checked at validation is not read twice
@@ -469,9 +481,16 @@ def load_recordings(paths, plant, sample_rate_hz=1000.0, min_duration_s=0.0,
     parts = [_memo_load(p, plant, sample_rate_hz, min_duration_s, key, bad_samples) for p in paths]
     if len(parts) == 1:
         return parts[0]
+    with_ps = [p.ps_pa is not None for p in parts]
+    if any(with_ps) and not all(with_ps):
+        odd = paths[with_ps.index(not with_ps[0])]
+        raise ConfigError(key, str(odd), f"{'has' if with_ps[0] is False else 'lacks'} a ps_pa column "
+                          f"that {paths[0]} {'lacks' if with_ps[0] is False else 'has'} "
+                          "(recordings evaluated together share their sensors)")
     n = min(p.n_samples for p in parts)
     cut = [TrialBatch(p.t_s[:n], p.u_v[:, :n], p.x_m[:, :n], p.p1_pa[:, :n], p.p2_pa[:, :n],
-                      p.label[:, :n], p.trials) for p in parts]
+                      p.label[:, :n], p.trials, ps_pa=None if p.ps_pa is None else p.ps_pa[:, :n])
+           for p in parts]
     return TrialBatch.concat(cut)
 
 

@@ -78,7 +78,8 @@ class Scenario:
     kind and parameters (a tuple of (name, value) pairs, so the scenario is hashable);
     conditions: the operating-condition axes (datasets.conditions; default: all off);
     leaks: `Leak` records; nonleak_faults: at most one `NonLeakFault` (a sensor bias or a supply
-    drop), never beside a leak: a trial's label names one kind.
+    drop), never beside a leak: a trial's label names one kind; supply_pressure_sensor: whether
+    the trials also measure the supply pressure (`TrialBatch.ps_pa`).
     """
 
     plant: PlantParams
@@ -93,6 +94,7 @@ class Scenario:
     leaks: tuple = ()
     conditions: Conditions = field(default_factory=Conditions)
     nonleak_faults: tuple = ()
+    supply_pressure_sensor: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "duration_s", _finite("scenario.duration_s", self.duration_s, positive=True))
@@ -143,6 +145,8 @@ class Scenario:
             del d["conditions"]
         if not self.nonleak_faults:  # likewise: a scenario without one keeps its key
             del d["nonleak_faults"]
+        if not self.supply_pressure_sensor:  # and one with the paper's three sensors
+            del d["supply_pressure_sensor"]
         return d
 
     def canonical_json(self) -> str:

@@ -102,6 +102,14 @@ def condition_stream(seed: int, role: int, index: int, split: str = "dev"):
     return np.random.default_rng(ss.spawn(4)[3])
 
 
+def supply_sensor_stream(seed: int, role: int, index: int, split: str = "dev"):
+    """The trial's fifth generator, for the added supply-pressure transducer's noise
+    (`sensors=supply_pressure`): the fifth child of the trial's SeedSequence, so adding the
+    sensor changes none of the other channels."""
+    ss = np.random.SeedSequence(trial_entropy(seed, role, index, split))
+    return np.random.default_rng(ss.spawn(5)[4])
+
+
 def draw_stream(seed: int, role: int, index: int, split: str = "dev"):
     """The trial's generator for what the protocol draws per trial (an onset from a range; a
     training trial's coefficient and onset): `SeedSequence(entropy + [DRAW_STREAM])`, a sequence
@@ -296,6 +304,14 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         elif f is not None and f.kind == "bias_x":  # the encoder's reading: the ram is where it was
             x = x + f.size * activation(f, t_s)
         x_m[j] = x
+    ps_meas = None
+    if scenario.supply_pressure_sensor:
+        # the supply the valve sees (a drop or a condition's schedule included), plus noise
+        ps_meas = np.empty((k, n), dtype=np.float32)
+        for j, idx in enumerate(indices):
+            ps_true = sched[j, K.S_PS] if on else np.full(n, P[j, K.P_PS])
+            e = supply_sensor_stream(seed, role, idx, split).standard_normal(n)
+            ps_meas[j] = ps_true + e * noise.pressure_sigma_pa
 
     label = np.stack([_label(t_s, lks, nonleak[j:j + 1] if nonleak[j] else ())
                       for j, lks in enumerate(per_trial)])
@@ -323,7 +339,7 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         tr = {"xsp_true_m": rec[:, 0], "p1_true_pa": rec[:, 1], "p2_true_pa": rec[:, 2],
               "x_true_m": rec[:, 3], "v_true_mps": rec[:, 4], "q_el1_m3ps": flows[:, 0],
               "q_el2_m3ps": flows[:, 1], "q_i_m3ps": flows[:, 2]}
-    return TrialBatch(t_s, u.astype(np.float32), x_m, p1, p2, label, trials, tr)
+    return TrialBatch(t_s, u.astype(np.float32), x_m, p1, p2, label, trials, tr, ps_meas)
 
 
 def _drop_supply(ps: np.ndarray, fault, t_s: np.ndarray) -> None:

@@ -25,6 +25,12 @@ an empty field) or is physically impossible for the detector's plant (a pressure
 a line without a finite time is placed in the next slot of the sample grid. `task=evaluate
 data=` on a recording of the same lines skips the same samples.
 
+An added supply-pressure transducer: a header naming ``ps_pa`` (as `task=export` writes with
+``sensors=supply_pressure``) has that column read on every line (a field that is not a number
+is an error, an empty one NaN) and each JSON line then carries the sample's ``"ps_pa"`` (Pa),
+so an operator sees the supply at every alarm change; no detector here reads it, and its
+value never makes a sample bad.
+
 Several trials: a header with a ``trial`` column (as `task=export` writes) is monitored trial
 by trial, each with a fresh stream, and every JSON line then carries its ``"trial"``; the rows
 of a trial must come together (a trial that resumes after another is refused, naming the
@@ -56,12 +62,13 @@ from pathlib import Path
 from benchmark import registry
 from benchmark.detector_config import load_detector_file
 from datasets.errors import ConfigError
-from datasets.faults import KINDS
+from datasets.faults import ALL_KINDS
 
-__all__ = ["COLUMNS", "JOB_ROOTS", "LATEST", "Monitor", "TRIAL_COLUMN", "latest_detector",
+__all__ = ["COLUMNS", "JOB_ROOTS", "LATEST", "Monitor", "SUPPLY_COLUMN", "TRIAL_COLUMN", "latest_detector",
            "load_fitted", "resolve_detector", "run_monitor"]
 
 COLUMNS = ("t_s", "u_v", "x_m", "p1_pa", "p2_pa")
+SUPPLY_COLUMN = "ps_pa"  # the added supply-pressure transducer's column (optional)
 TRIAL_COLUMN = "trial"
 LATEST = "latest"
 JOB_ROOTS = ("outputs", "multirun")  # where Hydra puts job directories (conf/config.yaml)
@@ -114,6 +121,8 @@ class Monitor:
         self.restart = restart
         self.order = None  # column positions, from the header or the default order
         self.trial_at = None  # position of the trial column, if the header has one
+        self.ps_at = None  # position of the supply-pressure column, if the header has one
+        self.ps = math.nan  # the current line's supply pressure (Pa)
         self.trial = None  # the current trial's id
         self.done = []  # (trial id, stream) of the finished trials
         self.line_no = 0
@@ -137,6 +146,8 @@ class Monitor:
         self.order = [names.index(c) for c in COLUMNS]
         if TRIAL_COLUMN in names:
             self.trial_at = names.index(TRIAL_COLUMN)
+        if SUPPLY_COLUMN in names:
+            self.ps_at = names.index(SUPPLY_COLUMN)
 
     @property
     def streams(self) -> list:
@@ -181,6 +192,12 @@ class Monitor:
         except (ValueError, IndexError):
             raise self.error(f"line {self.line_no}",
                              f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
+        if self.ps_at is not None:
+            try:
+                self.ps = _float(fields[self.ps_at]) if self.ps_at < len(fields) else math.nan
+            except ValueError:
+                raise self.error(f"line {self.line_no}", f"column {SUPPLY_COLUMN}: not a number: "
+                                 f"{fields[self.ps_at].strip()[:40]!r}") from None
         if self.trial_at is not None:
             tid = fields[self.trial_at].strip() if self.trial_at < len(fields) else ""
             if tid != self.trial:
@@ -202,10 +219,12 @@ class Monitor:
 
     def _write(self, t, alarm, iso, stat, **extra) -> None:
         rec = {"t_s": t, "sample": self.stream.n_samples - 1, "alarm": bool(alarm),
-               "isolated_kind": KINDS[iso] if iso >= 0 else None,
+               "isolated_kind": ALL_KINDS[iso] if iso >= 0 else None,
                "statistic": [_number(v) for v in stat]}
         if self.trial_at is not None:
             rec["trial"] = self.trial
+        if self.ps_at is not None:
+            rec[SUPPLY_COLUMN] = _number(self.ps)
         rec.update(extra)
         self.out.write(json.dumps(rec) + "\n")
         self.out.flush()

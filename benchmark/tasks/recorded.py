@@ -28,7 +28,7 @@ from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import BENCHMARK_VERSION, decision_windows
 from benchmark.rows import summarize, trial_rows
 from benchmark.training import training_specs
-from datasets.faults import KINDS
+from datasets.faults import ALL_KINDS
 from datasets.recordings import load_recordings, require_healthy
 from datasets.scenario import SIMULATOR_VERSION
 
@@ -161,7 +161,7 @@ def timeline(det, t_s, i: int) -> pd.DataFrame:
     idx = np.concatenate([[0], change])
     stat = det.statistic[i]
     out = {"t_s": t_s[idx], "alarm": alarm[idx].astype(bool),
-           "isolated_kind": [KINDS[c] if 0 <= c < len(KINDS) else ("" if c < 0 else str(c)) for c in iso[idx]]}
+           "isolated_kind": [ALL_KINDS[c] if 0 <= c < len(ALL_KINDS) else ("" if c < 0 else str(c)) for c in iso[idx]]}
     for c in range(stat.shape[1]):
         out[f"statistic_{c}"] = stat[idx, c]
     return pd.DataFrame(out)

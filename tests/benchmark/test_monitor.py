@@ -246,3 +246,20 @@ def test_an_input_without_a_sample_exits_2_naming_stdin(fitted, text):
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     assert r.returncode == 2 and r.stderr.startswith("error: stdin=") and "no sample" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
+
+
+def test_a_supply_pressure_column_rides_along_in_every_event_and_changes_no_decision(fitted, tmp_path):
+    tmp, npz, b, csv, env = fitted
+    df = pd.read_csv(csv)
+    df["ps_pa"] = 1.2e7 + np.arange(len(df), dtype=np.float64)
+    with_ps = tmp_path / "with_ps.csv"
+    df.to_csv(with_ps, index=False)
+    events = _monitor_piped(tmp, npz, with_ps, env, "mon_ps")
+    plain = _monitor_piped(tmp, npz, csv, env, "mon_plain")
+    assert [{k: v for k, v in e.items() if k != "ps_pa"} for e in events] == plain
+    assert events and all(e["ps_pa"] == 1.2e7 + e["sample"] for e in events)
+    r = subprocess.run([sys.executable, "-m", "benchmark", "task=monitor", f"detector={npz}",
+                        f"hydra.run.dir={tmp / 'bad_ps'}"],
+                       input="t_s,u_v,x_m,p1_pa,p2_pa,ps_pa\n0,0,0.2,6e6,6e6,oops\n",
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert r.returncode == 2 and r.stderr.startswith("error: stdin=line 2") and "ps_pa" in r.stderr
