@@ -53,7 +53,8 @@ from benchmark.sweep_grid import run_named_sweep
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
 
 __all__ = ["collect", "CONDITIONS", "CONFUSION", "CONFUSION_FIGURE", "confusion_figure",
-           "confusion_table", "delta_ci", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
+           "confusion_table", "CONFUSION_DIR", "delta_ci", "method_confusion_figure",
+           "write_method_confusion_figures", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
            "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS", "SIMULTANEOUS_KINDS",
            "SWEEP_DIR", "table", "trial_values", "write", "write_confusion_figure",
            "write_heatmaps", "write_sweep_tables"]
@@ -72,6 +73,7 @@ SIMULTANEOUS = "external_1+internal"  # the `case` of a job with fault.with_inte
 SIMULTANEOUS_KINDS = ("external_1", "internal")  # the leaks its trials hold
 CONFUSION = "ROBUSTNESS_CONFUSION.csv"
 CONFUSION_FIGURE = "ROBUSTNESS_CONFUSION.png"
+CONFUSION_DIR = "confusion"  # one PNG per method, its conditions as panels
 N_BOOT = 2000
 
 
@@ -315,44 +317,83 @@ def write_heatmaps(t: pd.DataFrame, path: Path) -> Path:
     return Path(path)
 
 
-def confusion_figure(c: pd.DataFrame, condition: str = "default"):
-    """One heatmap per method of the confusion counts `c` (`confusion_table`) under
-    `condition`: rows the true kind (then the simultaneous case, when present), columns the
-    isolated kind, each cell its count, coloured by its share of the row (a row's trials that
-    were isolated so). Returns the Figure."""
+def _confusion_panel(ax, part: pd.DataFrame, rows: list, title: str) -> None:
+    """One confusion heatmap on `ax`: the counts of `part` (`confusion_table` rows of one method
+    and condition), rows the true kinds `rows`, columns the isolated kind, each cell its count
+    (written on rows that have trials), coloured by its share of the row."""
+    m = part.pivot_table(index="true_kind", columns="isolated_kind", values="count", aggfunc="sum")
+    counts = m.reindex(index=rows, columns=list(ALL_KINDS)).fillna(0).to_numpy(int)
+    n = counts.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(n > 0, counts / np.maximum(n, 1), np.nan)
+    ax.imshow(np.ma.masked_invalid(share), cmap="Blues", vmin=0.0, vmax=1.0, aspect="auto")
+    for i in range(len(rows)):
+        for j in range(len(ALL_KINDS)):
+            if n[i, 0]:
+                ax.text(j, i, str(counts[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if share[i, j] > 0.6 else "black")
+    ax.set_xticks(range(len(ALL_KINDS)), ALL_KINDS, rotation=45, ha="right", fontsize=7)
+    ax.set_yticks(range(len(rows)), rows, fontsize=7)
+    ax.set_title(title, fontsize=9)
+    ax.grid(False)
+
+
+def _confusion_grid(c: pd.DataFrame, by: str, keys: list, suptitle: str):
+    """A grid of `_confusion_panel`s, one per value of column `by` in `keys` (3 across)."""
     from benchmark.figures import pyplot
 
     plt = pyplot()
-    sub = c[c["conditions"] == condition]
-    methods = sorted(set(sub["method"]))
-    rows = list(ALL_KINDS) + ([SIMULTANEOUS] if (sub["true_kind"] == SIMULTANEOUS).any() else [])
-    ncol = min(3, max(1, len(methods)))
-    nrow = max(1, -(-len(methods) // ncol))
+    rows = list(ALL_KINDS) + ([SIMULTANEOUS] if (c["true_kind"] == SIMULTANEOUS).any() else [])
+    ncol = min(3, max(1, len(keys)))
+    nrow = max(1, -(-len(keys) // ncol))
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.3 * nrow + 0.6), squeeze=False)
-    for ax in axes.ravel()[len(methods):]:
+    for ax in axes.ravel()[len(keys):]:
         ax.set_axis_off()
-    for ax, method in zip(axes.ravel(), methods):
-        m = sub[sub["method"] == method].pivot_table(index="true_kind", columns="isolated_kind",
-                                                       values="count", aggfunc="sum")
-        counts = m.reindex(index=rows, columns=list(ALL_KINDS)).fillna(0).to_numpy(int)
-        n = counts.sum(axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            share = np.where(n > 0, counts / np.maximum(n, 1), np.nan)
-        ax.imshow(np.ma.masked_invalid(share), cmap="Blues", vmin=0.0, vmax=1.0, aspect="auto")
-        for i in range(len(rows)):
-            for j in range(len(ALL_KINDS)):
-                if n[i, 0]:
-                    ax.text(j, i, str(counts[i, j]), ha="center", va="center", fontsize=7,
-                            color="white" if share[i, j] > 0.6 else "black")
-        ax.set_xticks(range(len(ALL_KINDS)), ALL_KINDS, rotation=45, ha="right", fontsize=7)
-        ax.set_yticks(range(len(rows)), rows, fontsize=7)
-        ax.set_title(method, fontsize=9)
-        ax.grid(False)
+    for ax, key in zip(axes.ravel(), keys):
+        _confusion_panel(ax, c[c[by] == key], rows, key)
     fig.supxlabel("isolated kind (none: no counted alarm)", fontsize=9)
     fig.supylabel("true kind", fontsize=9)
-    fig.suptitle(f"Confusion counts under {condition} (colour: share of the row)", fontsize=10)
+    fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def confusion_figure(c: pd.DataFrame, condition: str = "default"):
+    """One heatmap per method of the confusion counts `c` (`confusion_table`) under
+    `condition` (`_confusion_panel`). Returns the Figure."""
+    sub = c[c["conditions"] == condition]
+    return _confusion_grid(sub, "method", sorted(set(sub["method"])),
+                           f"Confusion counts under {condition} (colour: share of the row)")
+
+
+def method_confusion_figure(c: pd.DataFrame, method: str):
+    """The confusion counts of one method, one heatmap per condition (`CONDITIONS` order, the
+    conditions `c` has). Returns the Figure."""
+    sub = c[c["method"] == method]
+    present = set(sub["conditions"])
+    keys = [k for k in CONDITIONS if k in present] + sorted(present - set(CONDITIONS))
+    return _confusion_grid(sub, "conditions", keys,
+                           f"{method}: confusion counts under each condition (colour: share of the row)")
+
+
+def write_method_confusion_figures(c: pd.DataFrame, out_dir: Path) -> list:
+    """`method_confusion_figure` of every method in `c`, as `out_dir`/`CONFUSION_DIR`/METHOD.png;
+    a PNG of a method no longer in `c` is removed, so the directory matches the table."""
+    from benchmark.figures import pyplot, save_small_png
+
+    d = Path(out_dir) / CONFUSION_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    methods = sorted(set(c["method"]))
+    for old in d.glob("*.png"):
+        if old.stem not in methods:
+            old.unlink()
+    paths = []
+    for method in methods:
+        fig = method_confusion_figure(c, method)
+        save_small_png(fig, d / f"{method}.png")
+        pyplot().close(fig)
+        paths.append(d / f"{method}.png")
+    return paths
 
 
 def write_confusion_figure(c: pd.DataFrame, path: Path) -> Path:
@@ -375,11 +416,12 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     confusion = confusion_table(rows)
     confusion.to_csv(out_dir / CONFUSION, index=False)
     write_confusion_figure(confusion, out_dir / CONFUSION_FIGURE)
+    write_method_confusion_figures(confusion, out_dir)
     write_heatmaps(t, out_dir / FIGURE)
     write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
-    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}, {CONFUSION_FIGURE}",
-          file=sys.stderr)
+    print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}, {CONFUSION_FIGURE}, "
+          f"{CONFUSION_DIR}/METHOD.png", file=sys.stderr)
     return t
 
 
@@ -402,9 +444,11 @@ def main(argv=None) -> None:
                              Path(a.out_dir) / FIGURE)
         print(f"wrote {out}", file=sys.stderr)
         if (Path(a.out_dir) / CONFUSION).exists():  # a table from before the confusion counts has none
-            out = write_confusion_figure(pd.read_csv(Path(a.out_dir) / CONFUSION, keep_default_na=False),
-                                         Path(a.out_dir) / CONFUSION_FIGURE)
+            confusion = pd.read_csv(Path(a.out_dir) / CONFUSION, keep_default_na=False)
+            out = write_confusion_figure(confusion, Path(a.out_dir) / CONFUSION_FIGURE)
             print(f"wrote {out}", file=sys.stderr)
+            for out in write_method_confusion_figures(confusion, Path(a.out_dir)):
+                print(f"wrote {out}", file=sys.stderr)
         return
     if not a.table_only:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)

@@ -223,3 +223,23 @@ def test_confusion_figure_one_panel_per_method_with_the_counts_of_rows_that_have
         assert ext1 == ["0", "4", "0", "0", "0", "0", "0", "0"]  # under default: all isolated
     finally:
         pyplot().close(fig)
+
+
+def test_each_method_has_a_confusion_figure_with_its_conditions_as_panels(tmp_path):
+    from benchmark.figures import pyplot
+
+    c = R.confusion_table(pd.concat([_rows(), _rows().assign(method="n")], ignore_index=True))
+    fig = R.method_confusion_figure(c, "m")
+    try:
+        panels = [a for a in fig.axes if a.images]
+        want = [k for k in R.CONDITIONS if k in set(c["conditions"])]
+        assert [a.get_title() for a in panels] == want and len(want) > 1
+        assert all(a.images[0].get_array().shape == (8, 8) for a in panels)
+    finally:
+        pyplot().close(fig)
+    stale = tmp_path / R.CONFUSION_DIR / "gone.png"
+    stale.parent.mkdir()
+    stale.write_bytes(b"x")
+    paths = R.write_method_confusion_figures(c, tmp_path)
+    assert sorted(p.name for p in paths) == ["m.png", "n.png"] and not stale.exists()
+    assert all(p.stat().st_size > 5_000 for p in paths)
