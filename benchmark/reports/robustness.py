@@ -50,12 +50,14 @@ import pandas as pd
 from benchmark import metrics as M
 from benchmark.provenance import stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
+from benchmark.rows import false_alarm_counts
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
+from benchmark.protocol import decision_windows
 
 __all__ = ["collect", "CONDITIONS", "CONFUSION", "CONFUSION_FIGURE", "confusion_figure",
            "confusion_table", "CONFUSION_DIR", "delta_ci", "method_confusion_figure",
            "write_method_confusion_figures", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
-           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "RESULTS", "ROOT", "SIMULTANEOUS", "SIMULTANEOUS_KINDS",
+           "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "PER_HOUR", "false_alarms_per_hour", "RESULTS", "ROOT", "SIMULTANEOUS", "SIMULTANEOUS_KINDS",
            "SWEEP_DIR", "table", "trial_values", "write", "write_confusion_figure",
            "write_heatmaps", "write_sweep_tables"]
 
@@ -69,6 +71,7 @@ CONDITIONS = ("default", "load=spring", "load=mass", "load=force", "control=posi
 LEAK_KINDS = ("external_1", "external_2", "internal")
 METRICS = ("detection_rate", "false_alarm_rate", "isolation_accuracy", "nonleak_alarm_rate",
            "false_isolation_rate", "simultaneous_detection_rate", "simultaneous_isolation_accuracy")
+PER_HOUR = "false_alarms_per_h"  # counted false alarms per monitored healthy hour (not a rate in [0, 1])
 SIMULTANEOUS = "external_1+internal"  # the `case` of a job with fault.with_internal set
 SIMULTANEOUS_KINDS = ("external_1", "internal")  # the leaks its trials hold
 CONFUSION = "ROBUSTNESS_CONFUSION.csv"
@@ -83,11 +86,15 @@ def _condition(trials_csv: Path, rows: pd.DataFrame) -> pd.DataFrame:
     a job with a second, internal leak (`fault.with_internal`), else "". A trial's `conditions`
     names the operating-condition axes (load, control, drift) only, and its `fault_kind` the
     earliest leak, so the signal and the second leak are read from the job's summary.json."""
-    rows = rows.assign(case="")
+    rows = rows.assign(case="", monitored_h=np.nan)
     summary = trials_csv.parent / "summary.json"
     if not summary.exists():
         return rows
     config = json.loads(summary.read_text()).get("config", {})
+    # a healthy trial's monitored hours: after max(warm-up, reference end), as summary.json counts
+    t_mon = decision_windows(config.get("decision"))[3]
+    if "duration_s" in rows:
+        rows = rows.assign(monitored_h=(rows["duration_s"].astype(float) - t_mon) / 3600.0)
     if (config.get("fault") or {}).get("with_internal") is not None:
         rows = rows.assign(case=np.where(rows["fault_kind"] == "none", "", SIMULTANEOUS))
     kind = (config.get("signal") or {}).get("kind")
@@ -191,10 +198,29 @@ def delta_ci(a, b, n_boot: int = N_BOOT, alpha: float = 0.05, seed: int = 0):
     return float(lo), float(hi)
 
 
+def false_alarms_per_hour(rows: pd.DataFrame) -> dict:
+    """The healthy trials' counted false alarms per monitored hour: {"n": healthy trials,
+    "value": sum of runs / sum of monitored hours, "lo", "hi": `benchmark.metrics.
+    clustered_rate_interval` (95 %, runs clustered within trials)}; NaN without healthy trials
+    or their monitored hours."""
+    h = rows[rows["fault_kind"] == "none"]
+    runs = false_alarm_counts(h["false_alarm"])
+    hours = float(h["monitored_h"].astype(float).sum()) if "monitored_h" in h else float("nan")
+    if not len(h) or not hours > 0:
+        return {"n": int(len(h)), "value": np.nan, "lo": np.nan, "hi": np.nan}
+    lo, hi = M.clustered_rate_interval(int(runs.sum()), int((runs ** 2).sum()), hours)
+    return {"n": int(len(h)), "value": float(runs.sum()) / hours, "lo": lo, "hi": hi}
+
+
 def table(rows: pd.DataFrame, baseline: str = "default") -> pd.DataFrame:
-    """One row per (method, conditions, metric): n, value, lo, hi, delta, delta_lo, delta_hi."""
+    """One row per (method, conditions, metric): n, value, lo, hi, delta, delta_lo, delta_hi.
+
+    The `METRICS` rates (bootstrap intervals, changes from `baseline`), then PER_HOUR, the
+    false alarms per monitored hour (`false_alarms_per_hour`: its clustered Poisson interval,
+    no change column)."""
     out = []
-    groups = {key: trial_values(g) for key, g in rows.groupby(["method", "conditions"], sort=True)}
+    by_key = dict(list(rows.groupby(["method", "conditions"], sort=True)))
+    groups = {key: trial_values(g) for key, g in by_key.items()}
     for (method, cond), vals in groups.items():
         base = groups.get((method, baseline))
         for m in METRICS:
@@ -207,12 +233,17 @@ def table(rows: pd.DataFrame, baseline: str = "default") -> pd.DataFrame:
                 rec["delta"] = float(v.mean() - base[m].mean())
                 rec["delta_lo"], rec["delta_hi"] = delta_ci(v, base[m])
             out.append(rec)
+        out.append({"method": method, "conditions": cond, "metric": PER_HOUR,
+                    **false_alarms_per_hour(by_key[(method, cond)]),
+                    "delta": np.nan, "delta_lo": np.nan, "delta_hi": np.nan})
     return pd.DataFrame(out)
 
 
 def _cell(r) -> str:
     if not np.isfinite(r["value"]):
         return "-"
+    if r["metric"] == PER_HOUR:
+        return f"{r['value']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]"
     s = f"{r['value']:.2f} [{r['lo']:.2f}, {r['hi']:.2f}]"
     if np.isfinite(r["delta"]):
         s += f" ({r['delta']:+.2f} [{r['delta_lo']:+.2f}, {r['delta_hi']:+.2f}])"
@@ -234,10 +265,19 @@ def markdown(t: pd.DataFrame, command: str) -> str:
              "(`calibration_conditions: nominal`): they meet the load, the loop and the drift for the "
              "first time on the evaluation trials, and no model knows them.", "",
              f"![the rates as heatmaps]({FIGURE})", ""]
-    for m in METRICS:
+    for m in METRICS + (PER_HOUR,):
         sub = t[t["metric"] == m]
-        lines += [f"## {m}", "", "| method | " + " | ".join(conds) + " |",
-                  "|---|" + "---|" * len(conds)]
+        if m == PER_HOUR:
+            lines += [f"## {m}", "", "Counted false alarms per monitored hour of the healthy trials "
+                      "(after the warm-up and reference window), with the 95 % interval that allows "
+                      "for runs clustered within a trial (`benchmark.metrics.clustered_rate_interval`). "
+                      "n = healthy trials; 20 trials of 40 s are 0.17 h monitored, so a cell without a "
+                      "false alarm bounds the rate only below 22 per hour: the calibration report "
+                      "(`results/calibration.md`) verifies 1 per hour on hours of fresh healthy "
+                      "trials under the default conditions.", ""]
+        else:
+            lines += [f"## {m}", ""]
+        lines += ["| method | " + " | ".join(conds) + " |", "|---|" + "---|" * len(conds)]
         for method, g in sub.groupby("method", sort=True):
             by = {r["conditions"]: r for _, r in g.iterrows()}
             cells = [(_cell(by[c]) + f" n={by[c]['n']}") if c in by else "-" for c in conds]

@@ -243,3 +243,19 @@ def test_each_method_has_a_confusion_figure_with_its_conditions_as_panels(tmp_pa
     paths = R.write_method_confusion_figures(c, tmp_path)
     assert sorted(p.name for p in paths) == ["m.png", "n.png"] and not stale.exists()
     assert all(p.stat().st_size > 5_000 for p in paths)
+
+
+def test_false_alarms_per_hour_count_runs_over_monitored_hours_with_the_clustered_interval():
+    from benchmark import metrics as M
+
+    h = pd.DataFrame({"fault_kind": ["none"] * 4, "false_alarm": [0, 2, 0, 1],
+                      "monitored_h": [30 / 3600] * 4})
+    got = R.false_alarms_per_hour(pd.concat([h, pd.DataFrame({"fault_kind": ["internal"],
+                                                              "false_alarm": [None],
+                                                              "monitored_h": [30 / 3600]})]))
+    hours = 4 * 30 / 3600
+    assert got["n"] == 4 and got["value"] == pytest.approx(3 / hours)
+    assert (got["lo"], got["hi"]) == pytest.approx(M.clustered_rate_interval(3, 5, hours))
+    none = R.false_alarms_per_hour(h.assign(false_alarm=0))
+    assert none["value"] == 0 and none["hi"] == pytest.approx(M.clustered_rate_interval(0, 0, hours)[1])
+    assert np.isnan(R.false_alarms_per_hour(h.drop(columns="monitored_h"))["value"])
