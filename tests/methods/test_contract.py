@@ -40,6 +40,7 @@ from benchmark.chunked_trials import ChunkedMeasurements
 from datasets.batch import Measurements, TrialBatch
 from datasets.cache import TrialCache
 from datasets.errors import ConfigError
+from datasets.faults import CODES
 from methods.base import Detections
 
 ENTRIES = registry.methods(include_plugins=True)  # the repository's and installed packages'
@@ -184,7 +185,8 @@ def check_detections_shapes_and_dtypes(name, ctx):
         assert np.issubdtype(getattr(out, arr).dtype, np.floating), arr
     assert out.alarm.shape == (k, n) and out.alarm.dtype == np.bool_
     assert out.isolated.shape == (k, n) and out.isolated.dtype == np.int8
-    assert set(np.unique(out.isolated)) <= {-1, 0, 1, 2, 3}
+    # label codes (datasets.faults.CODES): a method may also isolate the non-leak faults (4-7)
+    assert set(np.unique(out.isolated)) <= {-1, *CODES.values()}
     assert np.all(out.isolated[~out.alarm] == -1), "isolated must be -1 where there is no alarm"
     assert np.shape(out.fault_size_indicator) == (k,)
     assert np.shape(out.status) == (k,) and set(out.status) <= STATUS

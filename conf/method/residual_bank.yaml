@@ -1,0 +1,26 @@
+# Structured residuals from the MSO sets of the actuator's structural model (methods/residual_bank/;
+# results/structure.md): four flow residuals (L/min) r1, r2 (the chamber flow balances), r6 = r1 + r2
+# (free of the internal leak) and r7 (the chamber the supply does not feed: free of supply_drop),
+# the load force decoupled (no residual uses the ram's force balance). Its own decision: each
+# residual's moving mean (plain and weighted by sign(p1 - p2)) against the trial's reference level,
+# thresholded by the shared calibration at decision.target_fa_per_h, and the pattern of fired
+# residuals matched to the fault signature matrix (label codes 1-7). The rule is the signature test
+# (methods.residual_bank.rule.SignatureTest) built from the decision group's calibration keys
+# (warmup_s, reference_s, target_fa_per_h, hold_s, tail), whichever rule the group names.
+_target_: methods.residual_bank.ResidualBankDetector
+name: residual_bank
+tags:  # what it provides, read without importing it (tests/methods/test_tags.py)
+  kind: scorer  # decides on its own statistic
+  channels: [r1, r2, r6, r7]  # the channels of Detections.residual
+  context: []  # context keys it provides to decision rules
+  streams: true  # has stream_step / stream_state (methods.streaming.start)
+  supervised: false  # trains on labelled trials
+  estimates_leak: false  # reports estimated_leak_lpm
+# filter_hz: bandwidth of the causal filtered derivative s/(tau s + 1), tau = 1/(2 pi filter_hz), of
+# the measured position and pressures (Hz): twenty times the 0.5 Hz test signal, so the balances
+# follow the motion, and a sixth of the spool's 100 Hz. The test's moving mean averages far more
+# than the filter, so its value matters little for the decision (not tuned).
+filter_hz: 10.0
+# window_s: the test's moving mean (s), that of the paper's rule (conf/decision/ma.yaml): two
+# cycles of the 0.5 Hz sine, so each stroke weighs equally in the mean.
+window_s: 4.0

@@ -1,0 +1,208 @@
+"""Structured residuals from the model's MSO sets, isolated by the fault signature matrix.
+
+The generator (`methods.residual_bank.kernel`) computes four flow residuals (L/min), each the
+residual of one MSO set of the actuator's structural model (`methods.residual_bank.signature`;
+`datasets.structure_model`, the load force an unknown input): r1 and r2 the flow balances of
+chamber 1 and chamber 2, r6 = r1 + r2 (their sum, free of the internal flow and of the ram's
+velocity) and r7 (the balance of the chamber the supply does not feed at the time). None uses
+the ram's force balance, so the unknown load is decoupled; the ram's velocity comes from the
+measured position, differentiated causally: the backward difference low-passed by a first-order
+filter of time constant tau = 1 / (2 pi filter_hz), i.e. s / (tau s + 1), bandwidth filter_hz
+(10 Hz by default: twenty times the 0.5 Hz test signal, a sixth of the spool's 100 Hz), and
+the pressures' derivatives alike. A leak adds its flow to the residuals that see it
+(r1 = q_el1 + q_i, r2 = q_el2 - q_i), in L/min.
+
+Decision (its own rule, `methods.residual_bank.rule.SignatureTest`, built from the decision
+group's calibration keys: warmup_s, reference_s, target_fa_per_h, hold_s, tail)
+--------
+d_c(t)      the causal moving mean over window_s of r_i (c = i) and of sign(p1 - p2) r_i
+            (c = 4 + i), minus its mean over the trial's reference window (L/min)
+level_c     |d_c| / lambda_c, lambda_c the channel's own threshold at target_fa_per_h
+z(t)        max_c level_c; alarm: z > lambda_z at t >= t_mon, lambda_z calibrated on the
+            healthy calibration trials to target_fa_per_h (the shared calibration path)
+fired_i     residual i fired: either of its channels above lambda_z
+isolated    the FSM column nearest the fired pattern (`signature.isolate`): fewest disagreeing
+            residuals, then the quietest decoupled residuals; label codes 1-7
+            (`datasets.faults.CODES`)
+
+What cannot be isolated, and what is assumed instead:
+
+- external_1 / bias_p1 and external_2 / bias_p2 have the same column (no residual of the
+  three sensors separates them, `results/structure.md`). They are told apart by an assumed
+  fault form: a leak only removes fluid, so the chamber's mean residual rises (d > 0); a
+  transducer that reads high makes the predicted valve flow smaller on both strokes, so the
+  mean falls (d < 0). A transducer that reads LOW would be taken for that chamber's leak.
+- bias_x: structurally every residual here sees it, through the chamber volumes only (a
+  constant offset has no derivative); a 0.5 mm offset moves them by 0.2 %, far below the
+  noise, so a position bias is in practice not detected, and its column (all ones) is the
+  pattern of several faults at once. MSO 5, the one residual decoupled from it, differs from
+  r6 only by those volumes and is left out.
+
+Detections
+----------
+residual (k, n, 4)        r1, r2, r6, r7 (L/min), NaN at skipped samples
+statistic (k, n, 9)       level_0..7 (r1, r2, r6, r7, then their sign-weighted channels) and z;
+                          channels 0 and 1 (r1, r2) feed the change columns of trials.csv
+threshold (9,)            lambda_z on each channel
+fault_size_indicator (k,) NaN (the method gives no size)
+estimated_leak_lpm (k,)   NaN
+score (k,)                max over monitored t of the held z / lambda_z (> 1 iff a counted alarm)
+status                    'ok' | 'error' (a residual not finite; no alarm on the trial)
+"""
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from datasets.batch import Measurements
+from datasets.errors import ConfigError
+from datasets.plant import PlantParams
+from methods.bad_samples import bad_samples
+from methods.base import BaseDetector, Detections
+from methods.checks import check_number
+from methods.decision.excursions import Excursions, held_excursions
+from methods.decision.windows import held_samples
+from methods.residual_bank.kernel import G_OUT, N_TEST, bank_batch, pack_generator
+from methods.residual_bank.rule import SignatureTest, bank_stream_step
+from methods.stream_common import STATUS
+
+__all__ = ["ResidualBankDetector", "CALIBRATION_BLOCK"]
+
+CALIBRATION_BLOCK = 32  # trials per kernel call while calibrating: bounds the float32 levels
+
+
+class ResidualBankDetector(BaseDetector):
+    """MSO-set residuals with a fault-signature-matrix decision (see the module doc).
+
+    Parameters (stored unchanged; conf/method/residual_bank.yaml holds the values)
+    ----------
+    filter_hz : float       bandwidth of the causal filtered derivative (Hz), > 0 and below
+                            the Nyquist frequency of the data
+    window_s : float        the moving mean of the test (s), > 0
+    decision : SignatureTest  its calibration keywords, from the decision group (`score_rule`)
+    name : str              the name in tables
+
+    Fitted: ``decision_`` (the calibrated test), ``plant_``, ``n_calibration_ok_``.
+    """
+
+    supervised = False
+    score_rule = SignatureTest
+    stream_step = staticmethod(bank_stream_step)
+    predicts_missing = False  # a bad sample: the generator gets the last good one again
+    stream_output_offset = G_OUT  # where its state holds r1, r2, r6, r7 for the test
+
+    def __init__(self, filter_hz=10.0, window_s=4.0, decision=None, name="residual_bank"):
+        self.filter_hz = filter_hz
+        self.window_s = window_s
+        self.decision = SignatureTest() if decision is None else decision
+        self.name = name
+        self._validate()
+
+    def _validate(self) -> None:
+        if not isinstance(self.decision, SignatureTest):
+            raise ConfigError("decision", type(self.decision).__name__,
+                              f"{type(self).__name__} takes a SignatureTest rule (its score_rule)")
+        check_number("method.filter_hz", self.filter_hz, "must be > 0", lambda v: v > 0)
+        check_number("method.window_s", self.window_s, "must be > 0", lambda v: v > 0)
+
+    def _check_rate(self, dt_s: float) -> None:
+        if not float(self.filter_hz) < 0.5 / float(dt_s):
+            raise ConfigError("method.filter_hz", self.filter_hz,
+                              f"must be below the Nyquist frequency {0.5 / dt_s:g} Hz")
+
+    @property
+    def tau_s(self) -> float:
+        """The filtered derivative's time constant 1 / (2 pi filter_hz) (s)."""
+        return 1.0 / (2.0 * math.pi * float(self.filter_hz))
+
+    def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
+        """The generator's stream state at period dt_s (s) (``needs``: none used)."""
+        self._check_rate(dt_s)
+        return pack_generator(self.plant_, dt_s, self.tau_s)
+
+    def _kernel(self, data: Measurements, rule: SignatureTest, n_window: int, decide: bool,
+                skipped=None):
+        """`bank_batch` on ``data`` with this rule's test state."""
+        bad = np.zeros(np.shape(data.u_v), bool) if skipped is None else skipped
+        return bank_batch(pack_generator(self.plant_, data.dt_s, self.tau_s),
+                          rule.test_state(n_window, decide), data.t_s, data.u_v, data.x_m,
+                          data.p1_pa, data.p2_pa, bad)
+
+    # ---- fit / run --------------------------------------------------------------------------
+    def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
+        """Calibrate the test on the HEALTHY calibration trials: each channel's scale, then
+        lambda_z on z (two passes of the generator; it learns nothing else)."""
+        self._validate()
+        self.plant_ = plant
+        rule = copy.deepcopy(self.decision)
+        win = rule.windows(calibration.t_s)
+        self._check_rate(win.dt_s)
+        n_window = rule.n_window(self.window_s, win.dt_s)
+        n_hold = held_samples(rule.hold_s, win.dt_s)
+        k = calibration.n_trials
+        blocks = [np.arange(i, min(i + CALIBRATION_BLOCK, k)) for i in range(0, k, CALIBRATION_BLOCK)]
+        levels, n_ok = [], 0
+        for idx in blocks:
+            _, stat, _, _, _, status = self._kernel(calibration.select(idx), rule, n_window, False)
+            ok = (status == 0) & np.isfinite(stat[:, win.monitored, :]).all(axis=(1, 2))
+            n_ok += int(ok.sum())
+            levels.append([held_excursions(stat[:, :, c], win.monitored, n_hold).where(ok)
+                           for c in range(N_TEST)])
+        if n_ok == 0:
+            raise RuntimeError(f"{self.name}: every calibration trial failed; cannot calibrate")
+        rule.fit_levels(levels, win)
+        parts = []
+        for idx in blocks:
+            _, _, z, _, _, status = self._kernel(calibration.select(idx), rule, n_window, False)
+            ok = (status == 0) & np.isfinite(z[:, win.monitored]).all(axis=1)
+            parts.append(rule.excursions(z, win, ok))
+        rule.calibrate(Excursions.concat(parts), win)
+        rule.n_window_ = n_window
+        self.decision_ = rule
+        self.n_calibration_ok_ = n_ok
+        return self
+
+    def run(self, data: Measurements) -> Detections:
+        if not hasattr(self, "decision_"):
+            raise RuntimeError(f"{self.name}.run before fit")
+        rule = self.decision_
+        win = rule.windows(data.t_s)
+        rule.check_period(win.dt_s)
+        skipped = bad_samples(self.plant_, data)
+        res, stat, z, alarm, iso, status = self._kernel(data, rule, int(rule.n_window_), True,
+                                                        skipped)
+        ok = status == 0
+        alarm &= ok[:, None]  # a trial whose residual failed raises no alarm at all
+        iso[~ok] = -1
+        finite = ok & np.isfinite(z[:, win.monitored]).all(axis=1)
+        lam = float(rule.threshold_)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            score = rule.peaks(z, win, finite) / lam
+        k = data.n_trials
+        return Detections(residual=res, statistic=stat, alarm=alarm, isolated=iso,
+                          fault_size_indicator=np.full(k, np.nan),
+                          status=np.array(STATUS, dtype=object)[status], score=score,
+                          estimates={}, estimated_leak_lpm=np.full(k, np.nan),
+                          threshold=np.full(N_TEST + 1, lam),
+                          bad_sample=skipped if skipped.any() else None)
+
+    # ---- state ------------------------------------------------------------------------------
+    def state(self) -> dict:
+        if not hasattr(self, "decision_"):
+            raise RuntimeError(f"{self.name} is not fitted")
+        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
+        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
+        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
+        return out
+
+    def _set_state(self, state: dict) -> None:
+        def part(prefix):
+            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+        self.plant_ = PlantParams.from_mapping(
+            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
+        rule = self.decision
+        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
+        self.n_calibration_ok_ = int(state["n_calibration_ok"])
