@@ -44,7 +44,9 @@ residual (k, n, 4)        r1, r2, r6, r7 (L/min), NaN at skipped samples
 statistic (k, n, 9)       level_0..7 (r1, r2, r6, r7, then their sign-weighted channels) and z;
                           channels 0 and 1 (r1, r2) feed the change columns of trials.csv
 threshold (9,)            lambda_z on each channel
-fault_size_indicator (k,) NaN (the method gives no size)
+fault_size_indicator (k,) the largest change of a residual's mean at the trial's last sample,
+                          max_i |d_i| over r1, r2, r6, r7 (L/min): an external leak's flow (its
+                          chamber's residual and r6 carry it whole); NaN where status is not ok
 estimated_leak_lpm (k,)   NaN
 score (k,)                max over monitored t of the held z / lambda_z (> 1 iff a counted alarm)
 status                    'ok' | 'error' (a residual not finite; no alarm on the trial)
@@ -181,8 +183,11 @@ class ResidualBankDetector(BaseDetector):
         with np.errstate(divide="ignore", invalid="ignore"):
             score = rule.peaks(z, win, finite) / lam
         k = data.n_trials
+        lam_c = np.asarray(rule.lam_c_, np.float64)[:N_TEST // 2]
+        size = (stat[:, -1, :N_TEST // 2].astype(np.float64) * lam_c).max(axis=1)
+        size = np.where(ok, size, np.nan)
         return Detections(residual=res, statistic=stat, alarm=alarm, isolated=iso,
-                          fault_size_indicator=np.full(k, np.nan),
+                          fault_size_indicator=size,
                           status=np.array(STATUS, dtype=object)[status], score=score,
                           estimates={}, estimated_leak_lpm=np.full(k, np.nan),
                           threshold=np.full(N_TEST + 1, lam),
