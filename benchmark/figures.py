@@ -129,6 +129,12 @@ def statistic_view(rule: str | None, method: str | None, n_channels: int) -> Sta
                               [(2 + j, f"P({kind})") for j, kind in
                                enumerate(("external_1", "external_2", "internal"))
                                if 2 + j < n_channels]])
+    if method == "residual_bank" and n_channels == 9:
+        return StatisticView("|change of the mean| / scale", "-", 1.0,
+                             [[(0, "r1 (chamber 1)"), (4, "r1 sgn(p1 - p2)")],
+                              [(1, "r2 (chamber 2)"), (5, "r2 sgn(p1 - p2)")]],
+                             alarm=(8, "z = max of the levels (alarm statistic)"),
+                             alarm_unit="-")
     return StatisticView("statistic", "-", 1.0, [[(c, f"channel {c}") for c in range(n_channels)]])
 
 
