@@ -59,11 +59,18 @@ class SignatureTest(ScoreThreshold):
         healthy calibration trials (``parts``: per block, a list of N_TEST Excursions)."""
         lam = np.empty(N_TEST)
         for c in range(N_TEST):
-            th = threshold_at_rate(Excursions.concat([p[c] for p in parts]),
+            exc = Excursions.concat([p[c] for p in parts])
+            # in units of the channel's median trial maximum: the extreme-value fit behind
+            # the threshold is not scale-free in practice (levels of 1e-3 L/min gave
+            # thresholds 20x above every calibration maximum), and the rescaling is exact
+            peaks = exc.peak[np.isfinite(exc.peak) & (exc.peak > 0)]
+            unit = float(np.median(peaks)) if peaks.size else 1.0
+            th = threshold_at_rate(Excursions(exc.birth / unit, exc.death / unit,
+                                              exc.floor / unit),
                                    self.target_fa_per_h, win.monitored_h, self.tail)
             # a channel identically zero on healthy data would divide by zero: give it the
             # smallest positive scale instead (any change then fires it)
-            lam[c] = max(float(th.threshold), np.finfo(np.float64).tiny)
+            lam[c] = max(float(th.threshold) * unit, np.finfo(np.float64).tiny)
         self.lam_c_ = lam
 
     def test_state(self, n_window: int, decide: bool) -> np.ndarray:
