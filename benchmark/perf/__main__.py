@@ -6,9 +6,9 @@ figures printed in one run, each beside its reference and the ratio.
 Sections (each a module of `benchmark.perf` with `measure() -> dict`): the simulator
 (`perf_sim`: `benchmark.perf.sim`), the EKF against filterpy (`perf_ekf`), the baseline
 detectors (`perf_baselines`), the MLP (`perf_mlp`), the decision rules (`perf_rules`), the
-streaming monitor (`perf_monitor`), `python -m benchmark method=ekf fault=internal` from an
-empty trial cache, then warm (`evaluate`: `benchmark.perf.evaluate`; wall and CPU time, peak
-memory, `evaluate_<run>_error` when a run failed) and the peak memory of a 1,000-trial
+streaming monitor (`perf_monitor`), the residual bank's batch and stream
+(`perf_residual_bank`), `python -m benchmark method=ekf fault=internal` from an empty trial
+cache, then warm (`evaluate`: `benchmark.perf.evaluate`; wall and CPU time, peak memory, `evaluate_<run>_error` when a run failed) and the peak memory of a 1,000-trial
 calibration (`memory`). Tests never time code; this script reports, it does not assert.
 """
 from __future__ import annotations
@@ -22,6 +22,7 @@ import time
 SECTIONS = {"perf_sim": ("sim", "measure"), "perf_ekf": ("ekf", "measure"),
             "perf_baselines": ("baselines", "measure"), "perf_mlp": ("mlp", "measure"),
             "perf_rules": ("rules", "measure"), "perf_monitor": ("monitor", "measure"),
+            "perf_residual_bank": ("residual_bank", "measure"),
             "evaluate": ("evaluate", "measure"), "memory": ("evaluate", "measure_memory")}
 
 
