@@ -8,8 +8,9 @@ Sections (each a module of `benchmark.perf` with `measure() -> dict`): the simul
 detectors (`perf_baselines`), the MLP (`perf_mlp`), the decision rules (`perf_rules`), the
 streaming monitor (`perf_monitor`), the residual bank's batch and stream
 (`perf_residual_bank`), `python -m benchmark method=ekf fault=internal` from an empty trial
-cache, then warm (`evaluate`: `benchmark.perf.evaluate`; wall and CPU time, peak memory, `evaluate_<run>_error` when a run failed) and the peak memory of a 1,000-trial
-calibration (`memory`). Tests never time code; this script reports, it does not assert.
+cache, then warm (`evaluate`: `benchmark.perf.evaluate`; wall and CPU time, peak memory,
+`evaluate_<run>_error` when a run failed) and the peak memory of a 1,000-trial calibration
+(`memory`). Tests never time code; this script reports, it does not assert.
 """
 from __future__ import annotations
 
