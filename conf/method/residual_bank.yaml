@@ -24,3 +24,10 @@ filter_hz: 10.0
 # window_s: the test's moving mean (s), that of the paper's rule (conf/decision/ma.yaml): two
 # cycles of the 0.5 Hz sine, so each stroke weighs equally in the mean.
 window_s: 4.0
+# decoupling_rel: a residual whose change of mean is below this share of the largest residual change
+# counts as quiet when the fired pattern is matched to the signature matrix. A decoupled residual is
+# decoupled only to the model's accuracy: a trial's bulk modulus and supply pressure differ from the
+# nominal ones by up to 1 % and 0.2 % (variability=paper; 5 % and 1 % under rig), which leaves a
+# decoupled residual a few per cent of the coupled ones; the weakest coupled response is half the
+# strongest (r7 sees a chamber fault on one stroke only). 0.1 lies between (reasoned, not tuned).
+decoupling_rel: 0.1

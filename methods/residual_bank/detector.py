@@ -20,7 +20,11 @@ d_c(t)      the causal moving mean over window_s of r_i (c = i) and of sign(p1 -
 level_c     |d_c| / lambda_c, lambda_c the channel's own threshold at target_fa_per_h
 z(t)        max_c level_c; alarm: z > lambda_z at t >= t_mon, lambda_z calibrated on the
             healthy calibration trials to target_fa_per_h (the shared calibration path)
-fired_i     residual i fired: either of its channels above lambda_z
+fired_i     residual i fired: either of its channels above lambda_z, and its change (L/min)
+            at least decoupling_rel times the largest residual change (a decoupled residual is
+            decoupled only to the model's accuracy: the bulk modulus and supply pressure of a
+            trial differ from the nominal ones by up to 1 % and 0.2 % under
+            variability=paper, 5 % and 1 % under rig)
 isolated    the FSM column nearest the fired pattern (`signature.isolate`): fewest disagreeing
             residuals, then the quietest decoupled residuals; label codes 1-7
             (`datasets.faults.CODES`)
@@ -83,6 +87,8 @@ class ResidualBankDetector(BaseDetector):
     filter_hz : float       bandwidth of the causal filtered derivative (Hz), > 0 and below
                             the Nyquist frequency of the data
     window_s : float        the moving mean of the test (s), > 0
+    decoupling_rel : float  in [0, 1): a residual whose change is below this share of the
+                            largest residual change counts as quiet for the isolation
     decision : SignatureTest  its calibration keywords, from the decision group (`score_rule`)
     name : str              the name in tables
 
@@ -95,9 +101,11 @@ class ResidualBankDetector(BaseDetector):
     predicts_missing = False  # a bad sample: the generator gets the last good one again
     stream_output_offset = G_OUT  # where its state holds r1, r2, r6, r7 for the test
 
-    def __init__(self, filter_hz=10.0, window_s=4.0, decision=None, name="residual_bank"):
+    def __init__(self, filter_hz=10.0, window_s=4.0, decoupling_rel=0.1, decision=None,
+                 name="residual_bank"):
         self.filter_hz = filter_hz
         self.window_s = window_s
+        self.decoupling_rel = decoupling_rel
         self.decision = SignatureTest() if decision is None else decision
         self.name = name
         self._validate()
@@ -108,6 +116,8 @@ class ResidualBankDetector(BaseDetector):
                               f"{type(self).__name__} takes a SignatureTest rule (its score_rule)")
         check_number("method.filter_hz", self.filter_hz, "must be > 0", lambda v: v > 0)
         check_number("method.window_s", self.window_s, "must be > 0", lambda v: v > 0)
+        check_number("method.decoupling_rel", self.decoupling_rel, "must be in [0, 1)",
+                     lambda v: 0 <= v < 1)
 
     def _check_rate(self, dt_s: float) -> None:
         if not float(self.filter_hz) < 0.5 / float(dt_s):
@@ -128,9 +138,11 @@ class ResidualBankDetector(BaseDetector):
                 skipped=None):
         """`bank_batch` on ``data`` with this rule's test state."""
         bad = np.zeros(np.shape(data.u_v), bool) if skipped is None else skipped
+        # the fitted rule's share, as its stream reads it
+        rel = float(getattr(rule, "decoupling_rel_", self.decoupling_rel))
         return bank_batch(pack_generator(self.plant_, data.dt_s, self.tau_s),
-                          rule.test_state(n_window, decide), data.t_s, data.u_v, data.x_m,
-                          data.p1_pa, data.p2_pa, bad)
+                          rule.test_state(n_window, decide, rel), data.t_s, data.u_v,
+                          data.x_m, data.p1_pa, data.p2_pa, bad)
 
     # ---- fit / run --------------------------------------------------------------------------
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
@@ -162,6 +174,7 @@ class ResidualBankDetector(BaseDetector):
             parts.append(rule.excursions(z, win, ok))
         rule.calibrate(Excursions.concat(parts), win)
         rule.n_window_ = n_window
+        rule.decoupling_rel_ = float(self.decoupling_rel)
         self.decision_ = rule
         self.n_calibration_ok_ = n_ok
         return self

@@ -10,7 +10,8 @@ spool state xsp_j predicted from the applied inputs u_0..u_{j-1}:
     w2_j = A (x_j - x_{j-1})/T - (q2_j + q2_{j-1})/2 - V2(xm)/beta (p2_j - p2_{j-1})/T
     r1 = LP[w1],  r2 = LP[w2]            (chamber 1 and 2 flow balances, MSO r1 and r2)
     r6 = r1 + r2                         (internal flow and ram velocity eliminated)
-    r7 = r2 if xsp_j >= 0 else r1        (the chamber the supply does not feed)
+    r7 = LP[w2] while xsp >= 0, LP[w1] while xsp < 0 (the chamber the supply does not
+                                         feed; one filter, held on a sample across xsp = 0)
 
 with xm = (x_j + x_{j-1})/2, T the sample period, and LP the first-order low-pass
 y_j = y_{j-1} + alpha (w_j - y_{j-1}), alpha = T / (tau + T) (backward Euler of 1/(tau s + 1)):
@@ -28,7 +29,8 @@ follows the sign of p1 - p2, so it averages out of a plain mean over a cycle):
     ref_c    mean of m_c over the reference window [r0, r1) (0 until the window has ended)
     d_c      m_c - ref_c;  level_c = |d_c| / lambda_c   (lambda_c = 1 before calibration)
     z        max_c level_c
-    fired_i  max(level_i, level_{i+4}) > lambda_z, for residual i = r1, r2, r6, r7
+    fired_i  max(level_i, level_{i+4}) > lambda_z, for residual i = r1, r2, r6, r7, and its
+             change D_i = max(|d_i|, |d_{i+4}|) (L/min) above decoupling_rel max_j D_j
     alarm    z > lambda_z at t >= t_mon (only once fitted); isolated = `signature.isolate`
 
 All arithmetic is float64 and identical in the batch and the stream (the same functions).
@@ -46,7 +48,8 @@ from methods.residual_bank.signature import FSM, isolate
 from methods.stream_common import ST_ERROR, ST_OK
 
 __all__ = ["M3PS_TO_LPM", "N_RES", "N_TEST", "G_OUT", "G_SIZE", "pack_generator", "bank_sample",
-           "pack_test", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT"]
+           "pack_test", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT",
+           "T_REL"]
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 N_RES = 4          # r1, r2, r6, r7
@@ -54,8 +57,8 @@ N_TEST = 2 * N_RES  # plain and sign-weighted means
 
 # generator state: plant, filter, spool transition, then the running state and the outputs
 (G_A, G_V10, G_V20, G_XMIN, G_XMAX, G_PS, G_PE, G_BETA, G_VC, G_DT, G_ALPHA, G_PHI, G_GAM,
- G_XSP, G_VSP, G_X, G_P1, G_P2, G_Q1, G_Q2, G_F1, G_F2, G_OUT) = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 15, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26)
+ G_XSP, G_VSP, G_X, G_P1, G_P2, G_Q1, G_Q2, G_F1, G_F2, G_F7, G_XSPP, G_OUT) = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 15, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28)
 G_SIZE = G_OUT + N_RES
 
 
@@ -118,6 +121,14 @@ def bank_sample(g, o, j, u, x, p1, p2):
         alpha = g[o + G_ALPHA]
         g[o + G_F1] += alpha * (w1 - g[o + G_F1])
         g[o + G_F2] += alpha * (w2 - g[o + G_F2])
+        # r7 filters the balance that holds no supply flow over the whole sample: chamber 2's
+        # while the spool extends, chamber 1's while it retracts; a sample across the spool's
+        # zero holds it (either balance's trapezoid would carry one supply-side flow)
+        xspp = g[o + G_XSPP]
+        if xsp >= 0.0 and xspp >= 0.0:
+            g[o + G_F7] += alpha * (w2 - g[o + G_F7])
+        elif xsp < 0.0 and xspp < 0.0:
+            g[o + G_F7] += alpha * (w1 - g[o + G_F7])
     g[o + G_X] = x
     g[o + G_P1] = p1
     g[o + G_P2] = p2
@@ -128,7 +139,8 @@ def bank_sample(g, o, j, u, x, p1, p2):
     g[o + G_OUT] = r1
     g[o + G_OUT + 1] = r2
     g[o + G_OUT + 2] = r1 + r2
-    g[o + G_OUT + 3] = r2 if xsp >= 0.0 else r1
+    g[o + G_OUT + 3] = g[o + G_F7] * 6e4
+    g[o + G_XSPP] = xsp
     # the spool over the sample's hold: x_{j+1} = Phi x_j + Gamma u_j
     vsp = g[o + G_VSP]
     g[o + G_XSP] = g[o + G_PHI] * xsp + g[o + G_PHI + 1] * vsp + g[o + G_GAM] * u
@@ -140,8 +152,8 @@ def bank_sample(g, o, j, u, x, p1, p2):
 
 # test state: window, counters, reference window, thresholds, mode, generator output index,
 # then totals, reference sums, reference levels and the ring of totals
-(T_NW, T_J, T_REFDONE, T_REFN, T_R0, T_R1, T_TMON, T_LAMZ, T_MODE, T_GOUT, T_LAMC) = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)
+(T_NW, T_J, T_REFDONE, T_REFN, T_R0, T_R1, T_TMON, T_LAMZ, T_MODE, T_GOUT, T_REL, T_LAMC) = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11)
 T_TOT = T_LAMC + N_TEST
 T_REFSUM = T_TOT + N_TEST
 T_REF = T_REFSUM + N_TEST
@@ -149,11 +161,14 @@ T_RING = T_REF + N_TEST
 
 
 def pack_test(n_w: int, r0: float, r1: float, t_mon: float, lam_c=None, lam_z=np.inf,
-              decide=False) -> np.ndarray:
+              decide=False, decoupling_rel=0.0) -> np.ndarray:
     """The test's initial state: window n_w samples, reference window [r0, r1) (s), first
     monitored time t_mon (s), per-channel scales lam_c (N_TEST; ones if None), threshold
-    lam_z on z, and whether it alarms and isolates (``decide``; else statistics only)."""
+    lam_z on z, whether it alarms and isolates (``decide``; else statistics only), and the
+    share of the largest residual change below which a residual counts as quiet for the
+    isolation (``decoupling_rel``, `signature.isolate`)."""
     s = np.zeros(T_RING + N_TEST * int(n_w))
+    s[T_REL] = decoupling_rel
     s[T_NW], s[T_R0], s[T_R1], s[T_TMON] = n_w, r0, r1, t_mon
     s[T_LAMZ] = lam_z
     s[T_MODE] = 1.0 if decide else 0.0
@@ -201,7 +216,8 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
     b[o + T_J] = j + 1
     if b[o + T_MODE] == 0.0 or t < b[o + T_TMON] or not (z > b[o + T_LAMZ]):
         return 0, -1
-    return 1, isolate(stat, b[o + T_LAMZ], d1, d2, fsm)
+    return 1, isolate(stat, b[o + T_LAMC:o + T_LAMC + N_TEST], b[o + T_LAMZ], b[o + T_REL],
+                      d1, d2, fsm)
 
 
 @njit(parallel=True, cache=True)

@@ -47,12 +47,13 @@ class SignatureTest(ScoreThreshold):
     keywords of `methods.decision.DecisionRule`, from the decision group.
 
     Fitted: ``threshold_`` (lambda_z), ``lam_c_`` (N_TEST scales, L/min), ``n_window_`` (the
-    moving mean's samples), and the calibration's bookkeeping (`DecisionRule`).
+    moving mean's samples), ``decoupling_rel_`` (the detector's, for its stream), and the
+    calibration's bookkeeping (`DecisionRule`).
     """
 
     name = "signature"
     stream_step = staticmethod(signature_stream_step)
-    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_")
+    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_", "decoupling_rel_")
 
     def fit_levels(self, parts, win) -> None:
         """Set ``lam_c_`` from the per-channel `Excursions` of the held levels |d_c| of the
@@ -73,13 +74,14 @@ class SignatureTest(ScoreThreshold):
             lam[c] = max(float(th.threshold) * unit, np.finfo(np.float64).tiny)
         self.lam_c_ = lam
 
-    def test_state(self, n_window: int, decide: bool) -> np.ndarray:
+    def test_state(self, n_window: int, decide: bool, decoupling_rel: float = 0.0) -> np.ndarray:
         """The test's initial state (`kernel.pack_test`) with this rule's windows and, once
         fitted, its scales and threshold (before: unit scales, no decision)."""
         r0, r1 = self.reference_window
         lam_c = getattr(self, "lam_c_", None)
         lam_z = float(getattr(self, "threshold_", np.inf))
-        return pack_test(n_window, r0, r1, self.t_monitor_s, lam_c, lam_z, decide)
+        return pack_test(n_window, r0, r1, self.t_monitor_s, lam_c, lam_z, decide,
+                         decoupling_rel)
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, N_TEST + 1) of `signature_stream_step` at period dt_s, reading the residuals
@@ -88,7 +90,7 @@ class SignatureTest(ScoreThreshold):
         if generator_output < 0:
             raise ValueError("SignatureTest reads the residuals from the generator's outputs: "
                              "generator_output must be their index in the stream's state")
-        s = self.test_state(int(self.n_window_), True)
+        s = self.test_state(int(self.n_window_), True, float(self.decoupling_rel_))
         s[T_GOUT] = generator_output
         return s, N_TEST + 1
 

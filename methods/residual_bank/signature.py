@@ -53,30 +53,38 @@ FSM = np.array([
 
 
 @njit(cache=True)
-def isolate(stat, lam_z, d1, d2, fsm):
+def isolate(stat, lam_c, lam_z, rel, d1, d2, fsm):
     """The label code (1-7) of the test's levels ``stat`` (at least 8: the plain channels of
-    r1, r2, r6, r7, then their sign-weighted ones): residual i's level is max(stat[i],
-    stat[i + 4]) and it fired if that exceeds ``lam_z``; ``d1``, ``d2`` are the signed changes
-    of r1's and r2's means (L/min), ``fsm`` the (4, 7) signature matrix.
+    r1, r2, r6, r7, then their sign-weighted ones; level = |change of the mean| / lam_c).
+    Residual i's level is max(stat[i], stat[i + 4]) and its change D_i (L/min) the larger of
+    those two channels' |change|; it fired if its level exceeds ``lam_z`` and D_i exceeds
+    ``rel`` times the largest D_j (a decoupled residual is decoupled only to the model's
+    accuracy). ``d1``, ``d2`` are the signed changes of r1's and r2's means (L/min), ``fsm``
+    the (4, 7) signature matrix.
 
     1. the column nearest the pattern: fewest residuals that disagree (fired where the column
        has 0, or quiet where it has 1);
     2. ties: the column whose decoupled residuals (its zeros) are quietest (lowest largest
-       ``level`` among them); then the lower code;
+       level among them); then the lower code;
     3. the structurally non-isolable pairs by the faults' form: a leak only removes fluid, so
        its chamber's unexplained outflow rises (d > 0), while a transducer reading high makes
        the predicted valve flow smaller on both strokes (d < 0): external_1 if d1 > 0 else
        bias_p1, external_2 if d2 > 0 else bias_p2.
     """
+    n_res = fsm.shape[0]
+    top = 0.0
+    for j in range(n_res):
+        top = max(top, stat[j] * lam_c[j], stat[j + n_res] * lam_c[j + n_res])
     best = 0
     best_ham = 1 << 30
     best_inc = np.inf
     for f in range(fsm.shape[1]):
         ham = 0
         inc = 0.0
-        for j in range(fsm.shape[0]):
-            level = max(stat[j], stat[j + 4])
-            fired = 1 if level > lam_z else 0
+        for j in range(n_res):
+            level = max(stat[j], stat[j + n_res])
+            change = max(stat[j] * lam_c[j], stat[j + n_res] * lam_c[j + n_res])
+            fired = 1 if (level > lam_z and change > rel * top) else 0
             if fsm[j, f] != fired:
                 ham += 1
             if fsm[j, f] == 0 and level > inc:

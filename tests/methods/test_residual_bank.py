@@ -117,8 +117,8 @@ def toolbox_model():
 
     from datasets import structure_model as S
 
-    plain = {s: sym.Symbol(s.name) for s in S._S.values()}
-    rels = [r if isinstance(r, list) else r.subs(plain) for r in S.MODEL_DEF["rels"]]
+    rels = [r if isinstance(r, list) else r.subs({s: sym.Symbol(s.name) for s in r.free_symbols})
+            for r in S.MODEL_DEF["rels"]]
     model = fdt.DiagnosisModel({**S.MODEL_DEF, "rels": rels}, name="actuator")
     model.e = list(S.EQUATIONS)
     return model, {n: i for i, n in enumerate(S.EQUATIONS)}
@@ -209,13 +209,14 @@ def test_residual_equals_the_toolbox_generated_one(toolbox, tmp_path, monkeypatc
         assert m_ours[-1] > 0.5
 
 
-def test_the_switched_residual_is_the_balance_the_supply_does_not_feed():
-    """r7 is r2 while the spool extends and r1 while it retracts (the toolbox cannot generate
-    it: it would have to solve the valve law's Piecewise for p_s)."""
-    _, _, r = trial("supply_drop")
-    is_r2 = r[:, 3] == r[:, 1]
-    is_r1 = r[:, 3] == r[:, 0]
-    assert (is_r1 | is_r2).all() and is_r1.any() and is_r2.any()
+def test_the_switched_residual_follows_one_chamber_balance_at_a_time():
+    """r7 filters chamber 2's balance while the spool extends and chamber 1's while it
+    retracts (the toolbox cannot generate it: it would solve the valve law's Piecewise for
+    p_s): away from the spool's zero crossings it is one of r1, r2."""
+    _, _, r = trial("none")
+    close = np.minimum(np.abs(r[:, 3] - r[:, 0]), np.abs(r[:, 3] - r[:, 1]))
+    assert np.mean(close < 2e-3) > 0.9
+    assert np.abs(r[:, 3] - r[:, 1]).min() < 1e-4 and np.abs(r[:, 3] - r[:, 0]).min() < 1e-4
 
 
 # ---- isolation ----------------------------------------------------------------------------
@@ -237,7 +238,7 @@ def levels(fired, high=5.0, low=0.1):
     ((1, 1, 1, 1), 0.4, 0.4, CODES["bias_x"]),
 ])
 def test_a_fired_pattern_is_isolated_by_its_column(fired, d1, d2, code):
-    assert isolate(levels(fired), 1.0, d1, d2, FSM) == code
+    assert isolate(levels(fired), np.ones(8), 1.0, 0.1, d1, d2, FSM) == code
 
 
 def test_a_pattern_between_columns_goes_to_the_one_whose_decoupled_residuals_are_quietest():
@@ -245,19 +246,29 @@ def test_a_pattern_between_columns_goes_to_the_one_whose_decoupled_residuals_are
     # each; r7 near its threshold, r2 silent: external_1
     stat = levels((1, 0, 1, 0))
     stat[3] = 0.8
-    assert isolate(stat, 1.0, 0.5, 0.0, FSM) == CODES["external_1"]
+    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["external_1"]
     stat[3], stat[1] = 0.0, 0.8
-    assert isolate(stat, 1.0, 0.5, 0.0, FSM) == CODES["supply_drop"]
+    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["supply_drop"]
 
 
 # ---- keywords -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("key,value", [("filter_hz", 0.0), ("filter_hz", -1.0),
                                        ("filter_hz", "10"), ("filter_hz", float("nan")),
-                                       ("window_s", 0.0), ("window_s", None)])
+                                       ("window_s", 0.0), ("window_s", None),
+                                       ("decoupling_rel", -0.1), ("decoupling_rel", 1.0)])
 def test_bad_keywords_are_refused_naming_the_key(key, value):
     with pytest.raises(ConfigError, match=rf"^method\.{key}="):
         ResidualBankDetector(**{key: value})
+
+
+def test_a_residual_far_below_the_largest_change_counts_as_quiet():
+    # supply_drop's pattern with r7 just over its threshold but at 2 % of the largest change:
+    # r7 counts as quiet (decoupled to the model's accuracy), so supply_drop, not bias_x
+    stat = levels((1, 1, 1, 1), high=50.0)
+    stat[3] = 1.05
+    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.4, 0.4, FSM) == CODES["supply_drop"]
+    assert isolate(stat, np.ones(8), 1.0, 0.0, 0.4, 0.4, FSM) == CODES["bias_x"]
 
 
 def test_a_rule_other_than_its_own_is_refused():
