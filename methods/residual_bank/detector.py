@@ -17,7 +17,7 @@ group's calibration keys: warmup_s, reference_s, target_fa_per_h, hold_s, tail)
 --------
 d_c(t)      the causal moving mean over window_s of r_i (c = i) and of sign(p1 - p2) r_i
             (c = 4 + i), minus its mean over the trial's reference window (L/min)
-level_c     |d_c| / lambda_c, lambda_c the channel's own threshold at target_fa_per_h
+level_c     |d_c| / lambda_c, lambda_c the channel's median healthy maximum (its scale)
 z(t)        max_c level_c; alarm: z > lambda_z at t >= t_mon, lambda_z calibrated on the
             healthy calibration trials to target_fa_per_h (the shared calibration path)
 fired_i     residual i fired: either of its channels above lambda_z, and its change (L/min)
@@ -36,11 +36,16 @@ What cannot be isolated, and what is assumed instead:
   fault form: a leak only removes fluid, so the chamber's mean residual rises (d > 0); a
   transducer that reads high makes the predicted valve flow smaller on both strokes, so the
   mean falls (d < 0). A transducer that reads LOW would be taken for that chamber's leak.
-- bias_x: structurally every residual here sees it, through the chamber volumes only (a
-  constant offset has no derivative); a 0.5 mm offset moves them by 0.2 %, far below the
-  noise, so a position bias is in practice not detected, and its column (all ones) is the
-  pattern of several faults at once. MSO 5, the one residual decoupled from it, differs from
-  r6 only by those volumes and is left out.
+- bias_x: structurally every residual here sees it; a constant offset, though, enters only
+  through the chamber volumes (it has no derivative), 0.2 % for 0.5 mm, far below the
+  noise, and its column (all ones) is in practice the pattern of several faults at once.
+  What shows is its onset: a step of the reading is an impulse -A dx in r1 and +A dx in r2
+  (r6 unchanged), the internal leak's pattern, which stays in the moving mean for one
+  window. MSO 5, decoupled from bias_x, differs from r6 only by the volumes and would not
+  tell them apart either. So an internal-leak pattern is reported as bias_x until its alarm
+  run has lasted window_s + 5 tau (a leak persists, a step's impulse leaves the window): an
+  internal leak is then isolated that much later, and a position bias that ramps in over longer than
+  window_s is taken for an internal leak.
 
 Detections
 ----------
@@ -129,6 +134,12 @@ class ResidualBankDetector(BaseDetector):
         """The filtered derivative's time constant 1 / (2 pi filter_hz) (s)."""
         return 1.0 / (2.0 * math.pi * float(self.filter_hz))
 
+    def step_s(self, window_s: float) -> float:
+        """How long (s) an internal-leak pattern is taken for a position step: the moving
+        mean's window plus five time constants of the filtered derivative (the impulse's
+        spread), so the impulse has left the mean."""
+        return float(window_s) + 5.0 * self.tau_s
+
     def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
         """The generator's stream state at period dt_s (s) (``needs``: none used)."""
         self._check_rate(dt_s)
@@ -140,8 +151,9 @@ class ResidualBankDetector(BaseDetector):
         bad = np.zeros(np.shape(data.u_v), bool) if skipped is None else skipped
         # the fitted rule's share, as its stream reads it
         rel = float(getattr(rule, "decoupling_rel_", self.decoupling_rel))
+        step_s = float(getattr(rule, "step_s_", 0.0))
         return bank_batch(pack_generator(self.plant_, data.dt_s, self.tau_s),
-                          rule.test_state(n_window, decide, rel), data.t_s, data.u_v,
+                          rule.test_state(n_window, decide, rel, step_s), data.t_s, data.u_v,
                           data.x_m, data.p1_pa, data.p2_pa, bad)
 
     # ---- fit / run --------------------------------------------------------------------------
@@ -156,7 +168,8 @@ class ResidualBankDetector(BaseDetector):
         n_window = rule.n_window(self.window_s, win.dt_s)
         n_hold = held_samples(rule.hold_s, win.dt_s)
         k = calibration.n_trials
-        blocks = [np.arange(i, min(i + CALIBRATION_BLOCK, k)) for i in range(0, k, CALIBRATION_BLOCK)]
+        blocks = [np.arange(i, min(i + CALIBRATION_BLOCK, k))
+                  for i in range(0, k, CALIBRATION_BLOCK)]
         levels, n_ok = [], 0
         for idx in blocks:
             _, stat, _, _, _, status = self._kernel(calibration.select(idx), rule, n_window, False)
@@ -175,6 +188,7 @@ class ResidualBankDetector(BaseDetector):
         rule.calibrate(Excursions.concat(parts), win)
         rule.n_window_ = n_window
         rule.decoupling_rel_ = float(self.decoupling_rel)
+        rule.step_s_ = self.step_s(n_window * win.dt_s)
         self.decision_ = rule
         self.n_calibration_ok_ = n_ok
         return self

@@ -31,7 +31,9 @@ follows the sign of p1 - p2, so it averages out of a plain mean over a cycle):
     z        max_c level_c
     fired_i  max(level_i, level_{i+4}) > lambda_z, for residual i = r1, r2, r6, r7, and its
              change D_i = max(|d_i|, |d_{i+4}|) (L/min) above decoupling_rel max_j D_j
-    alarm    z > lambda_z at t >= t_mon (only once fitted); isolated = `signature.isolate`
+    alarm    z > lambda_z at t >= t_mon (only once fitted); isolated = `signature.isolate`,
+             except that an internal-leak pattern is reported as bias_x until its alarm run
+             has lasted step_s (the detector's window_s + 5 tau)
 
 All arithmetic is float64 and identical in the batch and the stream (the same functions).
 """
@@ -49,7 +51,7 @@ from methods.stream_common import ST_ERROR, ST_OK
 
 __all__ = ["M3PS_TO_LPM", "N_RES", "N_TEST", "G_OUT", "G_SIZE", "pack_generator", "bank_sample",
            "pack_test", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT",
-           "T_REL"]
+           "T_REL", "T_STEP"]
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 N_RES = 4          # r1, r2, r6, r7
@@ -151,9 +153,10 @@ def bank_sample(g, o, j, u, x, p1, p2):
 
 
 # test state: window, counters, reference window, thresholds, mode, generator output index,
-# then totals, reference sums, reference levels and the ring of totals
-(T_NW, T_J, T_REFDONE, T_REFN, T_R0, T_R1, T_TMON, T_LAMZ, T_MODE, T_GOUT, T_REL, T_LAMC) = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11)
+# the isolation's decoupling share, the position-step time and the alarm run's start, then
+# totals, reference sums, reference levels and the ring of totals
+(T_NW, T_J, T_REFDONE, T_REFN, T_R0, T_R1, T_TMON, T_LAMZ, T_MODE, T_GOUT, T_REL, T_STEP,
+ T_RUN0, T_LAMC) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13)
 T_TOT = T_LAMC + N_TEST
 T_REFSUM = T_TOT + N_TEST
 T_REF = T_REFSUM + N_TEST
@@ -161,14 +164,17 @@ T_RING = T_REF + N_TEST
 
 
 def pack_test(n_w: int, r0: float, r1: float, t_mon: float, lam_c=None, lam_z=np.inf,
-              decide=False, decoupling_rel=0.0) -> np.ndarray:
+              decide=False, decoupling_rel=0.0, step_s=0.0) -> np.ndarray:
     """The test's initial state: window n_w samples, reference window [r0, r1) (s), first
     monitored time t_mon (s), per-channel scales lam_c (N_TEST; ones if None), threshold
     lam_z on z, whether it alarms and isolates (``decide``; else statistics only), and the
     share of the largest residual change below which a residual counts as quiet for the
-    isolation (``decoupling_rel``, `signature.isolate`)."""
+    isolation (``decoupling_rel``, `signature.isolate`), and how long (s) an internal-leak
+    pattern is taken for a position step (``step_s``; 0: never)."""
     s = np.zeros(T_RING + N_TEST * int(n_w))
     s[T_REL] = decoupling_rel
+    s[T_STEP] = step_s
+    s[T_RUN0] = np.nan
     s[T_NW], s[T_R0], s[T_R1], s[T_TMON] = n_w, r0, r1, t_mon
     s[T_LAMZ] = lam_z
     s[T_MODE] = 1.0 if decide else 0.0
@@ -215,9 +221,18 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
     stat[N_TEST] = z
     b[o + T_J] = j + 1
     if b[o + T_MODE] == 0.0 or t < b[o + T_TMON] or not (z > b[o + T_LAMZ]):
+        b[o + T_RUN0] = np.nan
         return 0, -1
-    return 1, isolate(stat, b[o + T_LAMC:o + T_LAMC + N_TEST], b[o + T_LAMZ], b[o + T_REL],
-                      d1, d2, fsm)
+    if b[o + T_RUN0] != b[o + T_RUN0]:
+        b[o + T_RUN0] = t
+    code = isolate(stat, b[o + T_LAMC:o + T_LAMC + N_TEST], b[o + T_LAMZ], b[o + T_REL],
+                   d1, d2, fsm)
+    # a step of the position reading is an impulse of -A dx in r1 and +A dx in r2 (r6 and
+    # the volumes barely change): the internal leak's pattern, for as long as the impulse
+    # stays in the moving mean; a leak persists
+    if code == 3 and t - b[o + T_RUN0] < b[o + T_STEP]:
+        code = 6
+    return 1, code
 
 
 @njit(parallel=True, cache=True)
@@ -287,7 +302,8 @@ def bank_batch(gen_state, test_state, t_s, u_v, x_m, p1_pa, p2_pa, bad):
     alarm = np.zeros((k, n), np.bool_)
     iso = np.full((k, n), -1, np.int8)
     status = np.zeros(k, np.int8)
-    _batch(np.ascontiguousarray(gen_state, np.float64), np.ascontiguousarray(test_state, np.float64),
+    _batch(np.ascontiguousarray(gen_state, np.float64),
+           np.ascontiguousarray(test_state, np.float64),
            np.ascontiguousarray(t_s, np.float64), np.ascontiguousarray(u_v),
            np.ascontiguousarray(x_m), np.ascontiguousarray(p1_pa), np.ascontiguousarray(p2_pa),
            np.ascontiguousarray(bad, np.bool_), res, stat, z, alarm, iso, status, FSM)

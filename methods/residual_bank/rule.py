@@ -4,18 +4,17 @@ generator and of the test.
 
 Calibration, on healthy calibration trials only (`SignatureTest.fit_levels`,
 `SignatureTest.calibrate`): each of the eight test channels (`methods.residual_bank.kernel`)
-first gets its own scale lambda_c, the threshold at which its held level |d_c| alone would
-give target_fa_per_h counted false alarms per hour; then z = max_c |d_c| / lambda_c gets the
-threshold lambda_z at target_fa_per_h by the same path. So the test as a whole (alarm: z >
-lambda_z) runs at the target rate, and a residual fires when either of its channels exceeds
-lambda_z times its own scale.
+first gets its own scale lambda_c, the median over the calibration trials of the maximum of
+its held level |d_c|; then z = max_c |d_c| / lambda_c gets the threshold lambda_z at
+target_fa_per_h by the shared calibration path. So the test as a whole (alarm: z > lambda_z)
+runs at the target rate, and a residual fires when either of its channels exceeds lambda_z
+times its own scale.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from methods.decision.calibration import threshold_at_rate
 from methods.decision.excursions import Excursions
 from methods.decision.score import ScoreThreshold
 from methods.decision.windows import samples_in
@@ -47,41 +46,39 @@ class SignatureTest(ScoreThreshold):
     keywords of `methods.decision.DecisionRule`, from the decision group.
 
     Fitted: ``threshold_`` (lambda_z), ``lam_c_`` (N_TEST scales, L/min), ``n_window_`` (the
-    moving mean's samples), ``decoupling_rel_`` (the detector's, for its stream), and the
-    calibration's bookkeeping (`DecisionRule`).
+    moving mean's samples), ``decoupling_rel_`` and ``step_s_`` (the detector's, for its
+    stream), and the calibration's bookkeeping (`DecisionRule`).
     """
 
     name = "signature"
     stream_step = staticmethod(signature_stream_step)
-    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_", "decoupling_rel_")
+    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_", "decoupling_rel_", "step_s_")
 
     def fit_levels(self, parts, win) -> None:
-        """Set ``lam_c_`` from the per-channel `Excursions` of the held levels |d_c| of the
-        healthy calibration trials (``parts``: per block, a list of N_TEST Excursions)."""
+        """Set ``lam_c_``, each channel's scale, from the per-channel `Excursions` of the held
+        levels |d_c| of the healthy calibration trials (``parts``: per block, a list of N_TEST
+        Excursions): the median over the trials of their maximum (L/min), the typical healthy
+        excursion; the target rate is then met by lambda_z on the scaled channels' maximum.
+        A median, not each channel's own threshold at the rate: a tail extrapolated from a
+        small calibration set can miss by orders of magnitude on one channel and blind it."""
         lam = np.empty(N_TEST)
         for c in range(N_TEST):
             exc = Excursions.concat([p[c] for p in parts])
-            # in units of the channel's median trial maximum: the extreme-value fit behind
-            # the threshold is not scale-free in practice (levels of 1e-3 L/min gave
-            # thresholds 20x above every calibration maximum), and the rescaling is exact
             peaks = exc.peak[np.isfinite(exc.peak) & (exc.peak > 0)]
-            unit = float(np.median(peaks)) if peaks.size else 1.0
-            th = threshold_at_rate(Excursions(exc.birth / unit, exc.death / unit,
-                                              exc.floor / unit),
-                                   self.target_fa_per_h, win.monitored_h, self.tail)
             # a channel identically zero on healthy data would divide by zero: give it the
             # smallest positive scale instead (any change then fires it)
-            lam[c] = max(float(th.threshold) * unit, np.finfo(np.float64).tiny)
+            lam[c] = float(np.median(peaks)) if peaks.size else np.finfo(np.float64).tiny
         self.lam_c_ = lam
 
-    def test_state(self, n_window: int, decide: bool, decoupling_rel: float = 0.0) -> np.ndarray:
+    def test_state(self, n_window: int, decide: bool, decoupling_rel: float = 0.0,
+                   step_s: float = 0.0) -> np.ndarray:
         """The test's initial state (`kernel.pack_test`) with this rule's windows and, once
         fitted, its scales and threshold (before: unit scales, no decision)."""
         r0, r1 = self.reference_window
         lam_c = getattr(self, "lam_c_", None)
         lam_z = float(getattr(self, "threshold_", np.inf))
         return pack_test(n_window, r0, r1, self.t_monitor_s, lam_c, lam_z, decide,
-                         decoupling_rel)
+                         decoupling_rel, step_s)
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, N_TEST + 1) of `signature_stream_step` at period dt_s, reading the residuals
@@ -90,7 +87,8 @@ class SignatureTest(ScoreThreshold):
         if generator_output < 0:
             raise ValueError("SignatureTest reads the residuals from the generator's outputs: "
                              "generator_output must be their index in the stream's state")
-        s = self.test_state(int(self.n_window_), True, float(self.decoupling_rel_))
+        s = self.test_state(int(self.n_window_), True, float(self.decoupling_rel_),
+                            float(self.step_s_))
         s[T_GOUT] = generator_output
         return s, N_TEST + 1
 

@@ -251,6 +251,33 @@ def test_a_pattern_between_columns_goes_to_the_one_whose_decoupled_residuals_are
     assert isolate(stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["supply_drop"]
 
 
+def _noisy(fault):
+    job, _ = compose_job([f"fault={fault}", f"scenario.duration_s={DURATION_S}",
+                          f"fault.onset_s={ONSET_S}", "progress=false"])
+    return job, simulator.simulate(job.scenario, 0, 2, range(1)).measurements()
+
+
+def test_a_position_step_is_reported_as_such_while_its_impulse_is_in_the_window():
+    """A bias_x step alarms on its onset impulse with the internal leak's pattern: bias_x for
+    the first window_s of the run; a persisting internal leak becomes internal after it (the
+    detector fitted on 8 healthy trials, with the sensors' noise)."""
+    job, _ = _noisy("bias_x")
+    cal = simulator.simulate(job.healthy, 0, 1, range(8)).measurements()
+    det = ResidualBankDetector(decision=SignatureTest()).fit(cal, job.plant)
+    _, data = _noisy("bias_x")
+    out = det.run(data)
+    after = data.t_s >= ONSET_S
+    assert set(np.unique(out.isolated[0][out.alarm[0] & after]).tolist()) == {CODES["bias_x"]}
+    _, data = _noisy("internal")
+    out = det.run(data)
+    alarmed = out.alarm[0] & after
+    first = data.t_s[np.argmax(alarmed)]
+    early = alarmed & (data.t_s < first + det.step_s(det.window_s))
+    late = alarmed & (data.t_s >= first + det.step_s(det.window_s) + 0.01)
+    assert late.any() and (out.isolated[0][late] == CODES["internal"]).all()
+    assert np.mean(out.isolated[0][early] == CODES["bias_x"]) > 0.9
+
+
 # ---- keywords -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("key,value", [("filter_hz", 0.0), ("filter_hz", -1.0),
