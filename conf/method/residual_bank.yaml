@@ -31,3 +31,7 @@ window_s: 4.0
 # decoupled residual a few per cent of the coupled ones; the weakest coupled response is half the
 # strongest (r7 sees a chamber fault on one stroke only). 0.1 lies between (reasoned, not tuned).
 decoupling_rel: 0.1
+# min_change_lpm: the smallest change of a residual's mean (L/min) that may alarm, whatever the
+# calibration gives; 0 leaves the thresholds to the calibration alone (on the paper's conditions
+# they lie near 1e-3 L/min, a thousandth of Table 2's low external leak flow).
+min_change_lpm: 0.0

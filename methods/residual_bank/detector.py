@@ -94,6 +94,8 @@ class ResidualBankDetector(BaseDetector):
     window_s : float        the moving mean of the test (s), > 0
     decoupling_rel : float  in [0, 1): a residual whose change is below this share of the
                             largest residual change counts as quiet for the isolation
+    min_change_lpm : float  >= 0: no channel alarms on a change of its mean below this
+                            (L/min), whatever the calibration gives (0: off)
     decision : SignatureTest  its calibration keywords, from the decision group (`score_rule`)
     name : str              the name in tables
 
@@ -106,11 +108,12 @@ class ResidualBankDetector(BaseDetector):
     predicts_missing = False  # a bad sample: the generator gets the last good one again
     stream_output_offset = G_OUT  # where its state holds r1, r2, r6, r7 for the test
 
-    def __init__(self, filter_hz=10.0, window_s=4.0, decoupling_rel=0.1, decision=None,
-                 name="residual_bank"):
+    def __init__(self, filter_hz=10.0, window_s=4.0, decoupling_rel=0.1, min_change_lpm=0.0,
+                 decision=None, name="residual_bank"):
         self.filter_hz = filter_hz
         self.window_s = window_s
         self.decoupling_rel = decoupling_rel
+        self.min_change_lpm = min_change_lpm
         self.decision = SignatureTest() if decision is None else decision
         self.name = name
         self._validate()
@@ -123,6 +126,8 @@ class ResidualBankDetector(BaseDetector):
         check_number("method.window_s", self.window_s, "must be > 0", lambda v: v > 0)
         check_number("method.decoupling_rel", self.decoupling_rel, "must be in [0, 1)",
                      lambda v: 0 <= v < 1)
+        check_number("method.min_change_lpm", self.min_change_lpm, "must be >= 0",
+                     lambda v: v >= 0)
 
     def _check_rate(self, dt_s: float) -> None:
         if not float(self.filter_hz) < 0.5 / float(dt_s):
@@ -186,6 +191,8 @@ class ResidualBankDetector(BaseDetector):
             ok = (status == 0) & np.isfinite(z[:, win.monitored]).all(axis=1)
             parts.append(rule.excursions(z, win, ok))
         rule.calibrate(Excursions.concat(parts), win)
+        if self.min_change_lpm > 0:  # a channel alarms at lambda_z lambda_c: floor that product
+            rule.lam_c_ = np.maximum(rule.lam_c_, float(self.min_change_lpm) / rule.threshold_)
         rule.n_window_ = n_window
         rule.decoupling_rel_ = float(self.decoupling_rel)
         rule.step_s_ = self.step_s(n_window * win.dt_s)

@@ -278,12 +278,24 @@ def test_a_position_step_is_reported_as_such_while_its_impulse_is_in_the_window(
     assert np.mean(out.isolated[0][early] == CODES["bias_x"]) > 0.9
 
 
+def test_min_change_floors_every_channels_alarm_level():
+    job, data = _noisy("external_1")
+    cal = simulator.simulate(job.healthy, 0, 1, range(8)).measurements()
+    det = ResidualBankDetector(min_change_lpm=0.05, decision=SignatureTest()).fit(cal, job.plant)
+    levels = det.decision_.threshold_ * det.decision_.lam_c_
+    assert levels.min() >= 0.05 * (1 - 1e-12)
+    out = det.run(data)  # Table 2's low external leak (0.75 L/min) still alarms, as itself
+    after = data.t_s >= ONSET_S + 1.0
+    assert out.alarm[0][after].all() and (out.isolated[0][after] == CODES["external_1"]).all()
+
+
 # ---- keywords -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("key,value", [("filter_hz", 0.0), ("filter_hz", -1.0),
                                        ("filter_hz", "10"), ("filter_hz", float("nan")),
                                        ("window_s", 0.0), ("window_s", None),
-                                       ("decoupling_rel", -0.1), ("decoupling_rel", 1.0)])
+                                       ("decoupling_rel", -0.1), ("decoupling_rel", 1.0),
+                                       ("min_change_lpm", -1e-3)])
 def test_bad_keywords_are_refused_naming_the_key(key, value):
     with pytest.raises(ConfigError, match=rf"^method\.{key}="):
         ResidualBankDetector(**{key: value})
