@@ -34,4 +34,10 @@ decoupling_rel: 0.1
 # min_change_lpm: the smallest change of a residual's mean (L/min) that may alarm, whatever the
 # calibration gives; 0 leaves the thresholds to the calibration alone (on the paper's conditions
 # they lie near 1e-3 L/min, a thousandth of Table 2's low external leak flow).
+# Tried after the fact, not a default (20 + 20 trials per job, calibration_conditions=nominal):
+# off, load=spring false-alarms on 6 of 20 healthy trials (the ram's mean position settles for
+# ~15 s under the spring, past the reference window) and drift=thermal on 20 of 20 (the 1 % supply
+# and 5 % bulk-modulus drift is a slow supply_drop to these residuals); at 0.05 the spring's
+# healthy trials are clean and the faults still isolated, drift=thermal still alarms on every
+# healthy trial (from ~31 s), and bias_x's onset impulse (~0.005 L/min) is no longer detected.
 min_change_lpm: 0.0
