@@ -121,10 +121,12 @@ def calibrate_threshold(maxima, p: float, tail: str = "gev",
     # threshold is empirical (or loaded from the fit cache) never needs it
     from scipy import stats
 
+    from methods.decision.gev import genextreme_fit
+
     if tail == "gev":
         try:
             with np.errstate(all="ignore"):
-                shape, loc, scale = stats.genextreme.fit(maxima)
+                shape, loc, scale = genextreme_fit(maxima)  # scipy's genextreme.fit, faster
                 lam = float(stats.genextreme.ppf(1.0 - p, shape, loc=loc, scale=scale))
             if math.isfinite(lam):
                 return lam, "gev"

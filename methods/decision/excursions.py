@@ -21,6 +21,7 @@ below which that is not all of them (``floor``): N is exact for lambda >= floor.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,27 +111,80 @@ def held_peak(z, monitored, n_hold: int) -> np.ndarray:
     return out.reshape(lead)
 
 
+@njit(cache=True)
+def _turning_points(h, vals, peak):
+    """The peaks of h (i with h[i - 1] < h[i] >= h[i + 1], a missing neighbour passing; the
+    leftmost sample of a flat top) in order, each gap between them (and before the first,
+    after the last) replaced by its minimum: vals[:m], peak[:m] True at the peaks; returns m.
+
+    Only a peak can start an excursion (elsewhere a neighbour's value bounds the run), and the
+    minimum of h between two samples is the minimum of the peaks and gap minima between them,
+    so `_barriers` on these m values gives each peak the number it gives on h: the same
+    value, and the same float but for the sign of a zero, which a minimum of +0.0 and -0.0
+    picks by the order of its comparisons. Returns -1 (vals undefined) if h holds both zeros.
+    """
+    n = h.shape[0]
+    m = 0
+    low = np.inf
+    in_gap = False
+    zeros = 0  # bit 1: a +0.0 seen, bit 2: a -0.0
+    for i in range(n):
+        x = h[i]
+        if x == 0.0:
+            zeros |= 2 if math.copysign(1.0, x) < 0 else 1
+        if x > -np.inf and (i == 0 or h[i - 1] < x) and (i == n - 1 or h[i + 1] <= x):
+            if in_gap:
+                vals[m] = low
+                peak[m] = False
+                m += 1
+            vals[m] = x
+            peak[m] = True
+            m += 1
+            low = np.inf
+            in_gap = False
+        else:
+            if x < low:
+                low = x
+            in_gap = True
+    if zeros == 3:
+        return -1
+    if in_gap:
+        vals[m] = low
+        peak[m] = False
+        m += 1
+    return m
+
+
 @njit(parallel=True, cache=True)
 def _excursion_rows(z, monitored, m, keep, birth, death, floor):
     """`held_excursions` of each row of z (one trial per thread)."""
     k, n = z.shape
-    fwd = np.arange(n)
-    bwd = fwd[::-1].copy()
     for r in prange(k):
         h = np.empty(n)
         _held_series(z[r], monitored, m, h)
-        left = np.empty(n)
-        right = np.empty(n)
+        vals = np.empty(n)
+        peak = np.empty(n, dtype=np.bool_)
+        nt = _turning_points(h, vals, peak)
+        if nt < 0:  # both zeros: the passes over every sample, whose minima pick the zero
+            nt = n
+            for i in range(n):
+                vals[i] = h[i]
+                peak[i] = h[i] > -np.inf
+        v = vals[:nt]
+        fwd = np.arange(nt)
+        bwd = fwd[::-1].copy()
+        left = np.empty(nt)
+        right = np.empty(nt)
         # ties: the leftmost sample of a plateau carries its excursion, the others die at once
-        _barriers(h, fwd, False, left)
-        _barriers(h, bwd, True, right)
-        b = np.empty(n)
-        d = np.empty(n)
+        _barriers(v, fwd, False, left)
+        _barriers(v, bwd, True, right)
+        b = np.empty(nt)
+        d = np.empty(nt)
         c = 0
-        for i in range(n):
+        for i in range(nt):
             lo = max(left[i], right[i])
-            if h[i] > -np.inf and lo < h[i]:
-                b[c] = h[i]
+            if peak[i] and lo < v[i]:
+                b[c] = v[i]
                 d[c] = lo
                 c += 1
         idx = np.argsort(-b[:c], kind="mergesort")
