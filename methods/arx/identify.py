@@ -76,13 +76,20 @@ def tsqr(blocks) -> np.ndarray:
     """R of the QR factorisation of the row-stacked [X y] blocks (an iterable of 2-D arrays).
 
     Each block is factorised together with the R so far (LAPACK dgeqrf in place); only R is
-    kept, so memory is one block.
+    kept, so memory is one block. [R; B] is assembled in Fortran order at once: a C-order
+    vstack transposed by asfortranarray cost more than the QR itself.
     """
     R = None
     for B in blocks:
         if B.shape[0] == 0:
             continue
-        stack = np.asfortranarray(B if R is None else np.vstack([R, B]))
+        if R is None:
+            stack = np.asfortranarray(B)
+        else:
+            stack = np.empty((R.shape[0] + B.shape[0], B.shape[1]), order="F",
+                             dtype=np.result_type(R, B))
+            stack[:R.shape[0]] = R
+            stack[R.shape[0]:] = B
         qr, _, _, info = scipy.linalg.lapack.dgeqrf(stack, overwrite_a=True)
         if info != 0:
             raise np.linalg.LinAlgError(f"dgeqrf failed (info={info})")

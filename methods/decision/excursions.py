@@ -156,7 +156,7 @@ def _turning_points(h, vals, peak):
 
 
 @njit(parallel=True, cache=True)
-def _excursion_rows(z, monitored, m, keep, birth, death, floor):
+def _excursion_rows(z, monitored, m, keep, every_sample, birth, death, floor):
     """`held_excursions` of each row of z (one trial per thread)."""
     k, n = z.shape
     for r in prange(k):
@@ -164,7 +164,7 @@ def _excursion_rows(z, monitored, m, keep, birth, death, floor):
         _held_series(z[r], monitored, m, h)
         vals = np.empty(n)
         peak = np.empty(n, dtype=np.bool_)
-        nt = _turning_points(h, vals, peak)
+        nt = -1 if every_sample else _turning_points(h, vals, peak)
         if nt < 0:  # both zeros: the passes over every sample, whose minima pick the zero
             nt = n
             for i in range(n):
@@ -253,11 +253,16 @@ class Excursions:
         return cls(m.copy(), np.where(np.isnan(m), np.nan, -np.inf), np.full(m.shape[0], -np.inf))
 
 
-def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL) -> Excursions:
+def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL,
+                    every_sample: bool = False) -> Excursions:
     """`Excursions` of the held ``z (k, n)`` over the ``monitored (n,)`` samples, the ``keep``
     highest per trial (numba, parallel over trials); the counted runs of trial j at lambda are
     ``runs(lambda)[j]``, exactly those `benchmark.metrics.counted_runs` counts on
-    ``z > lambda`` with the same hold and monitoring start."""
+    ``z > lambda`` with the same hold and monitoring start.
+
+    The barriers are found on the held series' peaks and gap minima (`_turning_points`);
+    ``every_sample=True`` runs them over every sample instead, the same floats at some three
+    times the cost (the reference the peaks are tested against)."""
     z = np.asarray(z, dtype=np.float64)
     z2 = np.ascontiguousarray(z.reshape(-1, z.shape[-1]))
     mon = np.ascontiguousarray(np.broadcast_to(monitored, z.shape[-1:]), dtype=np.bool_)
@@ -265,5 +270,6 @@ def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL)
     birth = np.empty((k, keep))
     death = np.empty((k, keep))
     floor = np.empty(k)
-    _excursion_rows(z2, mon, max(1, int(n_hold)), int(keep), birth, death, floor)
+    _excursion_rows(z2, mon, max(1, int(n_hold)), int(keep), bool(every_sample), birth, death,
+                    floor)
     return Excursions(birth, death, floor)

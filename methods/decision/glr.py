@@ -328,10 +328,14 @@ class GLR(SignedRule):
         for b in blocks:
             blk = self._block(residual, context, b, win)
             z = np.ascontiguousarray(blk["z"])
-            ok = np.isfinite(z[:, win.reference | win.monitored]).all(axis=(1, 2))
-            if not ok.any():
-                continue
-            z = np.ascontiguousarray(z[ok])
+            # a trial whose whole sum is finite holds no NaN or inf: the per-sample test (and a
+            # copy of the finite trials) only where some trial's sum is not finite
+            ok = np.isfinite(z.sum(axis=(1, 2)))
+            if not ok.all():
+                ok = np.isfinite(z[:, win.reference | win.monitored]).all(axis=(1, 2))
+                if not ok.any():
+                    continue
+                z = np.ascontiguousarray(z[ok])
             s = np.empty((z.shape[0], nl, 4, 4))
             c = np.empty((z.shape[0], nl))
             stride = 1 if self.covariance == "per_sample" else self.MOMENT_STRIDE

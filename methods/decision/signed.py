@@ -354,8 +354,9 @@ class SignedRule(DecisionRule):
         comb, per, iso = self._evaluate(blk, win, want)
         z = blk["z"]
         # the per-sample test only on the trials with a non-finite z: a reduction over the
-        # 4 channels alone costs some ten times one over whole trials
-        rows = np.flatnonzero(~np.isfinite(z).all(axis=(1, 2)))
+        # 4 channels alone costs some ten times one over whole trials. A trial whose sum is
+        # finite holds no NaN or inf (one that overflows only gets the exact test)
+        rows = np.flatnonzero(~np.isfinite(z.sum(axis=(1, 2))))
         if rows.size:
             zr = z[rows]
             finite = np.isfinite(zr[:, :, 0])

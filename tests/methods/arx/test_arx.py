@@ -82,6 +82,23 @@ def test_qr_shortcut_equals_explicit_least_squares(data):
         np.testing.assert_allclose(arx.sse_subset(R, cols, theta), res[0], rtol=1e-7)
 
 
+def test_tsqr_factorises_the_stacked_blocks_as_a_plain_stack_would(data):
+    """[R; B] assembled in Fortran order gives the R of the same LAPACK calls on the vstack of
+    R and B, bit for bit, with design blocks (Fortran order) and C-order blocks alike."""
+    import scipy.linalg.lapack
+
+    u, x, ps = arx.signals(data)
+    Xy = arx.design(ps[0], u, x, 4, 4, 4)
+    for blocks in ([Xy[i:i + 7000] for i in range(0, len(Xy), 7000)],
+                   [np.ascontiguousarray(Xy[i:i + 4000]) for i in range(0, len(Xy), 4000)]):
+        R = None
+        for B in blocks:
+            qr, *_ = scipy.linalg.lapack.dgeqrf(np.asfortranarray(B if R is None
+                                                                  else np.vstack([R, B])))
+            R = np.triu(qr[:min(qr.shape)])
+        assert arx.tsqr(blocks).tobytes() == R.tobytes()
+
+
 def test_residuals_are_the_one_step_errors(data):
     det = fitted(data)
     residual, est, status = det.residuals(data)
