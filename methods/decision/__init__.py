@@ -11,6 +11,8 @@ scorer that feeds it, one module per rule:
   (`monitor_windows`), causal moving means;
 - `calibration`: the one threshold calibration (maxima of the held statistic over the
   monitored window -> a threshold at ``target_fa_per_h``, empirical or an extreme-value tail);
+  `excursions`: each trial's counted runs at every threshold; `gev`: the GEV tail's
+  maximum-likelihood fit (scipy's, to the last bit, without its per-call overhead);
 - `isolation`: the ratio, paper and signed isolation rules;
 - `base`: `DecisionRule` (keywords, state, calibration, the stream interface),
   `DecisionOutput`, `CONTEXT`;

@@ -86,7 +86,8 @@ def calibrate_threshold(maxima, p: float, tail: str = "gev",
     - otherwise the target lies in or beyond the sample's last few points, where an order
       statistic is mostly luck: fit an extreme-value law to the M_j by maximum likelihood and
       take its (1 - p) quantile. The tail model is chosen from the data: ``tail='gev'`` (the
-      default of every decision YAML; `scipy.stats.genextreme`, its shape fitted) follows a
+      default of every decision YAML; `scipy.stats.genextreme`, its shape fitted, by
+      `gev.genextreme_fit`: scipy's fit, the same numbers, at a fraction of its cost) follows a
       heavy tail as well as a light one. ``tail='gumbel'`` (`scipy.stats.gumbel_r`, shape 0)
       is conservative when M's tail is lighter than Gumbel's (0.3-0.7x the target rate on
       maxima of moving averages of Gaussian noise) but anti-conservative when it is heavier:

@@ -17,7 +17,10 @@ higher of the two lowest points between the peak and the nearest higher peak on 
     N(lambda) = #{excursions with death <= lambda < birth}.
 
 `held_excursions` keeps each trial's ``EXCURSIONS_PER_TRIAL`` highest excursions and the level
-below which that is not all of them (``floor``): N is exact for lambda >= floor.
+below which that is not all of them (``floor``): N is exact for lambda >= floor. Only a local
+peak of h can start an excursion, and a held statistic has few (a run must outlast the hold),
+so each trial's h is first reduced to its peaks and the minima of the gaps between them
+(`_turning_points`), and the nearest higher peaks are searched among those.
 """
 from __future__ import annotations
 

@@ -71,7 +71,7 @@ def genextreme_nnlf(theta, x) -> float:
     else:
         inside = 1.0 / min(c, -_XMIN) <= y
     n_bad = y.size - np.count_nonzero(inside)
-    if n_bad > 0:
+    if n_bad > 0 and y.size != 1:  # scipy keeps a one-point sample whole
         y = np.extract(inside, y)
     logf = _log_density(y, c)
     finite = np.isfinite(logf)

@@ -34,12 +34,16 @@ def test_gev_objective_is_scipys_inside_outside_the_support_and_at_shape_zero():
     m, s = x.mean(), x.std()
     points = [(0.0, m, s), (0.3, m, s), (-0.3, m, s), (0.2, m, -1.0), (np.nan, m, s),
               (5.0, m, s), (-5.0, m, s), (1.0, m, s), (0.1, np.inf, s)]  # 5, -5: points outside
-    points += [(rng.normal(0, 0.5), m + rng.normal(0, s), abs(rng.normal(s, s))) for _ in range(50)]
+    points += [(rng.normal(0, 0.5), m + rng.normal(0, s), abs(rng.normal(s, s)))
+               for _ in range(50)]
     for theta in points:
         theta = np.array(theta)
         ours = genextreme_nnlf(theta, x)
         ref = stats.genextreme._penalized_nnlf(theta, x)
         assert np.float64(ours).tobytes() == np.float64(ref).tobytes(), theta
+    one = np.array([5.0])  # outside the support at c = 0.5: scipy keeps a lone point whole
+    theta = np.array([0.5, 0.0, 1.0])
+    assert genextreme_nnlf(theta, one) == stats.genextreme._penalized_nnlf(theta, one)
 
 
 def test_gev_fit_refuses_a_non_finite_sample():
