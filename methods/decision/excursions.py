@@ -17,10 +17,14 @@ higher of the two lowest points between the peak and the nearest higher peak on 
     N(lambda) = #{excursions with death <= lambda < birth}.
 
 `held_excursions` keeps each trial's ``EXCURSIONS_PER_TRIAL`` highest excursions and the level
-below which that is not all of them (``floor``): N is exact for lambda >= floor.
+below which that is not all of them (``floor``): N is exact for lambda >= floor. Only a local
+peak of h can start an excursion, and a held statistic has few (a run must outlast the hold),
+so each trial's h is first reduced to its peaks and the minima of the gaps between them
+(`_turning_points`), and the nearest higher peaks are searched among those.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,27 +114,80 @@ def held_peak(z, monitored, n_hold: int) -> np.ndarray:
     return out.reshape(lead)
 
 
+@njit(cache=True)
+def _turning_points(h, vals, peak):
+    """The peaks of h (i with h[i - 1] < h[i] >= h[i + 1], a missing neighbour passing; the
+    leftmost sample of a flat top) in order, each gap between them (and before the first,
+    after the last) replaced by its minimum: vals[:m], peak[:m] True at the peaks; returns m.
+
+    Only a peak can start an excursion (elsewhere a neighbour's value bounds the run), and the
+    minimum of h between two samples is the minimum of the peaks and gap minima between them,
+    so `_barriers` on these m values gives each peak the number it gives on h: the same
+    value, and the same float but for the sign of a zero, which a minimum of +0.0 and -0.0
+    picks by the order of its comparisons. Returns -1 (vals undefined) if h holds both zeros.
+    """
+    n = h.shape[0]
+    m = 0
+    low = np.inf
+    in_gap = False
+    zeros = 0  # bit 1: a +0.0 seen, bit 2: a -0.0
+    for i in range(n):
+        x = h[i]
+        if x == 0.0:
+            zeros |= 2 if math.copysign(1.0, x) < 0 else 1
+        if x > -np.inf and (i == 0 or h[i - 1] < x) and (i == n - 1 or h[i + 1] <= x):
+            if in_gap:
+                vals[m] = low
+                peak[m] = False
+                m += 1
+            vals[m] = x
+            peak[m] = True
+            m += 1
+            low = np.inf
+            in_gap = False
+        else:
+            if x < low:
+                low = x
+            in_gap = True
+    if zeros == 3:
+        return -1
+    if in_gap:
+        vals[m] = low
+        peak[m] = False
+        m += 1
+    return m
+
+
 @njit(parallel=True, cache=True)
-def _excursion_rows(z, monitored, m, keep, birth, death, floor):
+def _excursion_rows(z, monitored, m, keep, every_sample, birth, death, floor):
     """`held_excursions` of each row of z (one trial per thread)."""
     k, n = z.shape
-    fwd = np.arange(n)
-    bwd = fwd[::-1].copy()
     for r in prange(k):
         h = np.empty(n)
         _held_series(z[r], monitored, m, h)
-        left = np.empty(n)
-        right = np.empty(n)
+        vals = np.empty(n)
+        peak = np.empty(n, dtype=np.bool_)
+        nt = -1 if every_sample else _turning_points(h, vals, peak)
+        if nt < 0:  # both zeros: the passes over every sample, whose minima pick the zero
+            nt = n
+            for i in range(n):
+                vals[i] = h[i]
+                peak[i] = h[i] > -np.inf
+        v = vals[:nt]
+        fwd = np.arange(nt)
+        bwd = fwd[::-1].copy()
+        left = np.empty(nt)
+        right = np.empty(nt)
         # ties: the leftmost sample of a plateau carries its excursion, the others die at once
-        _barriers(h, fwd, False, left)
-        _barriers(h, bwd, True, right)
-        b = np.empty(n)
-        d = np.empty(n)
+        _barriers(v, fwd, False, left)
+        _barriers(v, bwd, True, right)
+        b = np.empty(nt)
+        d = np.empty(nt)
         c = 0
-        for i in range(n):
+        for i in range(nt):
             lo = max(left[i], right[i])
-            if h[i] > -np.inf and lo < h[i]:
-                b[c] = h[i]
+            if peak[i] and lo < v[i]:
+                b[c] = v[i]
                 d[c] = lo
                 c += 1
         idx = np.argsort(-b[:c], kind="mergesort")
@@ -199,11 +256,16 @@ class Excursions:
         return cls(m.copy(), np.where(np.isnan(m), np.nan, -np.inf), np.full(m.shape[0], -np.inf))
 
 
-def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL) -> Excursions:
+def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL,
+                    every_sample: bool = False) -> Excursions:
     """`Excursions` of the held ``z (k, n)`` over the ``monitored (n,)`` samples, the ``keep``
     highest per trial (numba, parallel over trials); the counted runs of trial j at lambda are
     ``runs(lambda)[j]``, exactly those `benchmark.metrics.counted_runs` counts on
-    ``z > lambda`` with the same hold and monitoring start."""
+    ``z > lambda`` with the same hold and monitoring start.
+
+    The barriers are found on the held series' peaks and gap minima (`_turning_points`);
+    ``every_sample=True`` runs them over every sample instead, the same floats at some three
+    times the cost (the reference the peaks are tested against)."""
     z = np.asarray(z, dtype=np.float64)
     z2 = np.ascontiguousarray(z.reshape(-1, z.shape[-1]))
     mon = np.ascontiguousarray(np.broadcast_to(monitored, z.shape[-1:]), dtype=np.bool_)
@@ -211,5 +273,6 @@ def held_excursions(z, monitored, n_hold: int, keep: int = EXCURSIONS_PER_TRIAL)
     birth = np.empty((k, keep))
     death = np.empty((k, keep))
     floor = np.empty(k)
-    _excursion_rows(z2, mon, max(1, int(n_hold)), int(keep), birth, death, floor)
+    _excursion_rows(z2, mon, max(1, int(n_hold)), int(keep), bool(every_sample), birth, death,
+                    floor)
     return Excursions(birth, death, floor)
