@@ -13,7 +13,8 @@ from datasets.faults import ALL_KINDS, LEAK_KINDS, LEAK_SIZE_UNIT, NONLEAK_KINDS
 __all__ = ["COLUMNS", "confusion", "summarize", "trial_rows"]
 
 COLUMNS = ("method", "plant", "variability", "decision", "conditions", "fault_kind", "level",
-           "coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit", "seed", "split",
+           "coefficient_m3pspa", "mean_leak_lpm", "fault_size", "fault_size_unit",
+           "estimated_fault_size", "seed", "split",
            "role", "index", "onset_s", "duration_s", "status", "detected", "first_alarm_s",
            "detection_delay_s", "isolated_kind", "time_to_isolate_s", "false_alarm", "early_alarm",
            "change_p1_pa", "change_p2_pa", "fault_size_indicator", "estimated_leak_lpm", "score",
@@ -90,6 +91,9 @@ def trial_rows(det, batch, labels: dict, metrics_cfg: dict, monitor_from_s: floa
         "coefficient_m3pspa": np.where(leakless, np.nan, tr["coefficient_m3pspa"].to_numpy(float)),
         "mean_leak_lpm": np.where(leakless, np.nan, tr["mean_leak_lpm"].to_numpy(float)),
         "fault_size": size, "fault_size_unit": unit,
+        # the method's estimate of the fault's size in the same unit (NaN if it gives none)
+        "estimated_fault_size": (det.estimated_fault_size if det.estimated_fault_size is not None
+                                 else np.full(k, np.nan)),
         "seed": tr["seed"].to_numpy(), "split": labels.get("split", ""), "role": tr["role"].to_numpy(), "index": tr["index"].to_numpy(),
         "onset_s": onset, "duration_s": duration, "status": det.status,
         "detected": np.where(healthy, None, detected).astype(object),

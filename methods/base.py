@@ -53,6 +53,10 @@ class Detections:
     score (k,)           one number per trial for AUROC (peak statistic over its threshold)
     estimates            name -> (k, n) arrays for figures (e.g. estimated pressures)
     estimated_leak_lpm (k,) estimated mean leak flow (L/min), NaN where the method gives none
+    estimated_fault_size (k,)  the size of the fault the method reports, in that fault's own
+                         unit (trials.csv's fault_size_unit: L/min for a leak, Pa, m, or 1 for a
+                         fraction); NaN where it gives none; None for a method that sizes no
+                         fault
     bad_sample (k, n) bool  the bad samples it skipped (`methods.bad_samples`); None if none
     """
 
@@ -67,6 +71,7 @@ class Detections:
     estimated_leak_lpm: np.ndarray | None = None
     threshold: np.ndarray | None = None  # (c,) per-channel alarm level on `statistic`, for figures
     bad_sample: np.ndarray | None = None  # (k, n) bool: the skipped samples (`methods.bad_samples`)
+    estimated_fault_size: np.ndarray | None = None  # (k,): in the reported fault's own unit
 
 
 @runtime_checkable
