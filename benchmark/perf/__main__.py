@@ -5,7 +5,8 @@ figures printed in one run, each beside its reference and the ratio.
 
 Sections (each a module of `benchmark.perf` with `measure() -> dict`): the simulator
 (`perf_sim`: `benchmark.perf.sim`), the EKF against filterpy (`perf_ekf`), the baseline
-detectors (`perf_baselines`), the MLP (`perf_mlp`), the decision rules (`perf_rules`), the
+detectors (`perf_baselines`), the MLP (`perf_mlp`), the multiple-hypothesis EKF bank
+(`perf_mh_ekf`), the decision rules (`perf_rules`), the
 streaming monitor (`perf_monitor`), `python -m benchmark method=ekf fault=internal` from an
 empty trial cache, then warm (`evaluate`: `benchmark.perf.evaluate`; wall and CPU time, peak
 memory, `evaluate_<run>_error` when a run failed) and the peak memory of a 1,000-trial
@@ -22,6 +23,7 @@ import time
 SECTIONS = {"perf_sim": ("sim", "measure"), "perf_ekf": ("ekf", "measure"),
             "perf_baselines": ("baselines", "measure"), "perf_mlp": ("mlp", "measure"),
             "perf_rules": ("rules", "measure"), "perf_monitor": ("monitor", "measure"),
+            "perf_mh_ekf": ("mh_ekf", "measure"),
             "evaluate": ("evaluate", "measure"), "memory": ("evaluate", "measure_memory")}
 
 

@@ -17,12 +17,14 @@ l_h(t)     -(1/2) (e_h^T S_h^-1 e_h + ln det S_h): filter h's innovation log-lik
 L_h(t)     a L_h(t-1) + l_h(t), a = exp(-dt / forget_s): over an exponentially forgetting window
 g(t)       max_{h != none} (L_h(t) - L_none(t)), the generalised likelihood ratio of the best
            fault hypothesis against `none`; kind(t) = its argmax
-lambda     the threshold on g, calibrated on the healthy calibration trials to target_fa_per_h by
+s(t)       asinh(g(t)), the score: g mapped monotonically so that its healthy maxima have a
+           tail the calibration's extreme-value fit can extrapolate (g's own are heavy-tailed)
+lambda     the threshold on s, calibrated on the healthy calibration trials to target_fa_per_h by
            the calibration every rule uses (held g over hold_s -> excursions over the monitored
            samples -> `methods.decision.calibration`): the filters' likelihoods are not those of
            a consistent filter on a plant that deviates from the model, so g's healthy law is
            unknown and a chi-square threshold would not keep the rate
-alarm      g(t) > lambda at t >= t_mon = max(warmup_s, reference end); isolated = kind(t) at
+alarm      s(t) > lambda at t >= t_mon = max(warmup_s, reference end); isolated = kind(t) at
            alarmed samples (label codes 1-7 of `datasets.faults.CODES`)
 
 Why a GLR and not an IMM posterior: an IMM's mode posterior needs mode-transition probabilities
@@ -42,7 +44,7 @@ Detections
 ----------
 residual (k, n, 2)          a-priori pressure innovations e1, e2 of `none` (Pa)
 statistic (k, n, 8)         g_1 .. g_7 (the log-likelihood ratios of each fault hypothesis
-                            against none) and g, float32
+                            against none) and the score s, float32
 threshold (8,)              lambda on each channel
 fault_size_indicator (k,)   theta of the reported kind at the trial's end, in its SI unit
                             (`methods.mh_ekf.model.THETA_UNITS`)
@@ -56,7 +58,7 @@ estimated_fault_size (k,)   the reported kind's size in its own unit (the `fault
                             isolated codes from the first counted alarm on (trials.csv's
                             isolated_kind)
 estimated_leak_lpm (k,)     estimated_fault_size where the reported kind is a leak, else NaN
-score (k,)                  max over monitored t of the held g / lambda (> 1 iff a counted alarm)
+score (k,)                  max over monitored t of the held s / lambda (> 1 iff a counted alarm)
 estimates                   p1_hat_pa, p2_hat_pa (prior pressures of none), load_force_n (f_l
                             of none), and theta_<hypothesis> of each fault filter (SI), (k, n)
 status                      'ok' | 'diverged' (the none filter; outputs NaN from then on)

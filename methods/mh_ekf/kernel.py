@@ -13,7 +13,11 @@ Per sample t and hypothesis h (e_h, S_h the filter's innovation [x, p1, p2] and 
     L_h(t)    a L_h(t - 1) + l_h(t),  a = exp(-dt / forget_s), L_h(-1) = 0: the log-likelihood
               of h over an exponentially forgetting window of time constant forget_s (s)
     g_h(t)    L_h(t) - L_none(t), h = 1..7: the log-likelihood ratio of h against none
-    g(t)      max_h g_h(t), the score; kind(t) = argmax_h g_h(t) (ties to the lowest code)
+    g(t)      max_h g_h(t); kind(t) = argmax_h g_h(t) (ties to the lowest code)
+    s(t)      asinh(g(t)), the score thresholded: a monotone map of g (the same alarms at the
+              mapped threshold) whose per-trial healthy maxima have a tail light enough for the
+              calibration's extreme-value fit (g's own maxima are heavy-tailed: a tail fitted to
+              a few of them extrapolates the 1/h threshold by orders of magnitude)
 A fault filter that diverges (or whose S stops being positive definite) is dropped from the
 bank for the rest of the trial (g_h = -inf); the trial diverges only with the `none` filter.
 """
@@ -119,7 +123,7 @@ def bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, n
         if g > score:
             score = g
             kind = h
-    out[O_SCORE] = score
+    out[O_SCORE] = math.asinh(score)
     out[O_KIND] = kind
     out[O_THETA] = 0.0
     return code
