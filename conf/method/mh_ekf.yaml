@@ -35,6 +35,9 @@ forget_s: 5.0       # time constant of the log-likelihoods' forgetting (s)
 # hand any filter with one more free parameter a healthy log-likelihood ratio of several hundred;
 # the t's heavy tail bounds each sample's share (dev-split healthy peaks ~50 instead of ~600)
 nu: 4.0
+# the calibration's extreme-value law where it extrapolates (null: the decision group's): the
+# score asinh(g) turns a power-law tail of g into an exponential one, Gumbel's domain
+tail: gumbel
 v0_mps: 1.0e-3
 dp_floor_pa: 1.0e+4
 end_stops: true

@@ -75,7 +75,7 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, BaseDetector, Detections
 from methods.checks import check_number
-from methods.decision import NO_DECISION, Excursions, held_minimum, held_samples
+from methods.decision import NO_DECISION, TAILS, Excursions, held_minimum, held_samples
 from methods.ekf.detector import check_filter_keywords
 from methods.ekf.kernel import STATUS_NAMES
 from methods.mh_ekf.kernel import O_SCORE, mh_ekf_batch
@@ -105,6 +105,12 @@ class MHEKFDetector(BaseDetector):
     forget_s : float            time constant of the log-likelihoods' forgetting (s), > 0
     nu : float                  degrees of freedom of the innovations' Student-t likelihood
                                 (`methods.mh_ekf.kernel`), >= 0; 0 for a Gaussian
+    tail : str or None          the extreme-value law of the calibration where it extrapolates
+                                ('gumbel' | 'gev'), in place of the decision group's; None keeps
+                                the group's. The score s = asinh(g) maps a power-law tail of g
+                                onto an exponential one, Gumbel's domain, where a GEV fitted to
+                                a few maxima (one stick-slip event among near-identical trials)
+                                can take a wild shape
     decision : LikelihoodRatioScore  the rule and its calibration keywords, from the decision
                                 group (`score_rule`); its defaults if None
     name : str                  the name in tables
@@ -121,7 +127,8 @@ class MHEKFDetector(BaseDetector):
     def __init__(self, q_diag, r_diag, p0_diag, x0, load_q=25.0, load_p0=1e6,
                  fault_q=(1e-29, 1e-29, 1e-29, 1e5, 1e5, 1e-14, 1e-8),
                  fault_p0=(4e-24, 4e-24, 4e-24, 1e11, 1e11, 1e-10, 1e-2), forget_s=5.0,
-                 nu=4.0, v0_mps=1e-3, dp_floor_pa=1e4, end_stops=True, decision=None, name="mh_ekf"):
+                 nu=4.0, tail="gumbel", v0_mps=1e-3, dp_floor_pa=1e4, end_stops=True,
+                 decision=None, name="mh_ekf"):
         self.q_diag = q_diag
         self.r_diag = r_diag
         self.p0_diag = p0_diag
@@ -132,6 +139,7 @@ class MHEKFDetector(BaseDetector):
         self.fault_p0 = fault_p0
         self.forget_s = forget_s
         self.nu = nu
+        self.tail = tail
         self.v0_mps = v0_mps
         self.dp_floor_pa = dp_floor_pa
         self.end_stops = end_stops
@@ -159,6 +167,8 @@ class MHEKFDetector(BaseDetector):
                 check_number(f"method.{key}", x, "must be finite and >= 0", lambda y: y >= 0)
         check_number("method.forget_s", self.forget_s, "must be > 0 (s)", lambda y: y > 0)
         check_number("method.nu", self.nu, "must be >= 0 (0: Gaussian)", lambda y: y >= 0)
+        if self.tail is not None and self.tail not in TAILS:
+            raise ConfigError("method.tail", self.tail, f"must be null or one of {', '.join(TAILS)}")
 
     def x0_array(self) -> np.ndarray:
         """x0 (6,) float64, SI, NaN for a null entry (filled by the first measurement)."""
@@ -195,6 +205,8 @@ class MHEKFDetector(BaseDetector):
         self._validate()
         self.plant_ = plant
         rule = copy.deepcopy(self.decision)
+        if self.tail is not None:
+            rule.tail = self.tail
         win = rule.windows(calibration.t_s)
         parts = []
         n_ok = 0
@@ -295,6 +307,8 @@ class MHEKFDetector(BaseDetector):
 
         self.plant_ = PlantParams.from_mapping(
             {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
-        rule = self.decision
-        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
+        params = self.decision.get_params()
+        if self.tail is not None:
+            params["tail"] = self.tail
+        self.decision_ = type(self.decision).from_state(params, part("decision."))
         self.n_calibration_ok_ = int(state["n_calibration_ok"])
