@@ -35,8 +35,12 @@ forget_s: 5.0       # time constant of the log-likelihoods' forgetting (s)
 # hand any filter with one more free parameter a healthy log-likelihood ratio of several hundred;
 # the t's heavy tail bounds each sample's share (dev-split healthy peaks ~50 instead of ~600)
 nu: 4.0
+# the score thresholded is asinh(g / score_scale), g the likelihood ratio: linear below the scale,
+# logarithmic above; the scale is the order of a healthy 40 s trial's peak g (dev split: 0-50)
+score_scale: 10.0
 # the calibration's extreme-value law where it extrapolates (null: the decision group's): the
-# score asinh(g) turns a power-law tail of g into an exponential one, Gumbel's domain
+# score turns a power-law tail of g into an exponential one, Gumbel's domain (a GEV fitted to
+# such maxima, a cluster near 0 and a few large ones, takes wild shapes)
 tail: gumbel
 v0_mps: 1.0e-3
 dp_floor_pa: 1.0e+4

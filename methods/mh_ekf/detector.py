@@ -17,8 +17,9 @@ l_h(t)     -(1/2) (e_h^T S_h^-1 e_h + ln det S_h): filter h's innovation log-lik
 L_h(t)     a L_h(t-1) + l_h(t), a = exp(-dt / forget_s): over an exponentially forgetting window
 g(t)       max_{h != none} (L_h(t) - L_none(t)), the generalised likelihood ratio of the best
            fault hypothesis against `none`; kind(t) = its argmax
-s(t)       asinh(g(t)), the score: g mapped monotonically so that its healthy maxima have a
-           tail the calibration's extreme-value fit can extrapolate (g's own are heavy-tailed)
+s(t)       asinh(g(t) / g0), the score: g mapped monotonically, linear below g0 = score_scale
+           and logarithmic above, so that its healthy maxima (a cluster near 0 and a power-law
+           tail) have a tail the calibration's Gumbel law can extrapolate
 lambda     the threshold on s, calibrated on the healthy calibration trials to target_fa_per_h by
            the calibration every rule uses (held g over hold_s -> excursions over the monitored
            samples -> `methods.decision.calibration`): the filters' likelihoods are not those of
@@ -105,12 +106,14 @@ class MHEKFDetector(BaseDetector):
     forget_s : float            time constant of the log-likelihoods' forgetting (s), > 0
     nu : float                  degrees of freedom of the innovations' Student-t likelihood
                                 (`methods.mh_ekf.kernel`), >= 0; 0 for a Gaussian
+    score_scale : float         g0 of the score s = asinh(g / g0), > 0: about a healthy trial's
+                                typical peak of g (`methods.mh_ekf.kernel`)
     tail : str or None          the extreme-value law of the calibration where it extrapolates
                                 ('gumbel' | 'gev'), in place of the decision group's; None keeps
-                                the group's. The score s = asinh(g) maps a power-law tail of g
-                                onto an exponential one, Gumbel's domain, where a GEV fitted to
-                                a few maxima (one stick-slip event among near-identical trials)
-                                can take a wild shape
+                                the group's. The score s = asinh(g / g0) maps a power-law tail
+                                of g onto an exponential one, Gumbel's domain, where a GEV
+                                fitted to a few maxima (one stick-slip event among
+                                near-identical trials) can take a wild shape
     decision : LikelihoodRatioScore  the rule and its calibration keywords, from the decision
                                 group (`score_rule`); its defaults if None
     name : str                  the name in tables
@@ -127,7 +130,7 @@ class MHEKFDetector(BaseDetector):
     def __init__(self, q_diag, r_diag, p0_diag, x0, load_q=25.0, load_p0=1e6,
                  fault_q=(1e-29, 1e-29, 1e-29, 1e5, 1e5, 1e-14, 1e-8),
                  fault_p0=(4e-24, 4e-24, 4e-24, 1e11, 1e11, 1e-10, 1e-2), forget_s=5.0,
-                 nu=4.0, tail="gumbel", v0_mps=1e-3, dp_floor_pa=1e4, end_stops=True,
+                 nu=4.0, score_scale=10.0, tail="gumbel", v0_mps=1e-3, dp_floor_pa=1e4, end_stops=True,
                  decision=None, name="mh_ekf"):
         self.q_diag = q_diag
         self.r_diag = r_diag
@@ -139,6 +142,7 @@ class MHEKFDetector(BaseDetector):
         self.fault_p0 = fault_p0
         self.forget_s = forget_s
         self.nu = nu
+        self.score_scale = score_scale
         self.tail = tail
         self.v0_mps = v0_mps
         self.dp_floor_pa = dp_floor_pa
@@ -167,6 +171,7 @@ class MHEKFDetector(BaseDetector):
                 check_number(f"method.{key}", x, "must be finite and >= 0", lambda y: y >= 0)
         check_number("method.forget_s", self.forget_s, "must be > 0 (s)", lambda y: y > 0)
         check_number("method.nu", self.nu, "must be >= 0 (0: Gaussian)", lambda y: y >= 0)
+        check_number("method.score_scale", self.score_scale, "must be > 0", lambda y: y > 0)
         if self.tail is not None and self.tail not in TAILS:
             raise ConfigError("method.tail", self.tail, f"must be null or one of {', '.join(TAILS)}")
 
@@ -176,7 +181,8 @@ class MHEKFDetector(BaseDetector):
 
     def _filter_args(self):
         return (self.q_diag, self.r_diag, self.p0_diag, self.x0_array(), self.load_q,
-                self.load_p0, self.fault_q, self.fault_p0, self.forget_s, self.nu)
+                self.load_p0, self.fault_q, self.fault_p0, self.forget_s, self.nu,
+                self.score_scale)
 
     def stream_state(self, dt_s: float, needs: tuple = ()) -> np.ndarray:
         """The state of `stream_step` for this fitted bank at period dt_s (s) (it gives no

@@ -14,10 +14,11 @@ Per sample t and hypothesis h (e_h, S_h the filter's innovation [x, p1, p2] and 
               of h over an exponentially forgetting window of time constant forget_s (s)
     g_h(t)    L_h(t) - L_none(t), h = 1..7: the log-likelihood ratio of h against none
     g(t)      max_h g_h(t); kind(t) = argmax_h g_h(t) (ties to the lowest code)
-    s(t)      asinh(g(t)), the score thresholded: a monotone map of g (the same alarms at the
-              mapped threshold) whose per-trial healthy maxima have a tail light enough for the
-              calibration's extreme-value fit (g's own maxima are heavy-tailed: a tail fitted to
-              a few of them extrapolates the 1/h threshold by orders of magnitude)
+    s(t)      asinh(g(t) / g0), the score thresholded (g0 = score_scale > 0): a monotone map
+              of g (the same alarms at the mapped threshold), linear below g0 and logarithmic
+              above, so that the per-trial healthy maxima, a cluster near 0 (trials whose fault
+              filters never beat none) and a power-law tail, have a tail the calibration's
+              Gumbel law can extrapolate
 A fault filter that diverges (or whose S stops being positive definite) is dropped from the
 bank for the rest of the trial (g_h = -inf); the trial diverges only with the `none` filter.
 """
@@ -74,7 +75,8 @@ def scaled_variances(q_diag, p0_diag, load_q, load_p0, fault_q, fault_p0):
 
 
 @njit(cache=True)
-def bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, nz, nnz, X, P, L,
+def bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, g0, nz, nnz, X, P,
+                L,
                 alive, xn, F, W, PH, K, fo, u, zx, zp1, zp2, out):
     """One sample of the bank, in place: every live filter's `filter_sample`, then the forgetting
     log-likelihoods L (N_HYP,), the score and the kind into out (N_OUT, the O_* layout).
@@ -123,7 +125,7 @@ def bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, n
         if g > score:
             score = g
             kind = h
-    out[O_SCORE] = math.asinh(score)
+    out[O_SCORE] = math.asinh(score / g0)
     out[O_KIND] = kind
     out[O_THETA] = 0.0
     return code
@@ -131,7 +133,7 @@ def bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, n
 
 @njit(parallel=True, cache=True)
 def _bank_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, sc, x0, v0, dp_floor, end_stops, decay,
-                 nu, nz, nnz, res, score, kind, llr, theta, load, p_hat, status):
+                 nu, g0, nz, nnz, res, score, kind, llr, theta, load, p_hat, status):
     """The batch bank; arguments as `mh_ekf_batch`, covariances already scaled. Outputs NaN (kind
     -1) from the sample after the none filter diverged (from it if its S was singular)."""
     k, n = u.shape
@@ -156,7 +158,8 @@ def _bank_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, sc, x0, v0, dp_floor, en
         st = STATUS_OK
         last = n
         for j in range(n):
-            c = bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, nz, nnz, X,
+            c = bank_sample(prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, decay, nu, g0, nz,
+                            nnz, X,
                             P, L, alive, xn, F, W, PH, K, fo, u[i, j], zx[i, j], zp1[i, j],
                             zp2[i, j], out)
             if c == B_SINGULAR:
@@ -216,8 +219,8 @@ def initial_state(x0, k: int, zx, zp1, zp2) -> np.ndarray:
 
 
 def mh_ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_diag, p0_diag, x0,
-                 load_q, load_p0, fault_q, fault_p0, forget_s, nu=0.0, v0_mps=1e-3,
-                 dp_floor_pa=1e4, end_stops=True):
+                 load_q, load_p0, fault_q, fault_p0, forget_s, nu=0.0, score_scale=1.0,
+                 v0_mps=1e-3, dp_floor_pa=1e4, end_stops=True):
     """Run the bank on k trials at once (numba, parallel over trials).
 
     Parameters: plant, the (k, n) measurements, dt_s, q_diag, r_diag, p0_diag, x0, v0_mps,
@@ -225,9 +228,9 @@ def mh_ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_dia
     force's random-walk variance per step and initial variance (N^2); fault_q, fault_p0 those
     of the seven fault parameters (`scaled_variances`); forget_s the forgetting time constant
     of the log-likelihoods (s); nu the Student-t degrees of freedom of the innovations'
-    likelihood (0: Gaussian).
+    likelihood (0: Gaussian); score_scale g0 of the score s = asinh(g / g0).
 
-    Returns residual (k, n, 2) float32 (e1, e2 of none, Pa), score (k, n) float64, kind (k, n)
+    Returns residual (k, n, 2) float32 (e1, e2 of none, Pa), score (k, n) float64 (s), kind (k, n)
     int8 (argmax hypothesis, -1 after divergence), llr (k, n, 7) float32 (g_1..g_7), theta (k,
     n, 8) float32 (each filter's fault parameter, SI; 0 for none), load (k, n) float32 (f_l of
     none, N), p_hat (k, n, 2) float32 (prior p1, p2 of none, Pa), status (k,) int8.
@@ -248,6 +251,7 @@ def mh_ekf_batch(plant: PlantParams, u_v, x_m, p1_pa, p2_pa, dt_s, q_diag, r_dia
     status = np.zeros(k, dtype=np.int8)
     _bank_kernel(pack_plant(plant), u, zx, zp1, zp2, float(dt_s), qs, rs, p0s, sc, x0full,
                  float(v0_mps), float(dp_floor_pa), bool(end_stops),
-                 decay_factor(dt_s, forget_s), float(nu), JAC_NZ, JAC_NNZ, res, score, kind, llr, theta,
+                 decay_factor(dt_s, forget_s), float(nu),
+                 float(score_scale), JAC_NZ, JAC_NNZ, res, score, kind, llr, theta,
                  load, p_hat, status)
     return res, score, kind, llr, theta, load, p_hat, status

@@ -19,15 +19,16 @@ from methods.stream_common import ST_DIVERGED, ST_OK
 __all__ = ["M_OUT", "M_SIZE", "pack_state", "mh_ekf_step"]
 
 _NN = N_HYP * N_ST
-(M_PRM, M_QS, M_RS, M_SC, M_DT, M_V0, M_DPF, M_ES, M_PMAX, M_DECAY, M_NU, M_X, M_P, M_L, M_ALIVE,
+(M_PRM, M_QS, M_RS, M_SC, M_DT, M_V0, M_DPF, M_ES, M_PMAX, M_DECAY, M_NU, M_GS,
+ M_X, M_P, M_L, M_ALIVE,
  M_XN, M_F, M_W, M_PH, M_K, M_FO, M_OUT) = np.cumsum(
-    [0, EK.N_PRM, _NN, 3, _NN, 1, 1, 1, 1, 1, 1, 1, _NN, _NN * N_ST, N_HYP, N_HYP, N_ST,
+    [0, EK.N_PRM, _NN, 3, _NN, 1, 1, 1, 1, 1, 1, 1, 1, _NN, _NN * N_ST, N_HYP, N_HYP, N_ST,
      N_ST * N_ST, N_ST * N_ST, N_ST * 3, N_ST * 3, 4]).tolist()
 M_SIZE = M_OUT + MK.N_OUT
 
 
 def pack_state(plant, q_diag, r_diag, p0_diag, x0, load_q, load_p0, fault_q, fault_p0,
-               forget_s, nu, v0_mps, dp_floor_pa, end_stops, dt_s) -> np.ndarray:
+               forget_s, nu, score_scale, v0_mps, dp_floor_pa, end_stops, dt_s) -> np.ndarray:
     """The stream state (M_SIZE float64) of the bank of `methods.mh_ekf.kernel.mh_ekf_batch`
     with these arguments (x0 (6,) SI, NaN for the entries the first measurement fills) at
     period dt_s (s)."""
@@ -42,6 +43,7 @@ def pack_state(plant, q_diag, r_diag, p0_diag, x0, load_q, load_p0, fault_q, fau
     s[M_PMAX] = 1e3 * plant.ps_pa
     s[M_DECAY] = MK.decay_factor(dt_s, forget_s)
     s[M_NU] = float(nu)
+    s[M_GS] = float(score_scale)
     x = np.zeros(N_ST)
     x[:6] = x0
     s[M_X:M_X + _NN] = np.tile(x, N_HYP)
@@ -72,7 +74,8 @@ def mh_ekf_step(buf, o, j, u, zx, zp1, zp2):
                           buf[o + M_RS:o + M_RS + 3],
                           buf[o + M_SC:o + M_SC + N_HYP * N_ST].reshape((N_HYP, N_ST)),
                           buf[o + M_DT], buf[o + M_V0], buf[o + M_DPF], buf[o + M_ES] != 0.0,
-                          buf[o + M_PMAX], buf[o + M_DECAY], buf[o + M_NU], JAC_NZ, JAC_NNZ, X,
+                          buf[o + M_PMAX], buf[o + M_DECAY], buf[o + M_NU],
+                          buf[o + M_GS], JAC_NZ, JAC_NNZ, X,
                           buf[o + M_P:o + M_P + N_HYP * N_ST * N_ST].reshape((N_HYP, N_ST, N_ST)),
                           buf[o + M_L:o + M_L + N_HYP], buf[o + M_ALIVE:o + M_ALIVE + N_HYP],
                           buf[o + M_XN:o + M_XN + N_ST],

@@ -54,7 +54,9 @@ def test_cases_zip_blocks_and_refuse_ragged_ones():
     methods, rules = cols["method"].split(","), cols["decision"].split(",")
     assert len(methods) == len(rules) == len(cols["variability"].split(","))
     assert ("ekf", "chi2") in zip(methods, rules) and ("arx", "chi2") not in zip(methods, rules)
-    assert cols["variability"].split(",")[-1] == "paper" and methods[-1] == "ekf_aug"
+    leak_methods = [n for n, e in registry.methods().items() if e.estimates_leak]
+    assert cols["variability"].split(",")[-1] == "paper"
+    assert methods[-len(leak_methods):] == leak_methods and "ekf_aug" in leak_methods
     with pytest.raises(registry.RegistryError, match="same keys"):
         registry.cases(False, {"variability": "rig"}, {"fault.law": "orifice"})
     with pytest.raises(registry.RegistryError, match="rule nope: unknown"):
