@@ -150,7 +150,7 @@ def _bank_kernel(prm, u, zx, zp1, zp2, dt, qs, rs, p0s, sc, x0, v0, dp_floor, en
         PH = np.empty((N_ST, 3))
         K = np.empty((N_ST, 3))
         fo = np.empty(4)
-        out = np.empty(22)
+        out = np.empty(N_OUT)
         for h in range(N_HYP):
             for a in range(N_ST):
                 X[h, a] = x0[i, a]
