@@ -8,7 +8,7 @@
 coefficients on one log grid (eight of each kind's nominal mean flows in 0.01-2 L/min; the
 x-axis is each trial's measured `mean_leak_lpm`), every registered method with each decision
 rule that applies to it, under `variability=paper` and `variability=rig`, and each method that
-estimates the leak itself (tag `estimates_leak`: ekf_aug) also under `fault.law=orifice` and
+estimates the leak itself (tag `estimates_leak`: ekf_aug, mh_ekf) also under `fault.law=orifice` and
 `fault.profile=ramp`. Thresholds are calibrated on the healthy
 calibration trials only, at `decision.target_fa_per_h` (1 per hour), so every rule and method
 is compared at an equal false-alarm rate. At its end the sweep's callback
@@ -130,6 +130,8 @@ def ramp_lag(job, ev, kind) -> pd.DataFrame:
     reaches half the final coefficient minus the time the true coefficient does (onset + ramp/2)."""
     name = {"external_1": "k_el1_hat", "external_2": "k_el2_hat", "internal": "k_i_hat"}[kind]
     est = ev.detections.estimates.get(name)
+    if est is None:  # a bank of hypotheses (mh_ekf) names each fault's parameter theta_<kind> (SI)
+        est = ev.detections.estimates.get(f"theta_{kind}")
     faulty = (ev.rows["fault_kind"] != "none").to_numpy()
     t = ev.batch.t_s
     coef = float(job.fault.get("coefficient"))

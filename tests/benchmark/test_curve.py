@@ -55,8 +55,10 @@ def test_in_process_rows_label_rule_and_condition_and_read_back_from_a_sweep_dir
     picked = [j + SMOKE_TRAINING if "method=mlp" in j else j for j in picked]
     assert {o for j in picked for o in j if o.startswith("decision=")} >= {"decision=ma", "decision=cusum"}
     rows, lags = C.run_jobs(picked)
-    # ekf_aug's estimate behind the ramp: one lag per faulty trial of the ramp job, finite
-    assert len(lags) == 1 and np.isfinite(lags["lag_s"]).all()
+    # each leak estimator's estimate behind the ramp (ekf_aug's k_i_hat, mh_ekf's theta_internal):
+    # one lag per faulty trial of its ramp job, finite
+    estimators = {m for m, e in registry.methods().items() if e.estimates_leak}
+    assert sorted(lags["method"]) == sorted(estimators) and np.isfinite(lags["lag_s"]).all()
     assert set(rows["condition"]) == {"variability=paper", "profile=ramp"}
     rows = rows[rows.condition == "variability=paper"]
     picked = picked[:-1]
