@@ -57,8 +57,30 @@ def _onset(value):
 # the ram stalls and nothing is left to detect
 MAX_COEFFICIENT = 1e-10
 
+class _Onset:
+    """What a fault record (`Leak`, `NonLeakFault`) derives from its `onset_s`: a time (s), or a
+    (lo, hi) range each trial draws its onset from."""
+
+    @property
+    def onset_range_s(self) -> tuple[float, float]:
+        """(lo, hi) onset bounds (s); lo == hi for a fixed onset."""
+        return self.onset_s if isinstance(self.onset_s, tuple) else (self.onset_s, self.onset_s)
+
+    @property
+    def drawn(self) -> bool:
+        """True when each trial draws its onset from a range."""
+        return isinstance(self.onset_s, tuple)
+
+    def at(self, onset_s: float):
+        """This fault with the fixed onset `onset_s` (s): one trial's draw of a range."""
+        return replace(self, onset_s=float(onset_s))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
 @dataclass(frozen=True)
-class Leak:
+class Leak(_Onset):
     """One leak: kind, coefficient k (m^3/(s Pa)), onset (s), profile, ramp time (s), law.
 
     onset_s is a time (s) or a range (lo, hi) (s, 0 <= lo <= hi): each trial then draws its
@@ -104,22 +126,6 @@ class Leak:
     def code(self) -> int:
         return CODES[self.kind]
 
-    @property
-    def onset_range_s(self) -> tuple[float, float]:
-        """(lo, hi) onset bounds (s); lo == hi for a fixed onset."""
-        return self.onset_s if isinstance(self.onset_s, tuple) else (self.onset_s, self.onset_s)
-
-    @property
-    def drawn(self) -> bool:
-        """True when each trial draws its onset from a range."""
-        return isinstance(self.onset_s, tuple)
-
-    def at(self, onset_s: float) -> "Leak":
-        """This leak with the fixed onset `onset_s` (s): one trial's draw of a range."""
-        return replace(self, onset_s=float(onset_s))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def _ramp(profile, ramp_s):
@@ -136,7 +142,7 @@ def _ramp(profile, ramp_s):
 
 
 @dataclass(frozen=True)
-class NonLeakFault:
+class NonLeakFault(_Onset):
     """A fault that is not a leak: kind (`NONLEAK_KINDS`), size, onset (s), profile, ramp time (s).
 
     size is in the kind's unit (`SIZE_KEYS`): bias_p1 / bias_p2, Pa added to the measured
@@ -183,19 +189,3 @@ class NonLeakFault:
         """The size's unit: Pa, m or 1 (a fraction)."""
         return SIZE_KEYS[self.kind][1]
 
-    @property
-    def onset_range_s(self) -> tuple[float, float]:
-        """(lo, hi) onset bounds (s); lo == hi for a fixed onset."""
-        return self.onset_s if isinstance(self.onset_s, tuple) else (self.onset_s, self.onset_s)
-
-    @property
-    def drawn(self) -> bool:
-        """True when each trial draws its onset from a range."""
-        return isinstance(self.onset_s, tuple)
-
-    def at(self, onset_s: float) -> "NonLeakFault":
-        """This fault with the fixed onset `onset_s` (s): one trial's draw of a range."""
-        return replace(self, onset_s=float(onset_s))
-
-    def to_dict(self) -> dict:
-        return asdict(self)

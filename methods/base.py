@@ -24,7 +24,7 @@ from methods.bad_samples import (apply_holding, bad_samples, generator_outputs, 
                                  skip_measurements)
 
 __all__ = ["STATUS", "CALIBRATION_BLOCK", "CALIBRATION_MEMO_ENTRIES", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections",
-           "Detector", "BaseDetector", "ResidualDetector"]
+           "Detector", "BaseDetector", "ResidualDetector", "ScorerDetector"]
 
 STATUS = ("ok", "diverged", "error")
 CHUNK_TRIALS = 64  # trials per residual-generator call: bounds memory on long calibrations
@@ -113,6 +113,34 @@ class BaseDetector:
         det = cls(**params)
         det._set_state(state)
         return det
+
+
+class ScorerDetector(BaseDetector):
+    """A detector that decides on its own score with a calibrated rule (`decision_`, fitted
+    from the `decision` keyword) and the plant it was built on (`plant_`): its fitted state is
+    the plant's parameters, the rule's state and the count of calibration trials that ran
+    clean (`n_calibration_ok_`). `_rule_params` gives the keywords the fitted rule is rebuilt
+    with (the `decision` rule's own, unless a subclass sets some of them itself)."""
+
+    def _rule_params(self) -> dict:
+        return self.decision.get_params()
+
+    def state(self) -> dict:
+        if not hasattr(self, "decision_"):
+            raise RuntimeError(f"{self.name} is not fitted")
+        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
+        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
+        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
+        return out
+
+    def _set_state(self, state: dict) -> None:
+        def part(prefix):
+            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+        self.plant_ = PlantParams.from_mapping(
+            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
+        self.decision_ = type(self.decision).from_state(self._rule_params(), part("decision."))
+        self.n_calibration_ok_ = int(state["n_calibration_ok"])
 
 
 def _rule_name(rule) -> str:

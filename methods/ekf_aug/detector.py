@@ -70,7 +70,7 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
-from methods.base import CHUNK_TRIALS, BaseDetector, Detections
+from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
 from methods.decision import (NO_DECISION, Excursions, ZScore, held_minimum, held_samples,
                               samples_in)
@@ -88,7 +88,7 @@ END_STOP_TOL_M = 3e-4
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 
 
-class EKFAugDetector(BaseDetector):
+class EKFAugDetector(ScorerDetector):
     """Leak-augmented EKF with a calibrated z-score alarm (see the module doc).
 
     Parameters (stored unchanged; conf/method/ekf_aug.yaml holds the values)
@@ -283,21 +283,3 @@ class EKFAugDetector(BaseDetector):
         plant = self.plant_
         return (x >= plant.x_max_m - END_STOP_TOL_M) | (x <= plant.x_min_m + END_STOP_TOL_M)
 
-    # ---- state ------------------------------------------------------------------------------
-    def state(self) -> dict:
-        if not hasattr(self, "decision_"):
-            raise RuntimeError(f"{self.name} is not fitted")
-        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
-        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
-        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
-        return out
-
-    def _set_state(self, state: dict) -> None:
-        def part(prefix):
-            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
-
-        self.plant_ = PlantParams.from_mapping(
-            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
-        rule = self.decision
-        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
-        self.n_calibration_ok_ = int(state["n_calibration_ok"])

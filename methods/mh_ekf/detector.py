@@ -74,7 +74,7 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
-from methods.base import CHUNK_TRIALS, BaseDetector, Detections
+from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
 from methods.decision import NO_DECISION, TAILS, Excursions, held_minimum, held_samples
 from methods.ekf.detector import check_filter_keywords
@@ -90,7 +90,7 @@ M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 FAULTS = HYPOTHESES[1:]
 
 
-class MHEKFDetector(BaseDetector):
+class MHEKFDetector(ScorerDetector):
     """Bank of augmented EKFs, one per fault hypothesis, with a calibrated GLR alarm (see the
     module doc).
 
@@ -299,22 +299,8 @@ class MHEKFDetector(BaseDetector):
         return np.where(leak, lpm, np.nan)
 
     # ---- state ------------------------------------------------------------------------------
-    def state(self) -> dict:
-        if not hasattr(self, "decision_"):
-            raise RuntimeError(f"{self.name} is not fitted")
-        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
-        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
-        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
-        return out
-
-    def _set_state(self, state: dict) -> None:
-        def part(prefix):
-            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
-
-        self.plant_ = PlantParams.from_mapping(
-            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
+    def _rule_params(self) -> dict:
         params = self.decision.get_params()
         if self.tail is not None:
             params["tail"] = self.tail
-        self.decision_ = type(self.decision).from_state(params, part("decision."))
-        self.n_calibration_ok_ = int(state["n_calibration_ok"])
+        return params

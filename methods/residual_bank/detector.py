@@ -71,7 +71,7 @@ from datasets.batch import Measurements
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples
-from methods.base import BaseDetector, Detections
+from methods.base import Detections, ScorerDetector
 from methods.checks import check_number
 from methods.decision.excursions import Excursions, held_excursions
 from methods.decision.windows import held_samples
@@ -84,7 +84,7 @@ __all__ = ["ResidualBankDetector", "CALIBRATION_BLOCK"]
 CALIBRATION_BLOCK = 32  # trials per kernel call while calibrating: bounds the float32 levels
 
 
-class ResidualBankDetector(BaseDetector):
+class ResidualBankDetector(ScorerDetector):
     """MSO-set residuals with a fault-signature-matrix decision (see the module doc).
 
     Parameters (stored unchanged; conf/method/residual_bank.yaml holds the values)
@@ -227,21 +227,3 @@ class ResidualBankDetector(BaseDetector):
                           threshold=np.full(N_TEST + 1, lam),
                           bad_sample=skipped if skipped.any() else None)
 
-    # ---- state ------------------------------------------------------------------------------
-    def state(self) -> dict:
-        if not hasattr(self, "decision_"):
-            raise RuntimeError(f"{self.name} is not fitted")
-        out = {f"plant.{k}": v for k, v in self.plant_.to_dict().items()}
-        out.update({f"decision.{k}": v for k, v in self.decision_.state().items()})
-        out["n_calibration_ok"] = np.array(self.n_calibration_ok_)
-        return out
-
-    def _set_state(self, state: dict) -> None:
-        def part(prefix):
-            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
-
-        self.plant_ = PlantParams.from_mapping(
-            {k: (str(v) if k == "name" else float(v)) for k, v in part("plant.").items()})
-        rule = self.decision
-        self.decision_ = type(rule).from_state(rule.get_params(), part("decision."))
-        self.n_calibration_ok_ = int(state["n_calibration_ok"])
