@@ -6,13 +6,14 @@ method's and a rule's module-level numba functions; `PREDICTS_MISSING`: the meth
 ``predicts_missing``), and imports that copy. numba then caches each composition on disk like
 any other kernel: a stream loads it in milliseconds instead of compiling it in every process.
 
-``step(buf, t, u, x, p1, p2) -> (alarm 0/1, isolated code)``: the generator's step on its state
+``step(buf, t, u, x, p1, p2) -> (flags, isolated code)``, flags = alarm (0/1) + BAD_FLAG (2) for
+a bad sample: the generator's step on its state
 at buf[H_SIZE:] while its status is ok, then the rule's on its state at buf[buf[H_ROFF]:];
 (0, ERR_GRID) for a sample off the grid started at the first finite time, (0, code) for a
 rule's error code (< -1). A bad sample (`methods.bad_samples`) is skipped: the generator, once
 started, steps through it with the last good input and, as measurements, NaN
 (``PREDICTS_MISSING``: it predicts through them) or the last good sample's (else); the rule is
-not called and the last good sample's alarm and code are returned.
+not called and the last good sample's alarm and code are returned, with BAD_FLAG.
 """
 import math
 
@@ -22,7 +23,7 @@ from numba import njit
 from methods.stream_common import ST_OK
 from methods.streaming import (ERR_GRID, H_ALARM, H_BAD, H_DT, H_GJ, H_HALF, H_ISO, H_J, H_NBAD,
                                H_P1, H_P2, H_ROFF, H_SIZE, H_SO, H_STATUS, H_T0, H_T0SET, H_U, H_X,
-                               sample_ok)
+                               BAD_FLAG, sample_ok)
 
 # @sources
 generator_step = None  # @generator
@@ -54,8 +55,8 @@ def step(buf, t, u, x, p1, p2):
             buf[H_STATUS] = st
             buf[H_GJ] = gj + 1
         if st != ST_OK:
-            return 0, -1
-        return int(buf[H_ALARM]), int(buf[H_ISO])
+            return BAD_FLAG, -1
+        return BAD_FLAG + int(buf[H_ALARM]), int(buf[H_ISO])
     buf[H_BAD] = 0.0
     buf[H_U] = u
     buf[H_X] = x

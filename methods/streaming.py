@@ -75,6 +75,7 @@ __all__ = ["Stream", "composed_step", "sample_ok", "start"]
  H_NBAD, H_T0SET, H_X, H_P1, H_P2, H_BOUNDS) = range(19)
 H_SIZE = H_BOUNDS + 5
 ERR_GRID = -2  # a sample off the sample grid
+BAD_FLAG = 2  # added to the composed step's alarm (0/1) for a bad sample
 
 
 @njit(cache=True, inline="always")
@@ -184,6 +185,7 @@ class Stream:
         # the statistic's slots, read as Python floats (a memoryview is the cheapest way)
         so = int(head[H_SO])
         self._statistic = memoryview(self.buf)[so:so + self.n_statistic]
+        self.last_bad = False  # whether the last sample stepped was bad (`methods.bad_samples`)
 
     @property
     def n_samples(self) -> int:
@@ -196,11 +198,6 @@ class Stream:
     @property
     def memory_bytes(self) -> int:
         return self.buf.nbytes
-
-    @property
-    def last_bad(self) -> bool:
-        """Whether the last sample stepped was bad (skipped, `methods.bad_samples`)."""
-        return self.buf[H_BAD] != 0.0
 
     @property
     def n_bad(self) -> int:
@@ -220,10 +217,26 @@ class Stream:
     def step(self, t_s, u_v, x_m, p1_pa, p2_pa):
         """(alarm, isolated, statistic) after the sample at t_s (s) with input u_v (V),
         position x_m (m) and pressures p1_pa, p2_pa (Pa)."""
-        alarm, iso = self._step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
+        flags, iso = self._step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
         if iso < -1:
             self._raise(iso, t_s)
-        return alarm == 1, iso, tuple(self._statistic)
+        self.last_bad = flags >= BAD_FLAG
+        return (flags & 1) == 1, iso, tuple(self._statistic)
+
+    def advance(self, t_s, u_v, x_m, p1_pa, p2_pa):
+        """`step` without the statistic, (alarm, isolated): for a caller that reads
+        `statistic` only now and then (the monitor, at its events). The same lines as `step`
+        rather than a call from it: a Python call is a tenth of a step's cost."""
+        flags, iso = self._step(self.buf, t_s, u_v, x_m, p1_pa, p2_pa)
+        if iso < -1:
+            self._raise(iso, t_s)
+        self.last_bad = flags >= BAD_FLAG
+        return (flags & 1) == 1, iso
+
+    @property
+    def statistic(self) -> tuple:
+        """The statistic after the last sample (floats; NaN before the first good sample)."""
+        return tuple(self._statistic)
 
     def _raise(self, code, t_s):
         j = self.n_samples

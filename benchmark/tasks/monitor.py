@@ -123,6 +123,7 @@ class Monitor:
         self.trial_at = None  # position of the trial column, if the header has one
         self.ps_at = None  # position of the supply-pressure column, if the header has one
         self.ps = math.nan  # the current line's supply pressure (Pa)
+        self.extra_columns = False  # whether the header names a trial or supply column
         self.trial = None  # the current trial's id
         self.done = []  # (trial id, stream) of the finished trials
         self.line_no = 0
@@ -148,6 +149,7 @@ class Monitor:
             self.trial_at = names.index(TRIAL_COLUMN)
         if SUPPLY_COLUMN in names:
             self.ps_at = names.index(SUPPLY_COLUMN)
+        self.extra_columns = self.trial_at is not None or self.ps_at is not None
 
     @property
     def streams(self) -> list:
@@ -172,26 +174,46 @@ class Monitor:
     def feed(self, line: str) -> None:
         self.line_no += 1
         fields = line.split(",")  # float() ignores the surrounding whitespace and newline
-        if len(fields) == 1 and not line.strip():
-            return
-        if self.order is None:
-            try:
-                float(fields[0])
-            except ValueError:
-                if fields[0].strip():
-                    self._header(fields)
-                    return
-            self.order = [0, 1, 2, 3, 4]
-        o = self.order
+        if self.order is None or len(fields) == 1:  # the first line (a header?) or a blank one
+            if len(fields) == 1 and not line.strip():
+                return
+            if self.order is None:
+                try:
+                    float(fields[0])
+                except ValueError:
+                    if fields[0].strip():
+                        self._header(fields)
+                        return
+                self.order = [0, 1, 2, 3, 4]
         try:
             try:
+                o = self.order
                 t, u, x, p1, p2 = (float(fields[o[0]]), float(fields[o[1]]), float(fields[o[2]]),
                                    float(fields[o[3]]), float(fields[o[4]]))
             except ValueError:  # an empty field is a missing (NaN) value
-                t, u, x, p1, p2 = (_float(fields[i]) for i in o)
+                t, u, x, p1, p2 = (_float(fields[i]) for i in self.order)
         except (ValueError, IndexError):
             raise self.error(f"line {self.line_no}",
                              f"not {len(COLUMNS)} numbers: {line.strip()[:80]!r}") from None
+        if self.extra_columns:
+            self._extra_fields(fields)
+        stream = self.stream
+        try:
+            alarm, iso = stream.advance(t, u, x, p1, p2)  # the statistic only for an event
+        except ValueError as e:
+            raise self.error(f"line {self.line_no}", str(e)) from None
+        if stream.last_bad:
+            self.bad += 1
+            j = stream.n_samples - 1
+            self._write(t if math.isfinite(t) else stream.slot_time(j), alarm, iso,
+                        stream.statistic, event="bad_sample", reason=stream.why_bad(t, u, x, p1, p2))
+        elif alarm != self.alarm or iso != self.iso:
+            self.alarm, self.iso = alarm, iso
+            self.events += 1
+            self._write(t, alarm, iso, stream.statistic)
+
+    def _extra_fields(self, fields) -> None:
+        """The supply pressure and the trial id of a line whose header names them."""
         if self.ps_at is not None:
             try:
                 self.ps = _float(fields[self.ps_at]) if self.ps_at < len(fields) else math.nan
@@ -202,20 +224,6 @@ class Monitor:
             tid = fields[self.trial_at].strip() if self.trial_at < len(fields) else ""
             if tid != self.trial:
                 self._next_trial(tid)
-        stream = self.stream
-        try:
-            alarm, iso, stat = stream.step(t, u, x, p1, p2)
-        except ValueError as e:
-            raise self.error(f"line {self.line_no}", str(e)) from None
-        if stream.last_bad:
-            self.bad += 1
-            j = stream.n_samples - 1
-            self._write(t if math.isfinite(t) else stream.slot_time(j), alarm, iso, stat,
-                        event="bad_sample", reason=stream.why_bad(t, u, x, p1, p2))
-        elif alarm != self.alarm or iso != self.iso:
-            self.alarm, self.iso = alarm, iso
-            self.events += 1
-            self._write(t, alarm, iso, stat)
 
     def _write(self, t, alarm, iso, stat, **extra) -> None:
         rec = {"t_s": t, "sample": self.stream.n_samples - 1, "alarm": bool(alarm),
