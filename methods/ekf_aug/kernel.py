@@ -30,6 +30,7 @@ from numba import njit, prange
 
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+from methods.ekf.covariance import predict_sparse
 from methods.ekf.kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
                                 STATUS_DIVERGED, STATUS_OK, check_inputs, end_stop_project,
                                 innovation_inverse, model_step, pack_plant, variances)
@@ -126,6 +127,7 @@ def jacobian_aug(x, u, prm, dt_s, v0_mps, dp_floor_pa):
 
 
 _SCA = SCALE_AUG  # a global tuple: a compile-time constant for numba
+_SCA_ARRAY = np.array(SCALE_AUG)  # the same as a global array (frozen by numba likewise)
 AUG_OK, AUG_SINGULAR, AUG_DIVERGED = 0, 1, 2
 
 
@@ -195,35 +197,7 @@ def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P
     _model_aug(x, u, prm, dt, v0, dp_floor, xn, F6, F, True)
     if end_stops:
         end_stop_project(xn, prm)
-    for a in range(N_AUG):
-        x[a] = xn[a]
-    for a in range(N_AUG):
-        for t in range(nnz[a]):
-            b = nz[a, t]
-            F[a, b] *= _SCA[b] / _SCA[a]
-    # W = F P over the structural non-zeros of F's rows
-    for a in range(N_AUG):
-        for b in range(N_AUG):
-            acc = 0.0
-            for t in range(nnz[a]):
-                c = nz[a, t]
-                acc += F[a, c] * P[c, b]
-            W[a, b] = acc
-    tot = 0.0
-    for a in range(N_AUG):
-        for b in range(a, N_AUG):
-            acc = 0.0
-            for t in range(nnz[b]):
-                c = nz[b, t]
-                acc += W[a, c] * F[b, c]
-            if a == b:
-                acc += qs[a]
-            P[a, b] = acc
-            P[b, a] = acc
-            tot += acc
-    for a in range(N_AUG):
-        tot += x[a]
-    if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+    if not predict_sparse(x, xn, P, F, W, qs, _SCA_ARRAY, nz, nnz, pmax):
         return AUG_DIVERGED
     return AUG_OK
 

@@ -37,6 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
+from methods.ekf.covariance import predict_sparse
 from methods.ekf.kernel import (I_A, I_BETA, I_D, I_DM, I_FSL, I_FST, I_KSP, I_M, I_PE, I_PS,
                                 I_STRIB, I_V10, I_V20, I_VC, I_WN, I_XMAX, I_XMIN, SCALE,
                                 end_stop_project)
@@ -295,33 +296,6 @@ def filter_sample(h, prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, nz, nnz
     model_mh(h, x, u, prm, dt, v0, dp_floor, xn, F, True)
     if end_stops:
         end_stop_project(xn, prm)
-    for a in range(N_ST):
-        x[a] = xn[a]
-    for a in range(N_ST):
-        for t in range(nnz[a]):
-            b = nz[a, t]
-            F[a, b] *= sc[b] / sc[a]
-    for a in range(N_ST):
-        for b in range(N_ST):
-            acc = 0.0
-            for t in range(nnz[a]):
-                c = nz[a, t]
-                acc += F[a, c] * P[c, b]
-            W[a, b] = acc
-    tot = 0.0
-    for a in range(N_ST):
-        for b in range(a, N_ST):
-            acc = 0.0
-            for t in range(nnz[b]):
-                c = nz[b, t]
-                acc += W[a, c] * F[b, c]
-            if a == b:
-                acc += qs[a]
-            P[a, b] = acc
-            P[b, a] = acc
-            tot += acc
-    for a in range(N_ST):
-        tot += x[a]
-    if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+    if not predict_sparse(x, xn, P, F, W, qs, sc, nz, nnz, pmax):
         return F_DIVERGED
     return F_OK
