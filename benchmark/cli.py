@@ -295,12 +295,20 @@ def grid_overrides(argv) -> list:
         return list(argv)
     swept = {o.get_key_element() for o in parsed
              if o.is_sweep_override() and _group_options(o.get_key_element()) is not None}
+    parser = OverridesParser.create()
+
+    def plain(a):  # one value, a list such as [14.3,21.7] included; not a sweep
+        try:
+            return not parser.parse_overrides([a])[0].is_sweep_override()
+        except Exception:  # noqa: BLE001 - not an override Hydra takes: left as it is
+            return False
+
     out = []
     for a in argv:
         key = a.split("=", 1)[0]
         group = key.split(".", 1)[0]
         if ("=" in a and not a.startswith(("+", "~")) and "." in key and group in swept
-                and "," not in a.split("=", 1)[1]):
+                and plain(a)):
             a = "++" + a
         out.append(a)
     return out

@@ -448,6 +448,16 @@ def test_a_legitimate_grid_of_kinds_and_levels_is_accepted():
     assert cli.grid_overrides(["fault=internal", "fault.level=high"]) == ["fault=internal", "fault.level=high"]
 
 
+def test_a_list_value_inside_a_swept_group_is_forced_like_any_plain_value():
+    # a list is one value, not a sweep: its commas used to leave it unforced, and Hydra then
+    # refused the multirun with its own multi-line error (exit 1)
+    argv = ["-m", "fault=external_1,internal", "fault.onset_s=[14.3,21.7]",
+            "fault.coefficient=1e-12,2e-12"]
+    assert cli.grid_overrides(argv) == ["-m", "fault=external_1,internal",
+                                        "++fault.onset_s=[14.3,21.7]",
+                                        "fault.coefficient=1e-12,2e-12"]
+
+
 # subprocesses: the real command line, and errors found only once a job has started
 SUBPROCESS = [
     (["hydra.run.dir=/proc/leakbench-run"], "hydra.run.dir=/proc/leakbench-run"),
