@@ -52,9 +52,18 @@ LITERATURE = ("internal about 0.12 L/min offline and 0.2-0.25 L/min online, exte
               "(wavelet and Hilbert-Huang methods; no false-alarm rate or delay stated)")
 
 
+# an operating condition of sweep=robustness, set on a curve's jobs (the group and its default)
+OPERATING_GROUPS = (("load", "none"), ("control", "open"), ("drift", "none"), ("signal", "sine"))
+
+
 def condition_label(overrides) -> str:
-    """The curve a job belongs to: `law=orifice`, `profile=ramp`, else `variability=NAME`."""
+    """The curve a job belongs to: an operating condition other than the default (`load=force`,
+    `control=position`, `drift=thermal`, `signal=chirp`), `law=orifice`, `profile=ramp`, else
+    `variability=NAME`."""
     d = dict(o.split("=", 1) for o in overrides)
+    for group, default in OPERATING_GROUPS:
+        if d.get(group, default) != default:
+            return f"{group}={d[group]}"
     if d.get("fault.law", "laminar") != "laminar":
         return f"law={d['fault.law']}"
     if d.get("fault.profile", "step") != "step":
@@ -160,6 +169,7 @@ def curve_table(rows: pd.DataFrame, within_s: float) -> pd.DataFrame:
         det = g["detected"].astype(bool).to_numpy()
         delay = g["detection_delay_s"].to_numpy(float)[det]
         iso = (g["isolated_kind"] == g["fault_kind"]).to_numpy(float)[det]
+        right = g["fault_size_indicator"].to_numpy(float)[(g["isolated_kind"] == g["fault_kind"]).to_numpy()]
         lo, hi = _ci(hit, np.mean)
         dlo, dhi = _ci(delay, np.median) if delay.size else (np.nan, np.nan)
         out.append({"condition": key[0], "method": key[1], "rule": key[2], "kind": key[3],
@@ -170,8 +180,12 @@ def curve_table(rows: pd.DataFrame, within_s: float) -> pd.DataFrame:
                     "delay_lo": dlo, "delay_hi": dhi,
                     "isolation_accuracy": float(iso.mean()) if iso.size else np.nan,
                     "estimated_leak_lpm": float(g["estimated_leak_lpm"].mean()),
-                    "fault_size_indicator": float(g["fault_size_indicator"].mean()),
-                    "fsi_rms_rel": float(np.sqrt(np.mean((g["fault_size_indicator"] / key[4] - 1) ** 2))),
+                    # the indicator is the coefficient of the kind a trial is isolated as (a
+                    # bank's may be a bias in Pa): its accuracy over the trials isolated right
+                    "fault_size_indicator": float(right.mean()) if right.size else np.nan,
+                    "fsi_rms_rel": (float(np.sqrt(np.mean((right / key[4] - 1) ** 2)))
+                                    if right.size else np.nan),
+                    "n_isolated_right": int(right.size),
                     "n_not_ok": int((g["status"] != "ok").sum())})
     return pd.DataFrame(out)
 
@@ -325,6 +339,10 @@ def _f(v, d=3):
     return "-" if v is None or not np.isfinite(v) else f"{v:.{d}g}"
 
 
+def _fixed(v, spec: str) -> str:
+    return "-" if v is None or not np.isfinite(v) else format(v, spec)
+
+
 def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
     lines = [stamp(command), "",
              f"{trials} faulty trials per point (each its own seed) and {trials} shared healthy "
@@ -351,13 +369,16 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
         est = curve[curve.method == m]
         lines += ["", f"## {m}: estimation accuracy of the leak coefficient", "",
                   "Bias = mean estimated / injected - 1, rms = rms of (estimated / injected - 1), over the "
-                  "trials of each level (the estimate is the coefficient of the isolated kind at the end "
-                  "of the trial).", "",
-                  "| condition | kind | injected (m^3/(s Pa)) | flow (L/min) | bias | rms | est. flow (L/min) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "trials of each level isolated as the injected kind (n: how many of the level's "
+                  "trials; the estimate is that kind's coefficient at the end of the trial), and the "
+                  "mean estimated flow over the detected trials.", "",
+                  "| condition | kind | injected (m^3/(s Pa)) | flow (L/min) | n | bias | rms | est. flow (L/min) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in est.itertuples():
+            bias = r.fault_size_indicator / r.coefficient_m3pspa - 1
             lines.append(f"| {r.condition} | {r.kind} | {r.coefficient_m3pspa:.3g} | {r.mean_leak_lpm:.3g} | "
-                         f"{r.fault_size_indicator / r.coefficient_m3pspa - 1:+.3f} | {r.fsi_rms_rel:.3f} | {_f(r.estimated_leak_lpm)} |")
+                         f"{r.n_isolated_right} | {_fixed(bias, '+.3f')} | {_fixed(r.fsi_rms_rel, '.3f')} | "
+                         f"{_f(r.estimated_leak_lpm)} |")
     for m, ml in (lags.groupby("method", sort=True) if len(lags) else []):
         lines += ["", f"## {m}: lag behind a ramp leak (10 s ramp)", "",
                   "Time the estimate first reaches half the final coefficient minus the time the true "

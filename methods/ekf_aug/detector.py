@@ -79,7 +79,7 @@ from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
 from methods.ekf_aug.stream import X_OUT, ekf_aug_step, pack_state
 
-__all__ = ["END_STOP_TOL_M", "EKFAugDetector", "M3PS_TO_LPM"]
+__all__ = ["END_STOP_TOL_M", "EKFAugDetector", "M3PS_TO_LPM", "hold_through_contact", "in_contact"]
 
 # a measured position within this of a stroke end is contact with the stop: ten encoder steps
 # (0.03 mm each), well above the sensor's resolution and far below any stroke a trial uses
@@ -249,10 +249,7 @@ class EKFAugDetector(ScorerDetector):
         # (k_hat to 0, p_hat by 1e7 Pa). On samples in contact with a stop each coefficient is
         # held at its value on the last sample out of contact, and the flow's pressure drop is
         # taken from the measured pressures, which a stop does not disturb
-        contact = self._in_contact(data)
-        j = np.arange(n)[None, :]
-        last_free = np.maximum.accumulate(np.where(contact, -1, j), axis=1)
-        k_used = np.take_along_axis(k_hat_si, np.maximum(last_free, 0)[:, :, None], axis=1)
+        k_used = hold_through_contact(k_hat_si, data, self.plant_)
         size = k_used[rows, -1, size_kind]
 
         # mean estimated flow of the isolated kind from the first counted alarm on
@@ -276,10 +273,20 @@ class EKFAugDetector(ScorerDetector):
                           score=score, estimates=estimates, estimated_leak_lpm=lpm,
                           threshold=np.full(4, lam), bad_sample=skipped if any_bad else None)
 
-    def _in_contact(self, data: Measurements) -> np.ndarray:
-        """(k, n) bool: samples whose measured position lies within END_STOP_TOL_M of a stroke
-        end (the plant's x_min_m, x_max_m)."""
-        x = np.asarray(data.x_m, dtype=np.float64)
-        plant = self.plant_
-        return (x >= plant.x_max_m - END_STOP_TOL_M) | (x <= plant.x_min_m + END_STOP_TOL_M)
 
+def in_contact(data: Measurements, plant: PlantParams) -> np.ndarray:
+    """(k, n) bool: samples whose measured position lies within END_STOP_TOL_M of a stroke end
+    (the plant's x_min_m, x_max_m)."""
+    x = np.asarray(data.x_m, dtype=np.float64)
+    return (x >= plant.x_max_m - END_STOP_TOL_M) | (x <= plant.x_min_m + END_STOP_TOL_M)
+
+
+def hold_through_contact(values: np.ndarray, data: Measurements, plant: PlantParams) -> np.ndarray:
+    """values (k, n, c) with every sample in contact with an end stop (`in_contact`) replaced
+    by the trial's last sample out of contact (its first sample's while none has been): at a
+    stop the ram cannot move, the chamber equations no longer tell a fault's flow from a flow
+    into the cylinder, and a filter's fault parameters wander."""
+    contact = in_contact(data, plant)
+    j = np.arange(contact.shape[1])[None, :]
+    last_free = np.maximum.accumulate(np.where(contact, -1, j), axis=1)
+    return np.take_along_axis(values, np.maximum(last_free, 0)[:, :, None], axis=1)

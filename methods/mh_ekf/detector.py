@@ -48,7 +48,10 @@ statistic (k, n, 8)         g_1 .. g_7 (the log-likelihood ratios of each fault 
                             against none) and the score s, float32
 threshold (8,)              lambda on each channel
 fault_size_indicator (k,)   theta of the reported kind at the trial's end, in its SI unit
-                            (`methods.mh_ekf.model.THETA_UNITS`)
+                            (`methods.mh_ekf.model.THETA_UNITS`); on samples in contact with
+                            an end stop every theta is held at its value on the last sample out
+                            of contact (`methods.ekf_aug.detector.hold_through_contact`: at a
+                            stop the chamber equations no longer tell a fault's flow apart)
 estimated_fault_size (k,)   the reported kind's size in its own unit (the `fault_size_unit` of
                             trials.csv): for a leak the mean estimated flow after the first
                             counted alarm (L/min: theta x the measured pressure drop of that
@@ -78,6 +81,7 @@ from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
 from methods.decision import NO_DECISION, TAILS, Excursions, held_minimum, held_samples
 from methods.ekf.detector import check_filter_keywords
+from methods.ekf_aug.detector import hold_through_contact
 from methods.ekf.kernel import STATUS_NAMES
 from methods.mh_ekf.kernel import O_SCORE, mh_ekf_batch
 from methods.mh_ekf.model import HYPOTHESES, N_HYP
@@ -263,7 +267,8 @@ class MHEKFDetector(ScorerDetector):
         last_kind = np.clip(kind[:, -1].astype(np.int64), 1, N_HYP - 1)
         size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1) + 1, last_kind)
         rows = np.arange(k)
-        theta = out["theta"].astype(np.float64)
+        # each parameter held through end-stop contact, as ekf_aug's coefficients
+        theta = hold_through_contact(out["theta"].astype(np.float64), data, self.plant_)
         theta_end = theta[rows, -1, size_kind] if n else np.full(k, np.nan)
         lpm = self._leak_flow_lpm(data, theta, size_kind, after)
         is_leak = size_kind <= 3
