@@ -287,9 +287,11 @@ def markdown(t: pd.DataFrame, command: str) -> str:
     return "\n".join(lines)
 
 
-# a rate where more is better is drawn in greens, one where more is worse in reds
+# a rate where more is better is drawn in greens, one where more is worse in reds, one that is
+# neither in blues: an alarm on a sensor or supply fault is right for a method that isolates it
+# and wrong for one that takes it for a leak (false_isolation_rate tells the two apart)
 HIGHER_IS_BETTER = {"detection_rate": True, "false_alarm_rate": False, "isolation_accuracy": True,
-                    "nonleak_alarm_rate": False, "false_isolation_rate": False,
+                    "nonleak_alarm_rate": None, "false_isolation_rate": False,
                     "simultaneous_detection_rate": True, "simultaneous_isolation_accuracy": True}
 FIGURE = "ROBUSTNESS.png"
 
@@ -323,7 +325,8 @@ def heatmap_figure(t: pd.DataFrame):
             for j, c in enumerate(conds):
                 if (m, c) in sub.index:
                     value[i, j] = sub.loc[(m, c), "value"]
-        cmap = "Greens" if HIGHER_IS_BETTER.get(metric, True) else "Reds"
+        better = HIGHER_IS_BETTER.get(metric, True)
+        cmap = "Blues" if better is None else ("Greens" if better else "Reds")
         im = ax.imshow(np.ma.masked_invalid(value), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
         for i, m in enumerate(methods):
             for j, c in enumerate(conds):
@@ -395,7 +398,7 @@ def _confusion_grid(c: pd.DataFrame, by: str, keys: list, suptitle: str):
     fig.supxlabel("isolated kind (none: no counted alarm)", fontsize=9)
     fig.supylabel("true kind", fontsize=9)
     fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))  # the title above the panels' own titles
     return fig
 
 
