@@ -335,11 +335,8 @@ def write_figures(curve: pd.DataFrame, out: Path) -> None:
         plot(curve, out.parent / f"{out.name}_{name}.png", cond)
 
 
-def _f(v, d=3):
-    return "-" if v is None or not np.isfinite(v) else f"{v:.{d}g}"
-
-
-def _fixed(v, spec: str) -> str:
+def _f(v, spec: str = ".3g") -> str:
+    """v formatted by spec, "-" where it is missing or not finite."""
     return "-" if v is None or not np.isfinite(v) else format(v, spec)
 
 
@@ -377,7 +374,7 @@ def markdown(curve, mdl, fa, lags, trials, command: str = COMMAND) -> str:
         for r in est.itertuples():
             bias = r.fault_size_indicator / r.coefficient_m3pspa - 1
             lines.append(f"| {r.condition} | {r.kind} | {r.coefficient_m3pspa:.3g} | {r.mean_leak_lpm:.3g} | "
-                         f"{r.n_isolated_right} | {_fixed(bias, '+.3f')} | {_fixed(r.fsi_rms_rel, '.3f')} | "
+                         f"{r.n_isolated_right} | {_f(bias, '+.3f')} | {_f(r.fsi_rms_rel, '.3f')} | "
                          f"{_f(r.estimated_leak_lpm)} |")
     for m, ml in (lags.groupby("method", sort=True) if len(lags) else []):
         lines += ["", f"## {m}: lag behind a ramp leak (10 s ramp)", "",
