@@ -22,6 +22,7 @@ from datasets.errors import ConfigError
 from datasets.plant import PlantParams
 from methods.bad_samples import (apply_holding, bad_samples, generator_outputs, hold_measurements,
                                  skip_measurements)
+from methods.decision.excursions import Excursions
 
 __all__ = ["STATUS", "CALIBRATION_BLOCK", "CALIBRATION_MEMO_ENTRIES", "CHUNK_TRIALS", "MEMO_ENTRIES", "Detections",
            "Detector", "BaseDetector", "ResidualDetector", "ScorerDetector"]
@@ -124,6 +125,27 @@ class ScorerDetector(BaseDetector):
 
     def _rule_params(self) -> dict:
         return self.decision.get_params()
+
+    def _calibrate(self, calibration: Measurements, rule, score_of):
+        """Calibrate ``rule`` (the fit's copy of the decision rule) on the HEALTHY calibration
+        trials, CHUNK_TRIALS at a time: ``score_of(self.filter(chunk), windows)`` gives a
+        chunk's score (k, n) and the trials that count (k,) bool, and the excursions of their
+        held score set the threshold. Sets ``decision_`` and ``n_calibration_ok_`` (the trials
+        whose filter stayed ok); returns self. RuntimeError when no trial counts."""
+        win = rule.windows(calibration.t_s)
+        parts, n_ok = [], 0
+        for i in range(0, calibration.n_trials, CHUNK_TRIALS):
+            out = self.filter(calibration.select(np.arange(i, min(i + CHUNK_TRIALS,
+                                                                   calibration.n_trials))))
+            score, ok = score_of(out, win)
+            n_ok += int((out["status"] == 0).sum())
+            parts.append(rule.excursions(score, win, ok))
+        excursions = Excursions.concat(parts)
+        if not np.isfinite(excursions.peak).any():
+            raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
+        self.decision_ = rule.calibrate(excursions, win)
+        self.n_calibration_ok_ = n_ok
+        return self
 
     def state(self) -> dict:
         if not hasattr(self, "decision_"):

@@ -72,7 +72,7 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
-from methods.decision import (NO_DECISION, Excursions, ZScore, held_minimum, held_samples,
+from methods.decision import (NO_DECISION, ZScore, held_minimum, held_samples,
                               samples_in)
 from methods.ekf.detector import check_filter_keywords
 from methods.ekf.kernel import STATUS_NAMES
@@ -188,22 +188,12 @@ class EKFAugDetector(ScorerDetector):
         self._validate()
         self.plant_ = plant
         rule = copy.deepcopy(self.decision)
-        win = rule.windows(calibration.t_s)
-        parts = []
-        n_ok = 0
-        for i in range(0, calibration.n_trials, CHUNK_TRIALS):
-            sl = slice(i, min(i + CHUNK_TRIALS, calibration.n_trials))
-            out = self.filter(calibration.select(np.arange(sl.start, sl.stop)))
+
+        def score_and_ok(out, win):
             zmax = rule.scores(out["k_hat"], out["k_sd"])[1]
-            ok = (out["status"] == 0) & np.isfinite(zmax[:, win.monitored]).all(axis=1)
-            n_ok += int((out["status"] == 0).sum())
-            parts.append(rule.excursions(zmax, win, ok))
-        excursions = Excursions.concat(parts)
-        if not np.isfinite(excursions.peak).any():
-            raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
-        self.decision_ = rule.calibrate(excursions, win)
-        self.n_calibration_ok_ = n_ok
-        return self
+            return zmax, (out["status"] == 0) & np.isfinite(zmax[:, win.monitored]).all(axis=1)
+
+        return self._calibrate(calibration, rule, score_and_ok)
 
     def run(self, data: Measurements) -> Detections:
         if not hasattr(self, "decision_"):

@@ -79,7 +79,7 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
-from methods.decision import NO_DECISION, TAILS, Excursions, held_minimum, held_samples
+from methods.decision import NO_DECISION, TAILS, held_minimum, held_samples
 from methods.ekf.detector import check_filter_keywords
 from methods.ekf_aug.detector import hold_through_contact
 from methods.ekf.kernel import STATUS_NAMES
@@ -217,21 +217,7 @@ class MHEKFDetector(ScorerDetector):
         rule = copy.deepcopy(self.decision)
         if self.tail is not None:
             rule.tail = self.tail
-        win = rule.windows(calibration.t_s)
-        parts = []
-        n_ok = 0
-        for i in range(0, calibration.n_trials, CHUNK_TRIALS):
-            sl = np.arange(i, min(i + CHUNK_TRIALS, calibration.n_trials))
-            out = self.filter(calibration.select(sl))
-            ok = (out["status"] == 0) & ~np.isnan(out["score"][:, win.monitored]).any(axis=1)
-            n_ok += int((out["status"] == 0).sum())
-            parts.append(rule.excursions(out["score"], win, ok))
-        excursions = Excursions.concat(parts)
-        if not np.isfinite(excursions.peak).any():
-            raise RuntimeError(f"{self.name}: every calibration trial diverged; cannot calibrate")
-        self.decision_ = rule.calibrate(excursions, win)
-        self.n_calibration_ok_ = n_ok
-        return self
+        return self._calibrate(calibration, rule, _score_and_ok)
 
     def run(self, data: Measurements) -> Detections:
         if not hasattr(self, "decision_"):
@@ -309,3 +295,10 @@ class MHEKFDetector(ScorerDetector):
         if self.tail is not None:
             params["tail"] = self.tail
         return params
+
+
+def _score_and_ok(out: dict, win) -> tuple:
+    """The bank's score (k, n) and its calibration trials: the none filter ok and the score
+    not NaN over the monitored samples (-inf, every fault filter dropped, counts)."""
+    score = out["score"]
+    return score, (out["status"] == 0) & ~np.isnan(score[:, win.monitored]).any(axis=1)
