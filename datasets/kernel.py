@@ -55,17 +55,14 @@ def ssqrt(y):
     return math.copysign(math.sqrt(abs(y)), y)
 
 
-@njit(cache=True)
-def leak_flows(y, t, t_on, P, leaks, out):
-    """Leak flows (m^3/s) at state y and time t into out[0..2] = (q_el1, q_el2, q_i); a leak is
-    on when t_on >= its onset (t_on: a time inside the current step, so a step ending at an
+@njit(cache=True, inline="always")
+def leak_terms(p1, p2, t, t_on, pe, leaks):
+    """Leak flows (m^3/s) (q_el1, q_el2, q_i) at chamber pressures p1, p2 (Pa) and time t; a leak
+    is on when t_on >= its onset (t_on: a time inside the current step, so a step ending at an
     onset has the leak off at all its stages)."""
-    out[0] = 0.0
-    out[1] = 0.0
-    out[2] = 0.0
-    p1 = y[2]
-    p2 = y[3]
-    pe = P[P_PE]
+    q_el1 = 0.0
+    q_el2 = 0.0
+    q_i = 0.0
     for j in range(leaks.shape[0]):
         kind = int(leaks[j, L_KIND])
         if kind == 0 or t_on < leaks[j, L_ONSET]:
@@ -83,24 +80,32 @@ def leak_flows(y, t, t_on, P, leaks, out):
             q = leaks[j, L_COEF] * dp
         else:
             q = leaks[j, L_COEF] * leaks[j, L_SQDP] * ssqrt(dp)
-        out[kind - 1] += act * q
+        if kind == 1:
+            q_el1 += act * q
+        elif kind == 2:
+            q_el2 += act * q
+        else:
+            q_i += act * q
+    return q_el1, q_el2, q_i
 
 
-@njit(cache=True)
-def drive_force(y, P):
+@njit(cache=True, inline="always")
+def load_drive(p1, p2, x, P):
     """The force driving the ram, f_a = A (p1 - p2) + the external load F_load (N)."""
-    return P[P_A] * (y[2] - y[3]) + (P[P_FEXT] - P[P_KL] * (y[4] - P[P_XL0]))
+    return P[P_A] * (p1 - p2) + (P[P_FEXT] - P[P_KL] * (x - P[P_XL0]))
 
 
-@njit(cache=True)
-def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
-    """dy/dt of the truth model (docs/model.md#truth-model) for friction mode `mode`."""
-    xsp = y[0]
-    xspd = y[1]
-    p1 = y[2]
-    p2 = y[3]
-    x = y[4]
-    v = y[5]
+@njit(cache=True, inline="always")
+def drive_force(y, P):
+    """`load_drive` at the state vector y."""
+    return load_drive(y[2], y[3], y[4], P)
+
+
+@njit(cache=True, inline="always")
+def deriv(xsp, xspd, p1, p2, x, v, u, mode, t, t_on, P, leaks):
+    """dy/dt of the truth model (docs/model.md#truth-model) for friction mode `mode`, as a
+    6-tuple: the state is passed and returned as scalars, so the RK4 stages stay in registers
+    (the arithmetic, operation for operation, of the array form it replaced)."""
     A = P[P_A]
     ps = P[P_PS]
     pe = P[P_PE]
@@ -111,48 +116,51 @@ def deriv(y, u, mode, t, t_on, P, leaks, dy, ql):
     else:
         q1 = kv * ssqrt(p1 - pe)
         q2 = kv * ssqrt(ps - p2)
-    leak_flows(y, t, t_on, P, leaks, ql)
+    q_el1, q_el2, q_i = leak_terms(p1, p2, t, t_on, pe, leaks)
     V1 = P[P_V10] + A * (x - P[P_XMIN])
     V2 = P[P_V20] + A * (P[P_XMAX] - x)
     beta = P[P_BETA]
     wn = P[P_WN]
-    dy[0] = xspd
-    dy[1] = wn * wn * (P[P_KSP] * u - xsp) - 2.0 * P[P_DM] * wn * xspd
-    dy[2] = beta / V1 * (q1 - A * v - ql[0] - ql[2])
-    dy[3] = beta / V2 * (A * v - q2 - ql[1] + ql[2])
+    dxspd = wn * wn * (P[P_KSP] * u - xsp) - 2.0 * P[P_DM] * wn * xspd
+    dp1 = beta / V1 * (q1 - A * v - q_el1 - q_i)
+    dp2 = beta / V2 * (A * v - q2 - q_el2 + q_i)
     if mode == 0:
-        dy[4] = 0.0
-        dy[5] = 0.0
-    else:
-        s = float(mode)
-        fst = P[P_FST]
-        fsl = P[P_FSL]
-        fc = (fsl + (fst - fsl) * math.exp(-abs(v) / P[P_ASTR])) * s + P[P_D] * v
-        dy[4] = v
-        dy[5] = (drive_force(y, P) - fc) / P[P_M]
+        return xspd, dxspd, dp1, dp2, 0.0, 0.0
+    s = float(mode)
+    fst = P[P_FST]
+    fsl = P[P_FSL]
+    fc = (fsl + (fst - fsl) * math.exp(-abs(v) / P[P_ASTR])) * s + P[P_D] * v
+    return xspd, dxspd, dp1, dp2, v, (load_drive(p1, p2, x, P) - fc) / P[P_M]
 
 
-@njit(cache=True)
-def rk4(y, u, mode, t, h, P, leaks, out, k1, k2, k3, k4, tmp, ql):
+@njit(cache=True, inline="always")
+def rk4(y, u, mode, t, h, P, leaks, out):
+    """One classical RK4 step of h seconds from (t, y) into out; while stuck (mode 0) x and v
+    are held exactly."""
     t_on = t + 0.5 * h
-    deriv(y, u, mode, t, t_on, P, leaks, k1, ql)
-    for i in range(6):
-        tmp[i] = y[i] + 0.5 * h * k1[i]
-    deriv(tmp, u, mode, t + 0.5 * h, t_on, P, leaks, k2, ql)
-    for i in range(6):
-        tmp[i] = y[i] + 0.5 * h * k2[i]
-    deriv(tmp, u, mode, t + 0.5 * h, t_on, P, leaks, k3, ql)
-    for i in range(6):
-        tmp[i] = y[i] + h * k3[i]
-    deriv(tmp, u, mode, t + h, t_on, P, leaks, k4, ql)
-    for i in range(6):
-        out[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    y0, y1, y2, y3, y4, y5 = y[0], y[1], y[2], y[3], y[4], y[5]
+    hh = 0.5 * h
+    a0, a1, a2, a3, a4, a5 = deriv(y0, y1, y2, y3, y4, y5, u, mode, t, t_on, P, leaks)
+    b0, b1, b2, b3, b4, b5 = deriv(y0 + hh * a0, y1 + hh * a1, y2 + hh * a2, y3 + hh * a3,
+                                   y4 + hh * a4, y5 + hh * a5, u, mode, t + hh, t_on, P, leaks)
+    c0, c1, c2, c3, c4, c5 = deriv(y0 + hh * b0, y1 + hh * b1, y2 + hh * b2, y3 + hh * b3,
+                                   y4 + hh * b4, y5 + hh * b5, u, mode, t + hh, t_on, P, leaks)
+    d0, d1, d2, d3, d4, d5 = deriv(y0 + h * c0, y1 + h * c1, y2 + h * c2, y3 + h * c3,
+                                   y4 + h * c4, y5 + h * c5, u, mode, t + h, t_on, P, leaks)
+    h6 = h / 6.0
+    out[0] = y0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+    out[1] = y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    out[2] = y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    out[3] = y3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
     if mode == 0:
-        out[4] = y[4]
+        out[4] = y4
         out[5] = 0.0
+    else:
+        out[4] = y4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        out[5] = y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pressure_stiffness(y, P, leaks):
     """Largest linearised pressure eigenvalue magnitude (1/s): beta/V * d(outflow)/dp."""
     A = P[P_A]
@@ -193,7 +201,7 @@ def pressure_stiffness(y, P, leaks):
     return P[P_BETA] * max(g1 / V1, g2 / V2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def can_break_away(fa, stop, P):
     if abs(fa) < P[P_FST]:
         return False
@@ -205,26 +213,19 @@ def can_break_away(fa, stop, P):
     return True
 
 
-@njit(cache=True)
-def advance(y, mode, stop, u, t, h, P, leaks, w):
+@njit(cache=True, inline="always")
+def advance(y, mode, stop, u, t, h, P, leaks, ynew):
     """Advance y by h seconds from t, handling events; returns (mode, stop, contact_time).
 
     contact_time is the time of a new end-stop contact in this step, or -1.
-    w is a (10, 6) work array.
+    ynew (6,) is scratch.
     """
-    ynew = w[0]
-    k1 = w[1]
-    k2 = w[2]
-    k3 = w[3]
-    k4 = w[4]
-    tmp = w[5]
-    ql = w[6]
     contact = -1.0
     remaining = h
     events = 0
     while remaining > 0.0:
         hs = remaining
-        rk4(y, u, mode, t, hs, P, leaks, ynew, k1, k2, k3, k4, tmp, ql)
+        rk4(y, u, mode, t, hs, P, leaks, ynew)
         theta = 2.0
         kind = 0  # 1 velocity zero, 2 end stop low, 3 end stop high, 4 break-away
         if events < MAX_EVENTS:
@@ -262,7 +263,7 @@ def advance(y, mode, stop, u, t, h, P, leaks, w):
         theta = min(max(theta, 0.0), 1.0)
         hp = theta * hs
         if hp > 0.0:
-            rk4(y, u, mode, t, hp, P, leaks, ynew, k1, k2, k3, k4, tmp, ql)
+            rk4(y, u, mode, t, hp, P, leaks, ynew)
             for i in range(6):
                 y[i] = ynew[i]
         t += hp
@@ -290,7 +291,7 @@ def advance(y, mode, stop, u, t, h, P, leaks, w):
 
 
 @njit(cache=True)
-def step_sample(y, mode, stop, uk, t0, dt, nsub, P, leaks, w, first_contact):
+def step_sample(y, mode, stop, uk, t0, dt, nsub, P, leaks, ynew, first_contact):
     """Advance y over one sample period [t0, t0 + dt) with input uk held; returns (mode, stop,
     first_contact)."""
     hs = dt / nsub
@@ -312,7 +313,7 @@ def step_sample(y, mode, stop, uk, t0, dt, nsub, P, leaks, w, first_contact):
                 m = min(MAX_SUBCYCLE, int(math.ceil(lam * h / RK4_STABLE)))
             hh = h / m
             for i in range(m):
-                mode, stop, c = advance(y, mode, stop, uk, t + i * hh, hh, P, leaks, w)
+                mode, stop, c = advance(y, mode, stop, uk, t + i * hh, hh, P, leaks, ynew)
                 if c >= 0.0 and first_contact != first_contact:
                     first_contact = c
             t = seg_end
@@ -320,29 +321,26 @@ def step_sample(y, mode, stop, uk, t0, dt, nsub, P, leaks, w, first_contact):
 
 
 @njit(cache=True)
-def _record(y, t0, k, P, leaks, ql, rec, flows):
+def _record(y, t0, k, P, leaks, rec, flows):
     rec[0, k] = y[0]
     rec[1, k] = y[2]
     rec[2, k] = y[3]
     rec[3, k] = y[4]
     rec[4, k] = y[5]
-    leak_flows(y, t0, t0, P, leaks, ql)
-    flows[0, k] = ql[0]
-    flows[1, k] = ql[1]
-    flows[2, k] = ql[2]
+    flows[0, k], flows[1, k], flows[2, k] = leak_terms(y[2], y[3], t0, t0, P[P_PE], leaks)
 
 
 @njit(cache=True, inline="always")
 def _start(y0, dt, h_max):
     """The integrator's state at t = 0, shared by both trial loops: a copy of y0, scratch for
-    the RK4 stages and the leak flows, the stick/slip mode (0 stuck, +-1 sliding, from the
+    a step's end state, the stick/slip mode (0 stuck, +-1 sliding, from the
     initial velocity y0[5]), no end-stop contact, no contact time yet, and the sub-steps per
     sample period (ceil(dt / h_max))."""
     y = y0.copy()
     mode = 0
     if y[5] != 0.0:
         mode = 1 if y[5] > 0.0 else -1
-    return (y, np.empty((10, 6)), np.empty(3), mode, 0, np.nan,
+    return (y, np.empty(6), mode, 0, np.nan,
             max(1, int(math.ceil(dt / h_max - 1e-9))))
 
 
@@ -352,13 +350,13 @@ def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
     flows (3, n): q_el1, q_el2, q_i at t_k; state (2,): first end-stop contact time (s, or NaN)
     and the number of located events, for diagnostics."""
     n = u.shape[0]
-    y, w, ql, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
+    y, ynew, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
     for k in range(n):
         t0 = k * dt
-        _record(y, t0, k, P, leaks, ql, rec, flows)
+        _record(y, t0, k, P, leaks, rec, flows)
         if k == n - 1:
             break
-        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, w,
+        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, ynew,
                                                 first_contact)
     state[0] = first_contact
 
@@ -376,7 +374,7 @@ def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, 
     The input actually applied is written to u[k] (what the detectors see as u_v); with the loop
     off u is the open-loop input and ref is ignored."""
     n = u.shape[0]
-    y, w, ql, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
+    y, ynew, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
     integ = 0.0
     closed = ctrl[C_ON] != 0.0
     enc = ctrl[C_ENC]
@@ -386,7 +384,7 @@ def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, 
         P[P_FEXT] = sched[S_FEXT, k]
         P[P_PS] = sched[S_PS, k]
         P[P_BETA] = sched[S_BETA, k]
-        _record(y, t0, k, P, leaks, ql, rec, flows)
+        _record(y, t0, k, P, leaks, rec, flows)
         if closed:
             xm = y[4]
             if enc > 0.0:
@@ -406,7 +404,7 @@ def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, 
             u[k] = uc
         if k == n - 1:
             break
-        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, w,
+        mode, stop, first_contact = step_sample(y, mode, stop, u[k], t0, dt, nsub, P, leaks, ynew,
                                                 first_contact)
     state[0] = first_contact
 
