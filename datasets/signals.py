@@ -47,6 +47,9 @@ def random(t_s, amplitude_v=1.0, bandwidth_hz=1.0, low_hz=0.2, rng=None):
 
 
 SIGNALS = {"sine": sine, "chirp": chirp, "steps": steps, "random": random}
+# the signals drawn from the trial's input seed; every other signal is the same on every trial
+# of a scenario, so a batch computes it once
+RANDOM_SIGNALS = frozenset({"random"})
 
 
 def make_input(kind: str, params: dict, t_s: np.ndarray, rng) -> np.ndarray:

@@ -26,7 +26,7 @@ from .batch import TrialBatch
 from .faults import CODES
 from .plant import PlantParams
 from .scenario import Scenario
-from .signals import make_input
+from .signals import RANDOM_SIGNALS, make_input
 
 CHUNK = 64  # trials per kernel call: bounds the float64 truth arrays in memory
 M3PS_TO_LPM = 6.0e4
@@ -191,11 +191,12 @@ def _label(t_s: np.ndarray, leaks, nonleak) -> np.ndarray:
     return lab
 
 
-def _mean_leak_lpm(qsum: np.ndarray, t_s: np.ndarray, firsts) -> np.ndarray:
+def _mean_leak_lpm(flows: np.ndarray, t_s: np.ndarray, firsts) -> np.ndarray:
     """(k,) mean total leak flow (L/min) of each trial from its first leak's onset on; 0 without
-    a leak. qsum (k, n): the summed |leak flows| (m^3/s). Trials sharing one onset are averaged in
-    one call, as before onsets could differ (a row-by-row mean rounds differently)."""
-    out = np.zeros(qsum.shape[0])
+    a leak. flows (k, 3, n): the leak flows (m^3/s), summed in absolute value over the three
+    kinds, for the trials with a leak only. Trials sharing one onset are averaged in one call, as
+    before onsets could differ (a row-by-row mean rounds differently)."""
+    out = np.zeros(flows.shape[0])
     onsets = [None if f is None else f.onset_s for f in firsts]
     for onset in dict.fromkeys(onsets):
         if onset is None:
@@ -203,7 +204,7 @@ def _mean_leak_lpm(qsum: np.ndarray, t_s: np.ndarray, firsts) -> np.ndarray:
         rows = [j for j, o in enumerate(onsets) if o == onset]
         after = t_s >= onset
         if after.any():
-            sel = qsum if len(rows) == qsum.shape[0] else qsum[rows]
+            sel = np.abs(flows if len(rows) == flows.shape[0] else flows[rows]).sum(axis=1)
             out[rows] = sel[:, after].mean(axis=1) * M3PS_TO_LPM
     return out
 
@@ -253,6 +254,9 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
     rows = []
     noise_rngs = []
     signal_params = dict(scenario.signal_params)
+    common_input = None
+    if scenario.signal_kind not in RANDOM_SIGNALS:
+        common_input = make_input(scenario.signal_kind, signal_params, t_s, None)
     cond = scenario.conditions
     # operating conditions (datasets.conditions) and a supply drop need the kernel's per-sample
     # path; a sensor bias takes it too, as it always has (its trials stay bit-identical)
@@ -268,7 +272,8 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
         P[j] = pack_params(scenario.plant, beta=dev["beta_pa"], ps=dev["ps_pa"],
                            friction=dev["friction_factor"])
         y0[j] = [0.0, 0.0, dev["ps_pa"] / 2.0, dev["ps_pa"] / 2.0, dev["x0_m"], 0.0]
-        u[j] = make_input(scenario.signal_kind, signal_params, t_s, r_in)
+        u[j] = (make_input(scenario.signal_kind, signal_params, t_s, r_in)
+                if common_input is None else common_input)
         noise_rngs.append(r_noise)
         rows.append({"seed": int(seed), "role": int(role), "index": idx, **dev})
         if on:
@@ -315,7 +320,7 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
 
     label = np.stack([_label(t_s, lks, nonleak[j:j + 1] if nonleak[j] else ())
                       for j, lks in enumerate(per_trial)])
-    mean_lpm = _mean_leak_lpm(np.abs(flows).sum(axis=1), t_s, [_first(lks) for lks in per_trial])
+    mean_lpm = _mean_leak_lpm(flows, t_s, [_first(lks) for lks in per_trial])
     for j, row in enumerate(rows):
         first = _first(per_trial[j])  # this trial's earliest leak, its onset drawn
         f = nonleak[j]
