@@ -2,12 +2,16 @@
 
 `measure()` returns a flat dict:
 
-- `default_substep_s`: `Scenario(plant).substep_s`, the integrator sub-step every figure without
-  a substep tag uses;
-- `cpu_ms_per_trial`: CPU (time.process_time) per 40 s trial of the default scenario, one trial
-  per `simulate` call (so it includes the per-call overhead: input, noise, trials table), best
-  of `n_cpu_trials` after a warm-up (the least disturbed by other load on the machine);
-  `target_cpu_ms_per_trial` (50 ms);
+- `default_substep_s`: the sub-step of the configured scenario (`python -m benchmark`'s healthy
+  trials with no override: conf/scenario/, conf/plant/ and the rest of the root config), which
+  every figure without a substep tag uses;
+- `sim_cpu_ms_per_trial`: the headline figure, CPU (time.process_time, all threads) per 40 s
+  trial of that scenario amortised over 64 trials in one `simulate` call, sensors and noise
+  included (`cpu_s_64_trials` / 64), against `target_sim_cpu_ms_per_trial` (8 ms); `sim_rms_p_pa`
+  and `sim_max_x_m`: its accuracy, the `stable40` figures at the default sub-step;
+- `cpu_ms_per_trial`: CPU per trial of the same scenario, one trial per `simulate` call (so it
+  includes the per-call overhead: input, noise, trials table), best of `n_cpu_trials` after a
+  warm-up (the least disturbed by other load on the machine);
 - `cpu_ms_per_trial_<h>` and `kernel_cpu_ms_per_trial_<h>` for each tested sub-step <h>
   (e.g. `0.5ms`): the same through `simulate`, and the numba kernel alone
   (`kernel.simulate_trial` on the nominal plant);
@@ -47,7 +51,7 @@ import numpy as np
 SUBSTEPS = (1.0e-4, 2.5e-4, 5.0e-4, 1.0e-3)
 GATE_RMS_P_PA = 5.0e3
 GATE_MAX_X_M = 1.0e-5
-TARGET_CPU_MS = 50.0
+TARGET_CPU_MS = 8.0  # issue 17's goal for sim_cpu_ms_per_trial
 EXT1_HIGH = 3.334e-12
 
 
@@ -130,16 +134,18 @@ def measure(n_cpu_trials: int = 3, substeps=SUBSTEPS, accuracy: bool = True,
             with_leak: bool = True, paper_horizon_s: float = 4.0) -> dict:
     import numba
 
+    from benchmark.compose import compose_job
     from datasets.faults import Leak
     from datasets.plant import load_plant
     from datasets.scenario import Noise, Scenario, Variability
     from datasets.simulator import simulate
 
     stable = load_plant("paper_stable")
-    default = Scenario(stable)
+    default = compose_job(())[0].healthy
     h0 = default.substep_s
+    substeps = tuple(sorted(set(substeps) | {h0}))  # the default's figures are always measured
     out = {"default_substep_s": h0, "n_threads": numba.get_num_threads(),
-           "target_cpu_ms_per_trial": TARGET_CPU_MS}
+           "target_sim_cpu_ms_per_trial": TARGET_CPU_MS}
 
     # Cost.
     out["cpu_ms_per_trial"] = _simulate_cpu_ms(default, n_cpu_trials)
@@ -153,7 +159,7 @@ def measure(n_cpu_trials: int = 3, substeps=SUBSTEPS, accuracy: bool = True,
     simulate(default, 0, 0, range(64))
     out["wall_s_64_trials"] = time.perf_counter() - w0
     out["cpu_s_64_trials"] = time.process_time() - c0
-    out["cpu_ms_per_trial_in_64"] = out["cpu_s_64_trials"] / 64 * 1e3
+    out["sim_cpu_ms_per_trial"] = out["cpu_s_64_trials"] / 64 * 1e3
 
     # Memory (independent of the sub-step: use the largest tested, for speed).
     quick = dataclasses.replace(default, substep_s=max(substeps))
@@ -169,6 +175,8 @@ def measure(n_cpu_trials: int = 3, substeps=SUBSTEPS, accuracy: bool = True,
         out["gate_rms_p_pa"] = GATE_RMS_P_PA
         out["gate_max_x_m"] = GATE_MAX_X_M
         _accuracy("stable40", Scenario(stable, **exact), 40.0, substeps, out)
+        out["sim_rms_p_pa"] = out[f"stable40_rms_p_pa_{_tag(h0)}"]
+        out["sim_max_x_m"] = out[f"stable40_max_x_m_{_tag(h0)}"]
         if with_leak:
             sc = Scenario(stable, leaks=(Leak("external_1", EXT1_HIGH, onset_s=18.0),), **exact)
             _accuracy("ext1high40", sc, 40.0, substeps, out, end_stop=True)
