@@ -133,10 +133,12 @@ def deriv(xsp, xspd, p1, p2, x, v, u, mode, t, t_on, P, leaks):
     return xspd, dxspd, dp1, dp2, v, (load_drive(p1, p2, x, P) - fc) / P[P_M]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rk4(y, u, mode, t, h, P, leaks, out):
     """One classical RK4 step of h seconds from (t, y) into out; while stuck (mode 0) x and v
-    are held exactly."""
+    are held exactly. Its four `deriv` are inlined (numba's IR inlining); rk4 itself is not, so
+    each trial loop compiles in about 10 s rather than the minute that inlining it into both of
+    its call sites took."""
     t_on = t + 0.5 * h
     y0, y1, y2, y3, y4, y5 = y[0], y[1], y[2], y[3], y[4], y[5]
     hh = 0.5 * h
