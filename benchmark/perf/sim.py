@@ -212,10 +212,9 @@ def condition_cases() -> dict:
 
 
 def measure_conditions(n_cpu_trials: int = 5) -> dict:
-    from datasets.plant import load_plant
-    from datasets.scenario import Scenario
+    from benchmark.compose import compose_job
 
-    default = Scenario(load_plant("paper_stable"))
+    default = compose_job(())[0].healthy  # the configured scenario, as `measure` takes it
     out = {"target_condition_ratio": TARGET_CONDITION_RATIO,
            "cpu_ms_per_trial_default": _simulate_cpu_ms(default, n_cpu_trials)}
     for name, (cond, nonleak) in condition_cases().items():

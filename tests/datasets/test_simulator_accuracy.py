@@ -1,7 +1,8 @@
 """The numba kernel against the independent solve_ivp reference (`datasets.reference`).
 
-Gate (at the scenario's default `substep_s`): rms pressure error < 5e3 Pa and max position error
-< 1e-5 m over the horizon. The scenarios have no trial deviations and no noise, so the
+Gate (at the configured default sub-step, conf/scenario/'s `substep_s`: the one every job runs
+at, not the `Scenario` dataclass's finer 0.1 ms): rms pressure error < 5e3 Pa and max position
+error < 1e-5 m over the horizon. The scenarios have no trial deviations and no noise, so the
 simulator's truth is the reference's trajectory.
 """
 import math
@@ -9,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from benchmark.compose import compose_config
 from datasets.faults import Leak
 from datasets.plant import load_plant
 from datasets.reference import compare, reference_trajectory
@@ -16,7 +18,8 @@ from datasets.scenario import Noise, Scenario, Variability
 from datasets.simulator import simulate
 
 PLANT = load_plant("paper_stable")
-EXACT = dict(noise=Noise(0.0, 0.0), variability=Variability(0.0, 0.0, 0.0, 0.0))
+SUBSTEP_S = float(compose_config(()).scenario.substep_s)  # `python -m benchmark`'s default
+EXACT = dict(noise=Noise(0.0, 0.0), variability=Variability(0.0, 0.0, 0.0, 0.0), substep_s=SUBSTEP_S)
 RMS_P_GATE_PA = 5.0e3
 MAX_X_GATE_M = 1.0e-5
 TOWARD_X_MIN = (("amplitude_v", 3.0), ("frequency_hz", 0.5), ("phase_rad", math.pi))
@@ -43,7 +46,7 @@ def case(request):
 
 def test_default_substep_is_what_the_cases_use(case):
     name, sc, ref, batch = case
-    assert sc.substep_s == Scenario(PLANT).substep_s
+    assert sc.substep_s == SUBSTEP_S
 
 
 def test_kernel_matches_reference(case):
