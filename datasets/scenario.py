@@ -85,7 +85,7 @@ class Scenario:
     plant: PlantParams
     duration_s: float = 40.0
     sample_rate_hz: float = 1000.0
-    substep_s: float = 1.0e-4
+    substep_s: float = 2.5e-4  # the defaults are conf/scenario/paper.yaml's (a test holds them equal)
     x0_m: float = 0.21
     signal_kind: str = "sine"
     signal_params: tuple = (("amplitude_v", 3.0), ("frequency_hz", 0.5), ("phase_rad", 0.0))

@@ -26,7 +26,9 @@ EXT1_HIGH = 3.334e-12
 
 # Captured from `datasets.simulator.simulate` before the condition axes were added (seed 3,
 # role 2, trials 0 and 5): sha256 of u, x, p1, p2, label, every truth array and the trials
-# table; and the scenarios' cache keys.
+# table; and the scenarios' cache keys; at the sub-step they were captured at (the `Scenario`
+# default then).
+CAPTURED_SUBSTEP_S = 1.0e-4
 REFERENCE = {
     "healthy": ("819de0a10b0b3f2b91f5aa67c1d5bc670ba779029013fbb5acc31f1284f18e72",
                 "373d4108b934f85313032820603862c6deeb3005568190afc84556107c03ddd1"),
@@ -36,6 +38,7 @@ REFERENCE = {
 
 
 def _reference_scenarios(**kw):
+    kw = {"substep_s": CAPTURED_SUBSTEP_S, **kw}
     return {"healthy": Scenario(PLANT, duration_s=4.0, **kw),
             "ext1": Scenario(PLANT, duration_s=4.0, leaks=(Leak("external_1", EXT1_HIGH, onset_s=2.0),), **kw)}
 

@@ -272,20 +272,24 @@ def _sha(b) -> str:
 
 # Captured from `simulate` before onset ranges and splits existed: 16 s trials of the default
 # scenario, seed 0 (internal leak 8.854e-12 m^3/(s Pa) at 12 s, role 2, trials 0 and 3;
-# healthy, role 5, trial 1). Today's seeds are now the dev split's.
+# healthy, role 5, trial 1), at the sub-step they were captured at (the `Scenario` default then).
+# Today's seeds are now the dev split's.
+CAPTURED_SUBSTEP_S = 1.0e-4
 BEFORE_RANGES = {"faulty": "93b3ff274af394d975b928a4ebcf8ab686908d8fa8965a76cfad209063b5e4bc",
                  "healthy": "8c3a3d80650bc198f19ef0b3e879ca890f9f597050b968e0c77693d80d844599"}
 RANGE = (11.0, 13.5)
 
 
 def _internal(onset):
-    return Scenario(PLANT, duration_s=16.0, leaks=(Leak("internal", 8.854e-12, onset_s=onset),))
+    return Scenario(PLANT, duration_s=16.0, substep_s=CAPTURED_SUBSTEP_S,
+                    leaks=(Leak("internal", 8.854e-12, onset_s=onset),))
 
 
 def test_a_fixed_onset_and_the_dev_split_give_the_trials_of_before():
     assert _sha(simulate(_internal(12.0), 0, 2, [0, 3])) == BEFORE_RANGES["faulty"]
     assert _sha(simulate(_internal(12.0), 0, 2, [0, 3], split="dev")) == BEFORE_RANGES["faulty"]
-    assert _sha(simulate(Scenario(PLANT, duration_s=16.0), 0, 5, [1], split="dev")) == BEFORE_RANGES["healthy"]
+    assert _sha(simulate(Scenario(PLANT, duration_s=16.0, substep_s=CAPTURED_SUBSTEP_S), 0, 5, [1],
+                         split="dev")) == BEFORE_RANGES["healthy"]
 
 
 def test_a_degenerate_range_gives_the_trials_of_its_fixed_onset():
