@@ -104,8 +104,9 @@ def drive_force(y, P):
 @njit(cache=True, inline="always")
 def deriv(xsp, xspd, p1, p2, x, v, u, mode, t, t_on, P, leaks):
     """dy/dt of the truth model (docs/model.md#truth-model) for friction mode `mode`, as a
-    6-tuple: the state is passed and returned as scalars, so the RK4 stages stay in registers
-    (the arithmetic, operation for operation, of the array form it replaced)."""
+    6-tuple: the state is passed and returned as scalars, so the RK4 stages stay in registers.
+    The order of its operations fixes every trial to the bit (the trial cache and the committed
+    tables rest on it): reorder nothing without bumping SIMULATOR_VERSION."""
     A = P[P_A]
     ps = P[P_PS]
     pe = P[P_PE]
@@ -136,9 +137,9 @@ def deriv(xsp, xspd, p1, p2, x, v, u, mode, t, t_on, P, leaks):
 @njit(cache=True)
 def rk4(y, u, mode, t, h, P, leaks, out):
     """One classical RK4 step of h seconds from (t, y) into out; while stuck (mode 0) x and v
-    are held exactly. Its four `deriv` are inlined (numba's IR inlining); rk4 itself is not, so
-    each trial loop compiles in about 10 s rather than the minute that inlining it into both of
-    its call sites took."""
+    are held exactly. Its four `deriv` are inlined (numba's IR inlining); rk4 itself is not:
+    inlined into both its call sites in `advance`, each trial loop would take about a minute to
+    compile instead of about 10 s, for some 7 % of run time."""
     t_on = t + 0.5 * h
     y0, y1, y2, y3, y4, y5 = y[0], y[1], y[2], y[3], y[4], y[5]
     hh = 0.5 * h

@@ -51,7 +51,7 @@ import numpy as np
 SUBSTEPS = (1.0e-4, 2.5e-4, 5.0e-4, 1.0e-3)
 GATE_RMS_P_PA = 5.0e3
 GATE_MAX_X_M = 1.0e-5
-TARGET_CPU_MS = 8.0  # issue 17's goal for sim_cpu_ms_per_trial
+TARGET_CPU_MS = 8.0  # the goal for sim_cpu_ms_per_trial (CPU ms per 40 s trial)
 EXT1_HIGH = 3.334e-12
 
 
