@@ -350,8 +350,8 @@ def _start(y0, dt, h_max):
 @njit(cache=True)
 def simulate_trial(u, dt, h_max, P, leaks, y0, rec, flows, state):
     """Integrate one trial. rec (5, n): xsp, p1, p2, x, v at each sample time t_k = k*dt;
-    flows (3, n): q_el1, q_el2, q_i at t_k; state (2,): first end-stop contact time (s, or NaN)
-    and the number of located events, for diagnostics."""
+    flows (3, n): q_el1, q_el2, q_i at t_k; state (1,): the first end-stop contact time (s, or
+    NaN)."""
     n = u.shape[0]
     y, ynew, mode, stop, first_contact, nsub = _start(y0, dt, h_max)
     for k in range(n):
@@ -415,7 +415,7 @@ def simulate_trial_cl(u, ref, ctrl, sched, dt, h_max, P, leaks, y0, rec, flows, 
 @njit(parallel=True, cache=True)
 def simulate_batch(u, dt, h_max, P, leaks, y0, rec, flows, state):
     """Run `simulate_trial` for every trial (prange): u (k, n), P (k, N_PARAMS),
-    leaks (k, L, N_LEAKF), y0 (k, 6); outputs rec (k, 5, n), flows (k, 3, n), state (k, 2)."""
+    leaks (k, L, N_LEAKF), y0 (k, 6); outputs rec (k, 5, n), flows (k, 3, n), state (k, 1)."""
     for i in prange(u.shape[0]):
         simulate_trial(u[i], dt, h_max, P[i], leaks[i], y0[i], rec[i], flows[i], state[i])
 

@@ -287,7 +287,7 @@ def _simulate_chunk(scenario: Scenario, seed: int, role: int, indices, truth: bo
                 ref[j] -= nonleak[j].size * activation(nonleak[j], t_s)
     rec = np.empty((k, 5, n))
     flows = np.empty((k, 3, n))
-    state = np.empty((k, 2))
+    state = np.empty((k, 1))
     if on:
         K.simulate_batch_cl(u, ref, ctrl, sched, dt, scenario.substep_s, P, leaks, y0, rec, flows, state)
     else:

@@ -72,7 +72,7 @@ def _kernel_cpu_ms(scenario, h: float, repeats: int) -> float:
     L = pack_leaks(scenario.leaks)
     ps = scenario.plant.ps_pa
     y0 = np.array([0.0, 0.0, ps / 2, ps / 2, scenario.x0_m, 0.0])
-    rec, flows, state = np.empty((5, n)), np.empty((3, n)), np.empty(2)
+    rec, flows, state = np.empty((5, n)), np.empty((3, n)), np.empty(1)
     K.simulate_trial(u, scenario.dt_s, h, P, L, y0, rec, flows, state)  # compile / load cache
     times = []
     for _ in range(repeats):

@@ -120,7 +120,7 @@ def identify(batch, plant: PlantParams, substep_s: float, params=DEFAULT_PARAMS,
     w = np.array([1.0 / sig_p, 1.0 / sig_p, 1.0 / sig_x])
     rec = np.empty((S, 5, H))
     flows = np.empty((S, 3, H))
-    state = np.empty((S, 2))
+    state = np.empty((S, 1))
 
     def simulate(theta):
         P = np.broadcast_to(base, (S, base.size)).copy()

@@ -1,7 +1,10 @@
-"""The prediction half of an augmented EKF's sample over a sparse Jacobian, shared by the
-leak-augmented EKF (`methods.ekf_aug.kernel`) and the hypothesis filters of the bank
-(`methods.mh_ekf.model`): both propagate a scaled covariance through a Jacobian whose rows
-have a few structural non-zeros each, listed per row.
+"""The two covariance halves of an EKF sample in scaled units, shared by the filters.
+
+`update_joseph`: the measurement update for z = [x, p1, p2] (H picks states 3, 1, 2), by the
+paper's EKF (`methods.ekf.kernel`) and the leak-augmented EKF (`methods.ekf_aug.kernel`).
+`predict_sparse`: the prediction through a Jacobian whose rows have a few structural non-zeros
+each, listed per row, by those two and the hypothesis filters of the bank
+(`methods.mh_ekf.model`, whose update has bias columns in H and is its own).
 """
 from __future__ import annotations
 
@@ -9,7 +12,7 @@ import math
 
 from numba import njit
 
-__all__ = ["predict_sparse"]
+__all__ = ["predict_sparse", "update_joseph"]
 
 
 @njit(cache=True, inline="always")
@@ -29,14 +32,17 @@ def predict_sparse(x, xn, P, F, W, qs, sc, nz, nnz, pmax):
         for t in range(nnz[a]):
             b = nz[a, t]
             F[a, b] *= sc[b] / sc[a]
-    # W = F P over the structural non-zeros of F's rows
+    # W = F P over the structural non-zeros of F's rows: row a of W is the sum of P's rows c
+    # times F[a, c], added in the order of nz (each entry's sum in the same order as a dot
+    # product over nz would take, so the same to the bit), over contiguous rows
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for t in range(nnz[a]):
-                c = nz[a, t]
-                acc += F[a, c] * P[c, b]
-            W[a, b] = acc
+            W[a, b] = 0.0
+        for t in range(nnz[a]):
+            c = nz[a, t]
+            f = F[a, c]
+            for b in range(n):
+                W[a, b] += f * P[c, b]
     tot = 0.0
     for a in range(n):
         for b in range(a, n):
@@ -52,3 +58,36 @@ def predict_sparse(x, xn, P, F, W, qs, sc, nz, nnz, pmax):
     for a in range(n):
         tot += x[a]
     return math.isfinite(tot) and abs(x[1]) <= pmax and abs(x[2]) <= pmax
+
+
+@njit(cache=True, inline="always")
+def update_joseph(x, P, PH, K, W, sc, rs, es0, es1, es2, i00, i01, i02, i11, i12, i22):
+    """The measurement update of z = [x, p1, p2] (H picks states 3, 1, 2), in place.
+
+    es0, es1, es2 the innovation in scaled units (e / sc of its state); i00 ... i22 the upper
+    triangle of S^-1 (S = H P H^T + R, scaled; `methods.ekf.kernel.innovation_inverse`); PH
+    (n, 3) = P H^T; rs (3,) the scaled measurement variances; sc (n,) the SI value of one scaled
+    unit of each state. K (n, 3) <- P H^T S^-1, x (n,) SI += sc K e_s, and P <- (I - K H) P
+    (I - K H)^T + K R K^T (Joseph form, kept symmetric); W (n, n) scratch ((I - K H) P).
+    """
+    n = x.shape[0]
+    for a in range(n):
+        k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
+        k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
+        k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
+        K[a, 0] = k0
+        K[a, 1] = k1
+        K[a, 2] = k2
+        x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+    # (I - K H) P = P - K (P H^T)^T
+    for a in range(n):
+        for b in range(n):
+            W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
+                                 + K[a, 2] * PH[b, 2])
+    for a in range(n):
+        for b in range(a, n):
+            val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
+                   + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
+                   + K[a, 2] * rs[2] * K[b, 2])
+            P[a, b] = val
+            P[b, a] = val

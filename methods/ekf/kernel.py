@@ -44,10 +44,11 @@ from numba import njit, prange
 
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
+from methods.ekf.covariance import predict_sparse, update_joseph
 
 __all__ = ["I_A", "I_M", "I_XMIN", "I_XMAX", "I_D", "I_FSL", "I_FST", "I_STRIB", "I_KSP", "I_WN",
            "I_DM", "I_V10", "I_V20", "I_PS", "I_PE", "I_BETA", "I_VC", "N_PRM", "SCALE",
-           "STATUS_OK", "STATUS_DIVERGED", "STATUS_NAMES", "PAPER_Q", "PAPER_R", "PAPER_P0",
+           "STATUS_OK", "STATUS_DIVERGED", "STATUS_NAMES", "JAC_NZ", "JAC_NNZ", "PAPER_Q", "PAPER_R", "PAPER_P0",
            "PAPER_X0", "WORKING_R", "WORKING_P0", "TUNING_A_Q", "TUNING_B_Q", "working_x0",
            "pack_plant", "model_step", "f_model", "jacobian", "end_stop_project",
            "simulate_euler", "innovation_inverse", "SAMPLE_OK", "SAMPLE_SINGULAR",
@@ -64,7 +65,19 @@ N_PRM = 17
 # Units of the scaled covariance (value in SI of one scaled unit), per state.
 SCALE = (1e-3, 1e6, 1e6, 1e-3, 1e-3, 1e-3)
 _S0, _S1, _S2, _S3, _S4, _S5 = SCALE
-_SC = SCALE  # a global tuple: a compile-time constant for numba
+_SC_ARRAY = np.array(SCALE)  # a global array: frozen by numba as a constant
+# Structural non-zeros of the 6 x 6 Jacobian F of `model_step`, per row (padded with -1): the
+# covariance prediction multiplies only these. A skipped entry is an exact zero, so the prior
+# covariance is the dense F P F^T + Q to the bit wherever it is finite.
+JAC_NZ = np.array([
+    [0, 5, -1, -1],
+    [0, 1, 3, 4],
+    [0, 2, 3, 4],
+    [3, 4, -1, -1],
+    [1, 2, 4, -1],
+    [0, 5, -1, -1],
+], dtype=np.int64)
+JAC_NNZ = (JAC_NZ >= 0).sum(axis=1).astype(np.int64)
 
 STATUS_OK, STATUS_DIVERGED = 0, 1
 STATUS_NAMES = ("ok", "diverged")  # status code -> name used by `methods.base.Detections`
@@ -354,56 +367,13 @@ def ekf_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, x, P, xn, F, W, P
             out[3] = (es0 * (i00 * es0 + i01 * es1 + i02 * es2)
                       + es1 * (i01 * es0 + i11 * es1 + i12 * es2)
                       + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
-        for a in range(6):
-            k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-            k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-            k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-            K[a, 0] = k0
-            K[a, 1] = k1
-            K[a, 2] = k2
-            x[a] += _SC[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-        # Joseph form: (I-KH) P (I-KH)^T + K R K^T with (I-KH) P = P - K (P H^T)^T.
-        for a in range(6):
-            for b in range(6):
-                W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                     + K[a, 2] * PH[b, 2])
-        for a in range(6):
-            for b in range(a, 6):
-                val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                       + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                       + K[a, 2] * rs[2] * K[b, 2])
-                P[a, b] = val
-                P[b, a] = val
+        update_joseph(x, P, PH, K, W, _SC_ARRAY, rs, es0, es1, es2, i00, i01, i02, i11, i12, i22)
 
     # ---- predict with u_k ----
     model_step(x, u, prm, dt, v0, dp_floor, xn, F, True)
     if end_stops:
         end_stop_project(xn, prm)
-    for a in range(6):
-        x[a] = xn[a]
-    for a in range(6):
-        for b in range(6):
-            F[a, b] *= _SC[b] / _SC[a]
-    for a in range(6):
-        for b in range(6):
-            acc = 0.0
-            for c in range(6):
-                acc += F[a, c] * P[c, b]
-            W[a, b] = acc
-    tot = 0.0
-    for a in range(6):
-        for b in range(a, 6):
-            acc = 0.0
-            for c in range(6):
-                acc += W[a, c] * F[b, c]
-            if a == b:
-                acc += qs[a]
-            P[a, b] = acc
-            P[b, a] = acc
-            tot += acc
-    for a in range(6):
-        tot += x[a]
-    if (not math.isfinite(tot)) or abs(x[1]) > pmax or abs(x[2]) > pmax:
+    if not predict_sparse(x, xn, P, F, W, qs, _SC_ARRAY, JAC_NZ, JAC_NNZ, pmax):
         return SAMPLE_DIVERGED
     return SAMPLE_OK
 

@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from datasets.errors import ConfigError
 from datasets.plant import PlantParams
-from methods.ekf.covariance import predict_sparse
+from methods.ekf.covariance import predict_sparse, update_joseph
 from methods.ekf.kernel import (I_A, I_BETA, I_PE, I_PS, I_V10, I_V20, I_XMAX, I_XMIN, SCALE,
                                 STATUS_DIVERGED, STATUS_OK, check_inputs, end_stop_project,
                                 innovation_inverse, model_step, pack_plant, variances)
@@ -126,8 +126,7 @@ def jacobian_aug(x, u, prm, dt_s, v0_mps, dp_floor_pa):
     return F
 
 
-_SCA = SCALE_AUG  # a global tuple: a compile-time constant for numba
-_SCA_ARRAY = np.array(SCALE_AUG)  # the same as a global array (frozen by numba likewise)
+_SCA_ARRAY = np.array(SCALE_AUG)  # a global array: frozen by numba as a constant
 AUG_OK, AUG_SINGULAR, AUG_DIVERGED = 0, 1, 2
 
 
@@ -164,28 +163,11 @@ def ekf_aug_sample(prm, qs, rs, dt, v0, dp_floor, end_stops, pmax, nz, nnz, x, P
         ok, i00, i01, i02, i11, i12, i22 = innovation_inverse(P, rs, PH)
         if not ok:
             return AUG_SINGULAR
-        es0 = e0 / _SCA[3]
-        es1 = e1 / _SCA[1]
-        es2 = e2 / _SCA[2]
-        for a in range(N_AUG):
-            k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-            k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-            k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-            K[a, 0] = k0
-            K[a, 1] = k1
-            K[a, 2] = k2
-            x[a] += _SCA[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-        for a in range(N_AUG):
-            for b in range(N_AUG):
-                W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                     + K[a, 2] * PH[b, 2])
-        for a in range(N_AUG):
-            for b in range(a, N_AUG):
-                val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])
-                       + K[a, 0] * rs[0] * K[b, 0] + K[a, 1] * rs[1] * K[b, 1]
-                       + K[a, 2] * rs[2] * K[b, 2])
-                P[a, b] = val
-                P[b, a] = val
+        es0 = e0 / _SCA_ARRAY[3]
+        es1 = e1 / _SCA_ARRAY[1]
+        es2 = e2 / _SCA_ARRAY[2]
+        update_joseph(x, P, PH, K, W, _SCA_ARRAY, rs, es0, es1, es2, i00, i01, i02, i11, i12,
+                      i22)
         # the leak coefficients are >= 0: project the estimate (P is kept)
         for a in range(6, N_AUG):
             if x[a] < 0.0:

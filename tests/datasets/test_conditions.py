@@ -155,7 +155,7 @@ def _ring_frequency_hz(added_kg: float) -> tuple[float, float]:
     assert row["load_mass_kg"] == added_kg and P[K.P_M] == plant.mass_kg + added_kg
     ps = plant.ps_pa
     y0 = np.array([0.0, 0.0, ps / 2 + 1.0e5, ps / 2, 0.21, 0.0])
-    rec, flows, state = np.empty((5, n)), np.empty((3, n)), np.empty(2)
+    rec, flows, state = np.empty((5, n)), np.empty((3, n)), np.empty(1)
     K.simulate_trial_cl(np.zeros(n), ref, ctrl, sched, sc.dt_s, 1.0e-5, P, pack_leaks(()), y0, rec, flows, state)
     v = rec[4]
     s = np.signbit(v[1:]) != np.signbit(v[:-1])

@@ -100,6 +100,34 @@ def test_jacobian_matches_finite_differences(plant, prm, name):
     else:
         assert J[4, 1] == pytest.approx(TAm, rel=1e-12)
         assert J[4, 2] == pytest.approx(-TAm, rel=1e-12)
+    # the covariance prediction multiplies F's structural non-zeros only: it covers them all
+    nz = np.zeros((6, 6), bool)
+    for a in range(6):
+        nz[a, ek.JAC_NZ[a, :ek.JAC_NNZ[a]]] = True
+    assert (J[~nz] == 0).all()
+
+
+def test_the_sparse_prediction_is_the_dense_product(plant, prm):
+    """One sample's prior covariance F P F^T + Q: the kernel's sparse product against numpy's
+    dense one (to rounding: numpy sums in another order), on a random symmetric P, with each
+    friction mode's Jacobian."""
+    from methods.ekf.covariance import predict_sparse
+
+    rng = np.random.default_rng(3)
+    s = np.array(ek.SCALE)
+    for name, (state, u, _) in BRANCHES.items():
+        x = np.array(state, dtype=float)
+        F = ek.jacobian(x, u, prm, DT, V0, FLOOR)
+        A = rng.standard_normal((6, 6))
+        P = A @ A.T
+        qs = rng.random(6)
+        Fs = F * s[None, :] / s[:, None]
+        dense = Fs @ P @ Fs.T + np.diag(qs)
+        Pk, Fk, W, xk = P.copy(), F.copy(), np.empty((6, 6)), np.empty(6)
+        ok = predict_sparse(xk, ek.f_model(x, u, prm, DT, V0), Pk, Fk, W, qs, s, ek.JAC_NZ,
+                            ek.JAC_NNZ, 1e9)
+        assert ok, name
+        np.testing.assert_allclose(Pk, dense, rtol=1e-12, atol=1e-12 * np.abs(dense).max())
 
 
 def test_jacobian_regularised_at_zero_drop(prm, plant):
