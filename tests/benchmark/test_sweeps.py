@@ -1,9 +1,10 @@
 """Named sweeps (conf/sweep/): their grids come from the registry, their validation, and short
 runs of them.
 
-The smoke runs use the `ci` sweep's settings (32 s trials, 8 calibration trials) with one fault
-case and one trial, over the methods the ci sweep derives from the registry, and a private
-trial cache. The launcher tests run two jobs on joblib and one on submitit_local.
+The smoke run is `sweep=ci` itself (32 s trials, 8 calibration trials, two fault cases, over the
+methods it derives from the registry), with a private trial cache: the sweep CI reports. The
+launcher tests run two jobs on joblib and one on submitit_local, with one fault case and one
+trial.
 """
 from __future__ import annotations
 
@@ -152,13 +153,21 @@ def test_ci_sweep_is_short():
 # --------------------------------------------------------------------------------------------
 # Runs
 # --------------------------------------------------------------------------------------------
+# where the smoke sweep writes: CI (.ci/run) names a fresh directory and shows its leaderboard
+# after the suite, so the sweep CI reports is the one the suite checked (run once, not twice)
+CI_SWEEP_DIR = "LEAKBENCH_CI_SWEEP_DIR"
+
+
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """sweep=ci over the methods it derives from the registry, one fault case, one trial."""
+    """`python -m benchmark sweep=ci` as CI runs it (every method the registry lists, its two
+    fault cases), then the same command again; into $LEAKBENCH_CI_SWEEP_DIR if set (it must
+    not exist yet: the first run has to run every job), else a temporary directory."""
     base = tmp_path_factory.mktemp("smoke")
     cache = base / "cache"
-    sweep_dir = base / "ci"
-    args = ["sweep=ci", "fault=internal", "trials=1", f"hydra.sweep.dir={sweep_dir}"]
+    sweep_dir = Path(os.environ.get(CI_SWEEP_DIR) or base / "ci").resolve()
+    assert not sweep_dir.exists(), f"{CI_SWEEP_DIR}={sweep_dir} exists already"
+    args = ["sweep=ci", f"hydra.sweep.dir={sweep_dir}"]
     first = run(args, base, cache)
     again = run(args, base, cache)
     return sweep_dir, first, again
@@ -171,7 +180,7 @@ def test_smoke_sweep_over_every_registered_method(smoke):
     assert sorted(board["method"]) == METHODS
     assert (board["status"] != "error").all(), board[["method", "status"]]
     jobs = pd.read_csv(sweep_dir / "leaderboard_jobs.csv")
-    assert len(jobs) == len(METHODS)
+    assert len(jobs) == 2 * len(METHODS)  # conf/sweep/ci.yaml: two fault cases per method
     for name in jobs["job"]:
         assert (sweep_dir / name / "summary.json").exists()
         assert (sweep_dir / name / "trials.csv").exists()
@@ -183,11 +192,11 @@ def test_rerun_into_the_same_dir_skips_every_job(smoke):
     sweep_dir, first, again = smoke
     assert again.returncode == 0, again.stderr[-3000:]
     skipped = [ln for ln in again.stderr.splitlines() if ln.startswith("skip:")]
-    assert len(skipped) == len(METHODS), again.stderr[-3000:]
+    assert len(skipped) == 2 * len(METHODS), again.stderr[-3000:]
     assert "calibrating" not in again.stderr
     # same job directories as the first run (deterministic subdir), no new ones
     dirs = sorted(p.name for p in sweep_dir.iterdir() if p.is_dir())
-    assert len(dirs) == len(METHODS)
+    assert len(dirs) == 2 * len(METHODS)
 
 
 def test_joblib_launcher_runs_two_jobs(tmp_path):
