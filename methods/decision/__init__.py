@@ -26,9 +26,10 @@ the rule classes.
 """
 from methods.decision.base import CONTEXT, STREAM_BUFFER_FULL, DecisionOutput, DecisionRule
 from methods.decision.calibration import (CALIBRATION_METHODS, MIN_EXCEEDANCES, TAILS,
-                                              Threshold, calibrate_threshold, held_minimum,
-                                              held_peak, threshold_at_rate,
-                                              trial_alarm_probability)
+                                              Threshold, calibrate_threshold,
+                                              first_counted_start, held_minimum, held_peak,
+                                              threshold_at_rate, trial_alarm_probability,
+                                              votes_from)
 from methods.decision.chi2 import Chi2
 from methods.decision.cusum import Cusum, cusum_statistic
 from methods.decision.excursions import EXCURSIONS_PER_TRIAL, Excursions, held_excursions
@@ -49,10 +50,10 @@ __all__ = ["CALIBRATION_METHODS", "CONTEXT", "Chi2", "Cusum", "DecisionOutput", 
            "MIN_EXCEEDANCES", "MonitorWindows", "MovingAverage", "NO_DECISION", "RULES",
            "SIGNED_CHANNELS", "SIGNED_ISOLATION_RULES", "STREAM_BUFFER_FULL", "ScoreThreshold",
            "SignedRule", "TAILS", "Threshold", "ZScore", "calibrate_threshold",
-           "cusum_statistic", "glr_matrices", "glr_statistic", "held_excursions", "held_minimum", "held_peak",
+           "cusum_statistic", "first_counted_start", "glr_matrices", "glr_statistic", "held_excursions", "held_minimum", "held_peak",
            "isolate_paper", "isolate_ratio", "isolate_signed", "monitor_windows",
            "moving_average", "reference_level", "reference_normalise", "sample_period",
            "samples_in", "held_samples", "signed_channels", "signed_evidence", "threshold_at_rate",
-           "trial_alarm_probability"]
+           "trial_alarm_probability", "votes_from"]
 
 RULES = {cls.name: cls for cls in (MovingAverage, Cusum, GLR, Chi2)}

@@ -26,8 +26,9 @@ import numpy as np
 from methods.decision.excursions import Excursions, held_peak
 
 __all__ = ["CALIBRATION_METHODS", "CLUSTER_TRIALS", "MIN_EXCEEDANCES", "TAILS", "Threshold",
-           "calibrate_threshold", "count_threshold", "held_minimum", "held_peak",
-           "runs_per_alarm", "threshold_at_rate", "trial_alarm_probability"]
+           "calibrate_threshold", "count_threshold", "first_counted_start", "held_minimum",
+           "held_peak", "runs_per_alarm", "threshold_at_rate", "trial_alarm_probability",
+           "votes_from"]
 
 TAILS = ("gumbel", "gev")
 CALIBRATION_METHODS = ("empirical",) + TAILS
@@ -63,6 +64,25 @@ def held_minimum(z, n_hold: int) -> np.ndarray:
     from_start = np.minimum.accumulate(y, axis=-1).reshape(lead + (blocks * m,))
     from_end = np.minimum.accumulate(y[..., ::-1], axis=-1)[..., ::-1].reshape(lead + (blocks * m,))
     return np.minimum(from_end[..., :n], from_start[..., m - 1:m - 1 + n])
+
+
+def first_counted_start(alarm, n_hold: int) -> np.ndarray:
+    """(k,) the first sample of each trial's first counted alarm run in ``alarm (k, n)`` bool: the
+    first run of raw alarms that has held n_hold samples (`held_samples`); n where none has."""
+    alarm = np.asarray(alarm, dtype=bool)
+    n = alarm.shape[1]
+    held = held_minimum(np.where(alarm, 1.0, 0.0), n_hold) > 0.5
+    return np.where(held.any(axis=1), np.argmax(held, axis=1) - (max(int(n_hold), 1) - 1), n)
+
+
+def votes_from(isolated, start, codes) -> np.ndarray:
+    """(k, len(codes)) int: per trial, the samples from ``start (k,)`` on that ``isolated (k, n)``
+    gives each label code of ``codes``. A method reports the majority kind of its decided samples
+    from its first counted alarm on (the rule `trials.csv`'s isolated_kind follows), not the
+    last sample's, so that one flip at a trial's end does not change the kind it sizes."""
+    isolated = np.asarray(isolated)
+    after = np.arange(isolated.shape[1])[None, :] >= np.asarray(start)[:, None]
+    return np.stack([(after & (isolated == c)).sum(axis=1) for c in codes], axis=1)
 
 
 def trial_alarm_probability(target_fa_per_h: float, monitored_h: float) -> float:

@@ -72,8 +72,8 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
-from methods.decision import (NO_DECISION, ZScore, held_minimum, held_samples,
-                              samples_in)
+from methods.decision import (NO_DECISION, ZScore, first_counted_start, held_samples,
+                              samples_in, votes_from)
 from methods.ekf.detector import check_filter_keywords
 from methods.ekf.kernel import STATUS_NAMES
 from methods.ekf_aug.kernel import K_UNIT, LEAK_STATES, ekf_aug_batch
@@ -221,17 +221,11 @@ class EKFAugDetector(ScorerDetector):
             score = rule.peaks(zmax, win, finite) / lam
 
         rows = np.arange(k)
-        # the first counted alarm: a run of raw alarms that has held hold_s
-        m = held_samples(rule.hold_s, win.dt_s)
-        held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
-        counted = held.any(axis=1)
-        start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)
+        # the kind sized: the majority of the isolated codes from the first counted alarm on
+        start = first_counted_start(alarm, held_samples(rule.hold_s, win.dt_s))
+        counted = start < n
         after = np.arange(n)[None, :] >= start[:, None]
-        # the kind reported is the majority of the isolated codes from the first counted alarm
-        # on (the rule trials.csv's isolated_kind follows), not the last sample's: one flip of
-        # the leading coefficient at the trial's end must not change the reported size
-        decided = after & (isolated > 0)
-        votes = np.stack([(decided & (isolated == c)).sum(axis=1) for c in (1, 2, 3)], axis=1)
+        votes = votes_from(isolated, start, (1, 2, 3))
         size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1), kind[:, -1] - 1)
         k_hat_si = out["k_hat"].astype(np.float64) * K_UNIT
         # at an end stop the ram cannot move: the chamber equations no longer tell a leak from

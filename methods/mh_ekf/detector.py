@@ -79,7 +79,7 @@ from datasets.plant import PlantParams
 from methods.bad_samples import bad_samples, generator_outputs, hold_last, skip_measurements
 from methods.base import CHUNK_TRIALS, Detections, ScorerDetector
 from methods.checks import check_number
-from methods.decision import NO_DECISION, TAILS, held_minimum, held_samples
+from methods.decision import NO_DECISION, TAILS, first_counted_start, held_samples, votes_from
 from methods.ekf.detector import check_filter_keywords
 from methods.ekf_aug.detector import hold_through_contact
 from methods.ekf.kernel import STATUS_NAMES
@@ -243,13 +243,12 @@ class MHEKFDetector(ScorerDetector):
         with np.errstate(divide="ignore", invalid="ignore"):
             peak = rule.peaks(score, win, finite) / lam
 
-        m = held_samples(rule.hold_s, win.dt_s)
-        held = held_minimum(np.where(alarm, 1.0, 0.0), m) > 0.5
-        counted = held.any(axis=1) & ok
-        start = np.where(counted, np.argmax(held, axis=1) - (m - 1), n)
+        # the kind sized: the majority of the isolated codes from the first counted alarm on
+        # (alarm is False wherever the none filter failed)
+        start = first_counted_start(alarm, held_samples(rule.hold_s, win.dt_s))
+        counted = start < n
         after = np.arange(n)[None, :] >= start[:, None]
-        decided = after & (isolated > 0)
-        votes = np.stack([(decided & (isolated == c)).sum(axis=1) for c in range(1, N_HYP)], 1)
+        votes = votes_from(isolated, start, range(1, N_HYP))
         last_kind = np.clip(kind[:, -1].astype(np.int64), 1, N_HYP - 1)
         size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1) + 1, last_kind)
         rows = np.arange(k)

@@ -112,3 +112,29 @@ def test_a_tail_never_lies_below_the_samples_own_count():
     mu_total = 30 / 3600 * maxima.size
     assert exc.runs(th.threshold).sum() <= mu_total
     assert th.threshold >= count_threshold(exc, mu_total)
+
+
+def test_first_counted_start_is_the_first_run_that_held_and_the_votes_count_from_it():
+    from methods.decision import first_counted_start, votes_from
+
+    alarm = np.zeros((3, 12), bool)
+    alarm[0, 2:4] = True    # a blip of 2 samples: not held with 3
+    alarm[0, 6:10] = True   # held from 6: counted, starting at 6
+    alarm[1, 0:3] = True    # held from the first sample
+    # trial 2: no alarm at all
+    start = first_counted_start(alarm, 3)
+    assert start.tolist() == [6, 0, 12]
+    # the metrics' counted runs (what trials.csv scores) begin at the same samples
+    t = np.arange(12) * 1e-3
+    assert held_samples(2e-3, 1e-3) == 3
+    runs = counted_runs(alarm, t, 2e-3)
+    first = [int(runs.start[i][runs.confirmed[i]][0]) if runs.confirmed[i].any() else 12
+             for i in range(3)]
+    assert first == start.tolist()
+    isolated = np.full((3, 12), -1)
+    isolated[0, 2:4] = 3    # before the counted run: not a vote
+    isolated[0, 6:10] = [1, 2, 2, 1]
+    isolated[0, 11] = 2
+    isolated[1, 0:3] = 3
+    votes = votes_from(isolated, start, (1, 2, 3))
+    assert votes.tolist() == [[2, 3, 0], [0, 0, 3], [0, 0, 0]]
