@@ -1,10 +1,11 @@
 """The two covariance halves of an EKF sample in scaled units, shared by the filters.
 
 `update_joseph`: the measurement update for z = [x, p1, p2] (H picks states 3, 1, 2), by the
-paper's EKF (`methods.ekf.kernel`) and the leak-augmented EKF (`methods.ekf_aug.kernel`).
+paper's EKF (`methods.ekf.kernel`) and the leak-augmented EKF (`methods.ekf_aug.kernel`); its
+gain and first Joseph half (`gain_and_state`, `minus_gain`) by the bank's filters too.
 `predict_sparse`: the prediction through a Jacobian whose rows have a few structural non-zeros
 each, listed per row, by those two and the hypothesis filters of the bank
-(`methods.mh_ekf.model`, whose update has bias columns in H and is its own).
+(`methods.mh_ekf.model`, whose H has bias columns).
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import math
 
 from numba import njit
 
-__all__ = ["predict_sparse", "update_joseph"]
+__all__ = ["gain_and_state", "minus_gain", "predict_sparse", "update_joseph"]
 
 
 @njit(cache=True, inline="always")
@@ -61,17 +62,12 @@ def predict_sparse(x, xn, P, F, W, qs, sc, nz, nnz, pmax):
 
 
 @njit(cache=True, inline="always")
-def update_joseph(x, P, PH, K, W, sc, rs, es0, es1, es2, i00, i01, i02, i11, i12, i22):
-    """The measurement update of z = [x, p1, p2] (H picks states 3, 1, 2), in place.
-
-    es0, es1, es2 the innovation in scaled units (e / sc of its state); i00 ... i22 the upper
-    triangle of S^-1 (S = H P H^T + R, scaled; `methods.ekf.kernel.innovation_inverse`); PH
-    (n, 3) = P H^T; rs (3,) the scaled measurement variances; sc (n,) the SI value of one scaled
-    unit of each state. K (n, 3) <- P H^T S^-1, x (n,) SI += sc K e_s, and P <- (I - K H) P
-    (I - K H)^T + K R K^T (Joseph form, kept symmetric); W (n, n) scratch ((I - K H) P).
-    """
-    n = x.shape[0]
-    for a in range(n):
+def gain_and_state(x, PH, K, sc, es0, es1, es2, i00, i01, i02, i11, i12, i22):
+    """K (n, 3) <- P H^T S^-1 and x (n,) SI += sc K e_s, for z = [x, p1, p2]: es0, es1, es2 the
+    innovation in scaled units (e / sc of its state); i00 ... i22 the upper triangle of S^-1
+    (S = H P H^T + R, scaled; `methods.ekf.kernel.innovation_inverse`); PH (n, 3) = P H^T;
+    sc (n,) the SI value of one scaled unit of each state."""
+    for a in range(x.shape[0]):
         k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
         k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
         k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
@@ -79,11 +75,28 @@ def update_joseph(x, P, PH, K, W, sc, rs, es0, es1, es2, i00, i01, i02, i11, i12
         K[a, 1] = k1
         K[a, 2] = k2
         x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
-    # (I - K H) P = P - K (P H^T)^T
+
+
+@njit(cache=True, inline="always")
+def minus_gain(W, P, K, PH):
+    """W (n, n) <- (I - K H) P = P - K (P H^T)^T, the first half of the Joseph form."""
+    n = P.shape[0]
     for a in range(n):
         for b in range(n):
             W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
                                  + K[a, 2] * PH[b, 2])
+
+
+@njit(cache=True, inline="always")
+def update_joseph(x, P, PH, K, W, sc, rs, es0, es1, es2, i00, i01, i02, i11, i12, i22):
+    """The measurement update of z = [x, p1, p2] (H picks states 3, 1, 2), in place:
+    `gain_and_state`, then P <- (I - K H) P (I - K H)^T + K R K^T (Joseph form, kept
+    symmetric; rs (3,) the scaled measurement variances; W (n, n) scratch, `minus_gain`).
+    A filter whose H has more columns (the bank's biases, `methods.mh_ekf.model`) uses the two
+    halves and its own last step."""
+    gain_and_state(x, PH, K, sc, es0, es1, es2, i00, i01, i02, i11, i12, i22)
+    minus_gain(W, P, K, PH)
+    n = x.shape[0]
     for a in range(n):
         for b in range(a, n):
             val = (W[a, b] - (W[a, 3] * K[b, 0] + W[a, 1] * K[b, 1] + W[a, 2] * K[b, 2])

@@ -37,7 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
-from methods.ekf.covariance import predict_sparse
+from methods.ekf.covariance import gain_and_state, minus_gain, predict_sparse
 from methods.ekf.kernel import (I_A, I_BETA, I_D, I_DM, I_FSL, I_FST, I_KSP, I_M, I_PE, I_PS,
                                 I_STRIB, I_V10, I_V20, I_VC, I_WN, I_XMAX, I_XMIN, SCALE,
                                 end_stop_project)
@@ -266,19 +266,9 @@ def filter_sample(h, prm, qs, rs, sc, dt, v0, dp_floor, end_stops, pmax, nz, nnz
                + es2 * (i02 * es0 + i12 * es1 + i22 * es2))
         out[2] = math.log(det)
         out[3] = nis
-        for a in range(N_ST):
-            k0 = PH[a, 0] * i00 + PH[a, 1] * i01 + PH[a, 2] * i02
-            k1 = PH[a, 0] * i01 + PH[a, 1] * i11 + PH[a, 2] * i12
-            k2 = PH[a, 0] * i02 + PH[a, 1] * i12 + PH[a, 2] * i22
-            K[a, 0] = k0
-            K[a, 1] = k1
-            K[a, 2] = k2
-            x[a] += sc[a] * (k0 * es0 + k1 * es1 + k2 * es2)
+        gain_and_state(x, PH, K, sc, es0, es1, es2, i00, i01, i02, i11, i12, i22)
         # Joseph form with the hypothesis' H: W = (I - K H) P, then W (I - K H)^T + K R K^T
-        for a in range(N_ST):
-            for b in range(N_ST):
-                W[a, b] = P[a, b] - (K[a, 0] * PH[b, 0] + K[a, 1] * PH[b, 1]
-                                     + K[a, 2] * PH[b, 2])
+        minus_gain(W, P, K, PH)
         for a in range(N_ST):
             w0 = W[a, 3] + c0 * W[a, 7]
             w1 = W[a, 1] + c1 * W[a, 7]
