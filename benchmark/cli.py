@@ -6,8 +6,10 @@ named `sweep=`) is composed and checked by the one validator the job itself uses
 `benchmark.config.validate`, and the run (or sweep) directory Hydra will write is checked to be
 creatable. Errors print one line, `error: KEY=VALUE: why`, and exit with status 2; Hydra's own
 override and composition errors are caught and named the same way. A single run's config,
-composed here once, is the one Hydra then runs (`benchmark.compose.reuse_composition`); the
-Hydra app (`benchmark.app`, which imports the tasks) is imported once the command line is valid.
+composed here once, is the one Hydra then runs (`benchmark.compose.reuse_composition`), and
+each job of a multirun run in this process is composed once, not twice
+(`benchmark.compose.compose_sweep_jobs_once`); the Hydra app (`benchmark.app`, which imports
+the tasks) is imported once the command line is valid.
 """
 from __future__ import annotations
 
@@ -21,7 +23,8 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from benchmark import registry
-from benchmark.compose import CONF_DIR, composer, job_config, reuse_composition
+from benchmark.compose import (CONF_DIR, compose_sweep_jobs_once, composer, job_config,
+                               reuse_composition)
 from benchmark.config import validate
 from benchmark.io_checks import check_dir
 from benchmark.sweep_grid import sweep_axes, sweep_values
@@ -425,5 +428,5 @@ def main(argv=None) -> None:
     sys.argv = [sys.argv[0]] + argv
     from benchmark.app import hydra_entry
 
-    with reuse_composition(composed, _split_argv(argv)[0]):
+    with reuse_composition(composed, _split_argv(argv)[0]), compose_sweep_jobs_once():
         hydra_entry()

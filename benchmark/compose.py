@@ -3,7 +3,8 @@
 The registry's resolvers (`benchmark.registry.register_resolvers`) are registered before any
 composition, so the named sweeps' `${leakbench.methods:...}` and `${leakbench.cases:...}`
 resolve. `reuse_composition` lets a single run's Hydra reuse the config the command line
-already composed and validated, instead of composing it twice more.
+already composed and validated, instead of composing it twice more; `compose_sweep_jobs_once`
+lets an in-process multirun compose each job once instead of twice.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from benchmark.config import Job, validate
 from benchmark.registry import register_resolvers
 
 __all__ = ["COMPOSED_ENTRIES", "CONF_DIR", "RUN_MODE_OVERRIDE", "compose_config", "compose_job", "composer",
-           "job_config", "reuse_composition"]
+           "compose_sweep_jobs_once", "job_config", "reuse_composition"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -125,3 +126,58 @@ def reuse_composition(cfg: DictConfig | None, overrides):
         yield
     finally:
         ConfigLoaderImpl.load_configuration = original
+
+
+# the launcher that runs a multirun's jobs in this process (Hydra's default)
+BASIC_LAUNCHER = "hydra._internal.core_plugins.basic_launcher.BasicLauncher"
+
+
+@contextmanager
+def compose_sweep_jobs_once():
+    """For the block, each job of a multirun run in this process is composed once, not twice.
+
+    Why: Hydra's sweeper composes every job's config before launching any
+    (`Sweeper.validate_batch_is_legal`, to fail before the first job runs), and its basic
+    launcher then composes each job again to run it: each composition costs about 0.3 s, a
+    third of a warm `sweep=paper`. Here the configs the check composes are kept, and the
+    launcher is handed a copy of the one composed from the same master config and overrides,
+    which is what it would compose: the same loader, inputs and resolver cache. A launcher in
+    other processes (joblib, submitit) composes as Hydra does, and so does every composition
+    when Hydra's loader or sweeper is not where this Hydra version keeps them.
+    """
+    try:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl
+        from hydra.plugins.sweeper import Sweeper
+    except ImportError:
+        yield
+        return
+    load, check = ConfigLoaderImpl.load_sweep_config, Sweeper.validate_batch_is_legal
+    kept: dict = {}
+    checking = [False]
+
+    def key_of(master, overrides):
+        return (tuple(OmegaConf.to_container(master.hydra.overrides.hydra)), tuple(overrides))
+
+    def load_sweep_config(self, master_config, sweep_overrides):
+        key = key_of(master_config, sweep_overrides)
+        if not checking[0] and key in kept:
+            return kept.pop(key)
+        cfg = load(self, master_config, sweep_overrides)
+        if checking[0] and OmegaConf.select(master_config, "hydra.launcher._target_") == BASIC_LAUNCHER:
+            kept[key] = copy.deepcopy(cfg)
+        return cfg
+
+    def validate_batch_is_legal(self, batch):
+        checking[0] = True
+        try:
+            return check(self, batch)
+        finally:
+            checking[0] = False
+
+    ConfigLoaderImpl.load_sweep_config = load_sweep_config
+    Sweeper.validate_batch_is_legal = validate_batch_is_legal
+    try:
+        yield
+    finally:
+        ConfigLoaderImpl.load_sweep_config = load
+        Sweeper.validate_batch_is_legal = check
