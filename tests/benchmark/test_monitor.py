@@ -20,9 +20,10 @@ from datasets.faults import KINDS
 
 ROOT = Path(__file__).resolve().parents[2]
 # six calibration trials keep this quick; six maxima cannot carry the GEV tail's fitted shape,
-# so the two-parameter Gumbel tail calibrates them (what is checked is monitor == evaluate)
+# so the two-parameter Gumbel tail calibrates them (what is checked is monitor == evaluate);
+# no trial figures (a second and a half of each fit's job, and no test here looks at them)
 SHORT = ["scenario.duration_s=16", "metrics.settle_s=1", "calibration_trials=6", "trials=1",
-         "decision.tail=gumbel"]
+         "decision.tail=gumbel", "figures=false"]
 
 
 def _evaluate_and_record(tmp, extra=()):
