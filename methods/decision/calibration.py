@@ -75,13 +75,13 @@ def first_counted_start(alarm, n_hold: int) -> np.ndarray:
     return np.where(held.any(axis=1), np.argmax(held, axis=1) - (max(int(n_hold), 1) - 1), n)
 
 
-def votes_from(isolated, start, codes) -> np.ndarray:
-    """(k, len(codes)) int: per trial, the samples from ``start (k,)`` on that ``isolated (k, n)``
-    gives each label code of ``codes``. A method reports the majority kind of its decided samples
-    from its first counted alarm on (the rule `trials.csv`'s isolated_kind follows), not the
-    last sample's, so that one flip at a trial's end does not change the kind it sizes."""
+def votes_from(isolated, after, codes) -> np.ndarray:
+    """(k, len(codes)) int: per trial, the samples of ``after (k, n)`` bool (those from its first
+    counted alarm on, `first_counted_start`) that ``isolated (k, n)`` gives each label code of
+    ``codes``. A method reports the majority kind of its decided samples from its first counted
+    alarm on (the rule `trials.csv`'s isolated_kind follows), not the last sample's, so that one
+    flip at a trial's end does not change the kind it sizes."""
     isolated = np.asarray(isolated)
-    after = np.arange(isolated.shape[1])[None, :] >= np.asarray(start)[:, None]
     return np.stack([(after & (isolated == c)).sum(axis=1) for c in codes], axis=1)
 
 

@@ -225,7 +225,7 @@ class EKFAugDetector(ScorerDetector):
         start = first_counted_start(alarm, held_samples(rule.hold_s, win.dt_s))
         counted = start < n
         after = np.arange(n)[None, :] >= start[:, None]
-        votes = votes_from(isolated, start, (1, 2, 3))
+        votes = votes_from(isolated, after, (1, 2, 3))
         size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1), kind[:, -1] - 1)
         k_hat_si = out["k_hat"].astype(np.float64) * K_UNIT
         # at an end stop the ram cannot move: the chamber equations no longer tell a leak from

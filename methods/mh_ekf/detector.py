@@ -248,7 +248,7 @@ class MHEKFDetector(ScorerDetector):
         start = first_counted_start(alarm, held_samples(rule.hold_s, win.dt_s))
         counted = start < n
         after = np.arange(n)[None, :] >= start[:, None]
-        votes = votes_from(isolated, start, range(1, N_HYP))
+        votes = votes_from(isolated, after, range(1, N_HYP))
         last_kind = np.clip(kind[:, -1].astype(np.int64), 1, N_HYP - 1)
         size_kind = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1) + 1, last_kind)
         rows = np.arange(k)

@@ -136,5 +136,6 @@ def test_first_counted_start_is_the_first_run_that_held_and_the_votes_count_from
     isolated[0, 6:10] = [1, 2, 2, 1]
     isolated[0, 11] = 2
     isolated[1, 0:3] = 3
-    votes = votes_from(isolated, start, (1, 2, 3))
+    after = np.arange(12)[None, :] >= start[:, None]
+    votes = votes_from(isolated, after, (1, 2, 3))
     assert votes.tolist() == [[2, 3, 0], [0, 0, 3], [0, 0, 0]]
