@@ -27,7 +27,7 @@ from benchmark.compose import (CONF_DIR, compose_sweep_jobs_once, composer, job_
                                reuse_composition)
 from benchmark.config import validate
 from benchmark.io_checks import check_dir
-from benchmark.sweep_grid import sweep_axes, sweep_values
+from benchmark.sweep_grid import sweeper_config, sweep_axes, sweep_values
 from datasets.errors import ConfigError
 
 __all__ = ["HYDRA_FLAGS_WITH_VALUE", "PATH_KEYS", "PATH_LIST_KEYS", "UsageError",
@@ -79,6 +79,33 @@ def _group_options(group: str):
         return list(registry.methods(include_plugins=True))
     d = CONF_DIR / group
     return sorted(p.stem for p in d.glob("*.yaml")) if d.is_dir() else None
+
+
+def named_sweep_groups(name: str) -> set:
+    """The config groups that named sweep ``name`` (conf/sweep/NAME.yaml) varies: the keys of
+    its resolved sweeper's ``params``, ``grid_params``, ``list_params`` and ``ablative_params``
+    that name a config group (``method``, ``fault``, ``load``, ...). Empty for a sweep that does
+    not compose (its own check reports why)."""
+    try:
+        sw = sweeper_config(name)
+    except Exception:  # noqa: BLE001 - an unknown or broken sweep is the check's to explain
+        return set()
+    nodes = [sw.get(n) for n in ("params", "grid_params", "list_params")]
+    ablative = sw.get("ablative_params")
+    nodes += ablative if isinstance(ablative, list) else []
+    keys = {k for node in nodes if isinstance(node, dict) for k in node}
+    return {k for k in keys if isinstance(k, str) and "." not in k and _group_options(k) is not None}
+
+
+def _force_in(groups: set, override: str) -> str:
+    """``++KEY=VALUE`` for a plain ``G.sub=VALUE`` whose group G is in ``groups`` (a group a
+    named sweep varies: the multirun's own config has G's default option, which may lack the
+    key; every job has its own option, which validation checks for the key), else unchanged."""
+    key = override.split("=", 1)[0]
+    if "=" in override and not override.startswith(("+", "~")) and "." in key \
+            and key.split(".", 1)[0] in groups:
+        return "++" + override
+    return override
 
 
 def _first_line(exc: Exception) -> str:
@@ -225,6 +252,16 @@ def check_command_line(argv):
     hydra_own = [o.input_line for o in parsed if o.get_key_element().startswith("hydra")
                  and not o.is_sweep_override()]
     choices = sweep_values(hydra_free)
+    # a named sweep's varied groups: a key inside one of them is forced (`_force_in`), as
+    # `grid_overrides` forces it for Hydra; each job's check below still refuses a key its
+    # option lacks
+    named = [c[0].split("=", 1)[1] for o, c in zip(hydra_free, choices)
+             if o.get_key_element() == "sweep" and len(c) == 1]
+    dotted = any("." in o.get_key_element() and not o.get_key_element().startswith(("+", "~"))
+                 and _group_options(o.get_key_element().split(".", 1)[0]) is not None
+                 for o in hydra_free)
+    varied = named_sweep_groups(named[0]) if named and dotted else set()
+    choices = [[_force_in(varied, v) for v in c] for c in choices]
     base = [c[0] for c in choices]
     written = {o.get_key_element(): o.input_line.split("=", 1)[-1] for o in parsed}
     _check_written(parsed, written)
@@ -260,8 +297,11 @@ def check_command_line(argv):
             return sweeper, choice_map.get("sweep"), cfg.hydra.mode == RunMode.MULTIRUN, cfg
 
         try:
-            sweeper, sweep_name, sweep_mode, composed = (check(overrides, exact=True) if single
-                                                         else check(base))
+            # a forced key is checked with each job's own option (the axes below), not with
+            # the multirun's own config, whose default option may lack it
+            sweeper, sweep_name, sweep_mode, composed = (
+                check(overrides, exact=True) if single
+                else check([o for o in base if not o.startswith("++") or o in overrides]))
         except registry.RegistryError as e:  # a broken plugin or tag, met by a sweep's resolver
             raise UsageError(str(e)) from None
         for o in hydra_free:
@@ -286,11 +326,12 @@ def check_command_line(argv):
 
 def grid_overrides(argv) -> list:
     """`argv` with each plain override of a key inside a swept config group (`fault.level=high`
-    beside `fault=external_1,internal`) forced (`++fault.level=high`). Hydra composes a
+    beside `fault=external_1,internal`, or `method.window_s=2` beside a named sweep that varies
+    `method`) forced (`++fault.level=high`). Hydra composes a
     multirun's own config from the groups' defaults, without the swept values, and the default
     option (fault=none) lacks the key; each job has it, as the command line's check showed."""
     overrides, multirun = _split_argv(argv)
-    if not multirun:
+    if not multirun and not any(o.startswith("sweep=") for o in overrides):
         return list(argv)
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
@@ -298,6 +339,12 @@ def grid_overrides(argv) -> list:
         return list(argv)
     swept = {o.get_key_element() for o in parsed
              if o.is_sweep_override() and _group_options(o.get_key_element()) is not None}
+    dotted = any("." in o.get_key_element() and not o.input_line.startswith(("+", "~"))
+                 and _group_options(o.get_key_element().split(".", 1)[0]) is not None
+                 for o in parsed if not o.get_key_element().startswith("hydra"))
+    for o in parsed if dotted else ():  # and the groups a named sweep varies
+        if o.get_key_element() == "sweep" and not o.is_sweep_override():
+            swept |= named_sweep_groups(o.get_value_element_as_str())
     parser = OverridesParser.create()
 
     def plain(a):  # one value, a list such as [14.3,21.7] included; not a sweep

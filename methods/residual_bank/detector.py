@@ -28,6 +28,16 @@ fired_i     residual i fired: either of its channels above lambda_z, and its cha
 isolated    the FSM column nearest the fired pattern (`signature.isolate`): fewest disagreeing
             residuals, then the quietest decoupled residuals; label codes 1-7
             (`datasets.faults.CODES`)
+envelope    optional (``envelope_supply_rel``, ``envelope_beta_rel`` > 0): level_c is taken
+            as max(|d_c| - E_c, 0) / lambda_c, E_c the largest change of the channel's mean
+            that a relative error of the nominal supply pressure or bulk modulus within the
+            bounds (constant or drifting) can make at the current operating point, to first
+            order (`kernel.test_sample`). The thresholds are calibrated without it (they are
+            the nominal model's healthy variation), so it only widens them: on the paper's
+            conditions the false-alarm rate can only fall below the target. The supply
+            bound widens r1, r2 and r6 (each holds a supply-side flow) and not r7, which
+            keeps small leaks detectable; with it on, the statistic's levels and
+            fault_size_indicator are the changes beyond the envelope.
 
 What cannot be isolated, and what is assumed instead:
 
@@ -96,6 +106,11 @@ class ResidualBankDetector(ScorerDetector):
                             largest residual change counts as quiet for the isolation
     min_change_lpm : float  >= 0: no channel alarms on a change of its mean below this
                             (L/min), whatever the calibration gives (0: off)
+    envelope_supply_rel : float  >= 0: the bound on the nominal supply pressure's relative
+                            error (constant or drifting) that the test tolerates: each
+                            channel's change is taken less the change such an error can make
+                            at the current operating point (`kernel.test_sample`; 0: off)
+    envelope_beta_rel : float  >= 0: the same for the bulk modulus
     decision : SignatureTest  its calibration keywords, from the decision group (`score_rule`)
     name : str              the name in tables
 
@@ -109,11 +124,14 @@ class ResidualBankDetector(ScorerDetector):
     stream_output_offset = G_OUT  # where its state holds r1, r2, r6, r7 for the test
 
     def __init__(self, filter_hz=10.0, window_s=4.0, decoupling_rel=0.1, min_change_lpm=0.0,
-                 decision=None, name="residual_bank"):
+                 envelope_supply_rel=0.0, envelope_beta_rel=0.0, decision=None,
+                 name="residual_bank"):
         self.filter_hz = filter_hz
         self.window_s = window_s
         self.decoupling_rel = decoupling_rel
         self.min_change_lpm = min_change_lpm
+        self.envelope_supply_rel = envelope_supply_rel
+        self.envelope_beta_rel = envelope_beta_rel
         self.decision = SignatureTest() if decision is None else decision
         self.name = name
         self._validate()
@@ -128,6 +146,9 @@ class ResidualBankDetector(ScorerDetector):
                      lambda v: 0 <= v < 1)
         check_number("method.min_change_lpm", self.min_change_lpm, "must be >= 0",
                      lambda v: v >= 0)
+        for key in ("envelope_supply_rel", "envelope_beta_rel"):
+            check_number(f"method.{key}", getattr(self, key), "must be in [0, 1)",
+                         lambda v: 0 <= v < 1)
 
     def _check_rate(self, dt_s: float) -> None:
         if not float(self.filter_hz) < 0.5 / float(dt_s):
@@ -157,9 +178,12 @@ class ResidualBankDetector(ScorerDetector):
         # the fitted rule's share, as its stream reads it
         rel = float(getattr(rule, "decoupling_rel_", self.decoupling_rel))
         step_s = float(getattr(rule, "step_s_", 0.0))
+        # calibration runs without the envelope (`fit`): the thresholds are those of the
+        # nominal model's healthy variation, and the envelope only widens them
+        envelope = getattr(rule, "envelope_", (0.0, 0.0))
         return bank_batch(pack_generator(self.plant_, data.dt_s, self.tau_s),
-                          rule.test_state(n_window, decide, rel, step_s), data.t_s, data.u_v,
-                          data.x_m, data.p1_pa, data.p2_pa, bad)
+                          rule.test_state(n_window, decide, rel, step_s, envelope), data.t_s,
+                          data.u_v, data.x_m, data.p1_pa, data.p2_pa, bad)
 
     # ---- fit / run --------------------------------------------------------------------------
     def fit(self, calibration: Measurements, plant: PlantParams, training=None, validation=None):
@@ -196,6 +220,7 @@ class ResidualBankDetector(ScorerDetector):
         rule.n_window_ = n_window
         rule.decoupling_rel_ = float(self.decoupling_rel)
         rule.step_s_ = self.step_s(n_window * win.dt_s)
+        rule.envelope_ = (float(self.envelope_supply_rel), float(self.envelope_beta_rel))
         self.decision_ = rule
         self.n_calibration_ok_ = n_ok
         return self

@@ -49,8 +49,8 @@ from methods.decision.windows import moving_mean_step
 from methods.residual_bank.signature import FSM, isolate
 from methods.stream_common import ST_ERROR, ST_OK
 
-__all__ = ["M3PS_TO_LPM", "N_RES", "N_TEST", "G_OUT", "G_SIZE", "pack_generator", "bank_sample",
-           "pack_test", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT",
+__all__ = ["M3PS_TO_LPM", "N_RES", "N_SENS", "N_TEST", "G_OUT", "G_SIZE", "pack_generator",
+           "bank_sample", "pack_test", "ring_width", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT",
            "T_REL", "T_STEP"]
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
@@ -61,7 +61,16 @@ N_TEST = 2 * N_RES  # plain and sign-weighted means
 (G_A, G_V10, G_V20, G_XMIN, G_XMAX, G_PS, G_PE, G_BETA, G_VC, G_DT, G_ALPHA, G_PHI, G_GAM,
  G_XSP, G_VSP, G_X, G_P1, G_P2, G_Q1, G_Q2, G_F1, G_F2, G_F7, G_XSPP, G_OUT) = (
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 15, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28)
-G_SIZE = G_OUT + N_RES
+# the residuals' sensitivities (L/min per unit relative change) to the supply pressure (r1, r2,
+# r6, r7) and to the bulk modulus (r1, r2, r6, r7), right after the residuals: the test reads
+# g[G_OUT:G_OUT + N_RES + N_SENS]; then their filters' states and the last supply sensitivities
+N_SENS = 2 * N_RES
+G_SENS = G_OUT + N_RES
+(G_FS1, G_FS2, G_FB1, G_FB2, G_FB7, G_SS1, G_SS2) = range(G_SENS + N_SENS, G_SENS + N_SENS + 7)
+G_SIZE = G_SS2 + 1
+# |p_s - p| below which the supply sensitivity takes this floor (Pa): q ~ sqrt(p_s - p) has an
+# infinite derivative at 0, where the flow itself vanishes
+SENS_DP_FLOOR_PA = 1.0e4
 
 
 def spool_transition(plant, dt_s: float):
@@ -105,12 +114,17 @@ def bank_sample(g, o, j, u, x, p1, p2):
     ps = g[o + G_PS]
     pe = g[o + G_PE]
     vc = g[o + G_VC]
+    # q and, for the envelope, p_s dq/dp_s of the supply-side flow (the other flow has none)
     if xsp >= 0.0:
         q1 = vc * xsp * _ssqrt(ps - p1)
         q2 = vc * xsp * _ssqrt(p2 - pe)
+        ss1 = 0.5 * vc * xsp * ps / math.sqrt(max(abs(ps - p1), SENS_DP_FLOOR_PA))
+        ss2 = 0.0
     else:
         q1 = vc * xsp * _ssqrt(p1 - pe)
         q2 = vc * xsp * _ssqrt(ps - p2)
+        ss1 = 0.0
+        ss2 = -0.5 * vc * xsp * ps / math.sqrt(max(abs(ps - p2), SENS_DP_FLOOR_PA))
     if j > 0:
         dt = g[o + G_DT]
         area = g[o + G_A]
@@ -127,10 +141,19 @@ def bank_sample(g, o, j, u, x, p1, p2):
         # while the spool extends, chamber 1's while it retracts; a sample across the spool's
         # zero holds it (either balance's trapezoid would carry one supply-side flow)
         xspp = g[o + G_XSPP]
+        # the bulk modulus's share beta dw/dbeta = V p'/beta (the compressibility flows)
+        sb1 = v1 / g[o + G_BETA] * (p1 - g[o + G_P1]) / dt
+        sb2 = v2 / g[o + G_BETA] * (p2 - g[o + G_P2]) / dt
         if xsp >= 0.0 and xspp >= 0.0:
             g[o + G_F7] += alpha * (w2 - g[o + G_F7])
+            g[o + G_FB7] += alpha * (sb2 - g[o + G_FB7])
         elif xsp < 0.0 and xspp < 0.0:
             g[o + G_F7] += alpha * (w1 - g[o + G_F7])
+            g[o + G_FB7] += alpha * (sb1 - g[o + G_FB7])
+        g[o + G_FS1] += alpha * (0.5 * (ss1 + g[o + G_SS1]) - g[o + G_FS1])
+        g[o + G_FS2] += alpha * (0.5 * (ss2 + g[o + G_SS2]) - g[o + G_FS2])
+        g[o + G_FB1] += alpha * (sb1 - g[o + G_FB1])
+        g[o + G_FB2] += alpha * (sb2 - g[o + G_FB2])
     g[o + G_X] = x
     g[o + G_P1] = p1
     g[o + G_P2] = p2
@@ -142,6 +165,16 @@ def bank_sample(g, o, j, u, x, p1, p2):
     g[o + G_OUT + 1] = r2
     g[o + G_OUT + 2] = r1 + r2
     g[o + G_OUT + 3] = g[o + G_F7] * 6e4
+    g[o + G_SENS] = g[o + G_FS1] * 6e4
+    g[o + G_SENS + 1] = g[o + G_FS2] * 6e4
+    g[o + G_SENS + 2] = (g[o + G_FS1] + g[o + G_FS2]) * 6e4
+    g[o + G_SENS + 3] = 0.0  # r7 holds no supply-side flow
+    g[o + G_SENS + 4] = g[o + G_FB1] * 6e4
+    g[o + G_SENS + 5] = g[o + G_FB2] * 6e4
+    g[o + G_SENS + 6] = (g[o + G_FB1] + g[o + G_FB2]) * 6e4
+    g[o + G_SENS + 7] = g[o + G_FB7] * 6e4
+    g[o + G_SS1] = ss1
+    g[o + G_SS2] = ss2
     g[o + G_XSPP] = xsp
     # the spool over the sample's hold: x_{j+1} = Phi x_j + Gamma u_j
     vsp = g[o + G_VSP]
@@ -160,18 +193,38 @@ def bank_sample(g, o, j, u, x, p1, p2):
 T_TOT = T_LAMC + N_TEST
 T_REFSUM = T_TOT + N_TEST
 T_REF = T_REFSUM + N_TEST
-T_RING = T_REF + N_TEST
+# the envelope: its two bounds (relative supply pressure, relative bulk modulus), then per
+# channel and parameter (index 2 c + k) the moving mean's total, reference sum and reference
+# of the sensitivity, and the raw levels |d_c| / lambda_c that the isolation's tie-break reads
+N_ENV = 2 * N_TEST
+T_DS = T_REF + N_TEST
+T_DB = T_DS + 1
+T_ETOT = T_DB + 1
+T_EREFSUM = T_ETOT + N_ENV
+T_EREF = T_EREFSUM + N_ENV
+T_RAW = T_EREF + N_ENV
+T_RING = T_RAW + N_TEST
+
+
+def ring_width(supply_rel: float, beta_rel: float) -> int:
+    """Channels per slot of the test's ring: the eight means, and the sixteen sensitivities'
+    when the envelope is on (either bound > 0)."""
+    return N_TEST + (N_ENV if (supply_rel > 0.0 or beta_rel > 0.0) else 0)
 
 
 def pack_test(n_w: int, r0: float, r1: float, t_mon: float, lam_c=None, lam_z=np.inf,
-              decide=False, decoupling_rel=0.0, step_s=0.0) -> np.ndarray:
+              decide=False, decoupling_rel=0.0, step_s=0.0, supply_rel=0.0,
+              beta_rel=0.0) -> np.ndarray:
     """The test's initial state: window n_w samples, reference window [r0, r1) (s), first
     monitored time t_mon (s), per-channel scales lam_c (N_TEST; ones if None), threshold
     lam_z on z, whether it alarms and isolates (``decide``; else statistics only), and the
     share of the largest residual change below which a residual counts as quiet for the
-    isolation (``decoupling_rel``, `signature.isolate`), and how long (s) an internal-leak
-    pattern is taken for a position step (``step_s``; 0: never)."""
-    s = np.zeros(T_RING + N_TEST * int(n_w))
+    isolation (``decoupling_rel``, `signature.isolate`), how long (s) an internal-leak
+    pattern is taken for a position step (``step_s``; 0: never), and the envelope's bounds on
+    the relative errors of the nominal supply pressure and bulk modulus (``supply_rel``,
+    ``beta_rel``; both 0: no envelope, see `test_sample`)."""
+    s = np.zeros(T_RING + ring_width(supply_rel, beta_rel) * int(n_w))
+    s[T_DS], s[T_DB] = supply_rel, beta_rel
     s[T_REL] = decoupling_rel
     s[T_STEP] = step_s
     s[T_RUN0] = np.nan
@@ -185,12 +238,25 @@ def pack_test(n_w: int, r0: float, r1: float, t_mon: float, lam_c=None, lam_z=np
 
 @njit(cache=True)
 def test_sample(b, o, t, r, sgn, stat, fsm):
-    """The structured test at one sample on its state at b[o:]: time t (s), the residuals
-    ``r (4,)`` (L/min), sgn = sign(p1 - p2); the eight levels and z into ``stat (9,)``.
-    Returns (alarm 0/1, isolated code or -1)."""
+    """The structured test at one sample on its state at b[o:]: time t (s), the residuals and
+    their sensitivities ``r (N_RES + N_SENS,)`` (L/min; the generator's outputs), sgn =
+    sign(p1 - p2); the eight levels and z into ``stat (9,)``. Returns (alarm 0/1, isolated
+    code or -1).
+
+    With the envelope on (a bound delta_s or delta_b > 0), channel c's level is
+    max(|d_c| - E_c, 0) / lambda_c, E_c = sum_k delta_k (|M_ck| + |Mref_ck|): M_ck the moving
+    mean of the channel's sensitivity to parameter k (the supply pressure's, the bulk
+    modulus's; sign-weighted like the channel, and for the bulk modulus on a sign-weighted
+    channel its absolute value), Mref_ck its mean over the reference window. To first order a
+    relative error theta_k of the nominal parameter adds theta_k M_ck to the channel's mean, so
+    while |theta_k| <= delta_k (constant or drifting) the change d_c moves by at most E_c."""
     nw = int(b[o + T_NW])
     j = int(b[o + T_J])
-    slot = o + T_RING + N_TEST * (j % nw)
+    ds = b[o + T_DS]
+    db = b[o + T_DB]
+    env = ds > 0.0 or db > 0.0
+    width = N_TEST + N_ENV if env else N_TEST
+    slot = o + T_RING + width * (j % nw)
     cnt = float(min(j + 1, nw))
     pending = b[o + T_REFDONE] == 0.0
     in_ref = pending and t >= b[o + T_R0] and t < b[o + T_R1]
@@ -198,6 +264,8 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
         n_ref = b[o + T_REFN]
         for c in range(N_TEST):
             b[o + T_REF + c] = b[o + T_REFSUM + c] / n_ref if n_ref > 0 else 0.0
+        for c in range(N_ENV):
+            b[o + T_EREF + c] = b[o + T_EREFSUM + c] / n_ref if n_ref > 0 else 0.0
         b[o + T_REFDONE] = 1.0
     z = 0.0
     d1 = 0.0
@@ -213,6 +281,24 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
         elif c == 1:
             d2 = d
         lev = abs(d) / b[o + T_LAMC + c]
+        b[o + T_RAW + c] = lev
+        if env:
+            bound = 0.0
+            for k in range(2):
+                e = r[N_RES + N_RES * k + c % N_RES]
+                if c >= N_RES:
+                    e = sgn * e
+                    if k == 1:
+                        e = abs(e)
+                i = 2 * c + k
+                me = moving_mean_step(b, o + T_ETOT + i, slot + N_TEST + i, j >= nw, cnt, e)
+                if in_ref:
+                    b[o + T_EREFSUM + i] += me
+                bound += (ds if k == 0 else db) * (abs(me) + abs(b[o + T_EREF + i]))
+            ex = abs(d) - bound
+            if ex < 0.0:
+                ex = 0.0
+            lev = ex / b[o + T_LAMC + c]
         stat[c] = lev
         if lev > z or lev != lev:
             z = lev
@@ -225,8 +311,8 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
         return 0, -1
     if b[o + T_RUN0] != b[o + T_RUN0]:
         b[o + T_RUN0] = t
-    code = isolate(stat, b[o + T_LAMC:o + T_LAMC + N_TEST], b[o + T_LAMZ], b[o + T_REL],
-                   d1, d2, fsm)
+    code = isolate(stat, b[o + T_RAW:o + T_RAW + N_TEST], b[o + T_LAMC:o + T_LAMC + N_TEST],
+                   b[o + T_LAMZ], b[o + T_REL], d1, d2, fsm)
     # a step of the position reading is an impulse of -A dx in r1 and +A dx in r2 (r6 and
     # the volumes barely change): the internal leak's pattern, for as long as the impulse
     # stays in the moving mean; a leak persists
@@ -276,7 +362,8 @@ def _batch(g0, t0, t_s, u, x, p1, p2, bad, res, stat, zout, alarm, iso, status, 
                 res[i, j, c] = g[G_OUT + c]
             dp = a1 - a2
             sgn = 1.0 if dp > 0.0 else (-1.0 if dp < 0.0 else 0.0)
-            al, code = test_sample(tb, 0, t_s[j], g[G_OUT:G_OUT + N_RES], sgn, st_buf, fsm)
+            al, code = test_sample(tb, 0, t_s[j], g[G_OUT:G_OUT + N_RES + N_SENS], sgn, st_buf,
+                                   fsm)
             if st != ST_OK:
                 al, code = 0, -1
             hold_a, hold_i = al, code

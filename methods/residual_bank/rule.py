@@ -18,8 +18,8 @@ from numba import njit
 from methods.decision.excursions import Excursions
 from methods.decision.score import ScoreThreshold
 from methods.decision.windows import samples_in
-from methods.residual_bank.kernel import (G_OUT, N_RES, N_TEST, T_GOUT, bank_sample, pack_test,
-                                          test_sample)
+from methods.residual_bank.kernel import (G_OUT, N_RES, N_SENS, N_TEST, T_GOUT, bank_sample,
+                                          pack_test, test_sample)
 from methods.residual_bank.signature import FSM
 
 __all__ = ["SignatureTest", "bank_stream_step", "signature_stream_step"]
@@ -38,7 +38,7 @@ def signature_stream_step(buf, o, t, e1, e2, sgn, nis, so):
     """The test's stream step: `test_sample` on its state at buf[o:], reading the four
     residuals at the generator's outputs (buf[o + T_GOUT]); levels and z into buf[so:so + 9]."""
     g = int(buf[o + T_GOUT])
-    return test_sample(buf, o, t, buf[g:g + N_RES], sgn, buf[so:so + N_TEST + 1], FSM)
+    return test_sample(buf, o, t, buf[g:g + N_RES + N_SENS], sgn, buf[so:so + N_TEST + 1], FSM)
 
 
 class SignatureTest(ScoreThreshold):
@@ -46,13 +46,14 @@ class SignatureTest(ScoreThreshold):
     keywords of `methods.decision.DecisionRule`, from the decision group.
 
     Fitted: ``threshold_`` (lambda_z), ``lam_c_`` (N_TEST scales, L/min), ``n_window_`` (the
-    moving mean's samples), ``decoupling_rel_`` and ``step_s_`` (the detector's, for its
-    stream), and the calibration's bookkeeping (`DecisionRule`).
+    moving mean's samples), ``decoupling_rel_``, ``step_s_`` and ``envelope_`` (the detector's,
+    for its stream), and the calibration's bookkeeping (`DecisionRule`).
     """
 
     name = "signature"
     stream_step = staticmethod(signature_stream_step)
-    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_", "decoupling_rel_", "step_s_")
+    _fitted = ScoreThreshold._fitted + ("lam_c_", "n_window_", "decoupling_rel_", "step_s_",
+                                        "envelope_")
 
     def fit_levels(self, parts, win) -> None:
         """Set ``lam_c_``, each channel's scale, from the per-channel `Excursions` of the held
@@ -71,14 +72,15 @@ class SignatureTest(ScoreThreshold):
         self.lam_c_ = lam
 
     def test_state(self, n_window: int, decide: bool, decoupling_rel: float = 0.0,
-                   step_s: float = 0.0) -> np.ndarray:
+                   step_s: float = 0.0, envelope=(0.0, 0.0)) -> np.ndarray:
         """The test's initial state (`kernel.pack_test`) with this rule's windows and, once
-        fitted, its scales and threshold (before: unit scales, no decision)."""
+        fitted, its scales and threshold (before: unit scales, no decision); ``envelope`` the
+        bounds (supply pressure, bulk modulus; relative) of the test's envelope."""
         r0, r1 = self.reference_window
         lam_c = getattr(self, "lam_c_", None)
         lam_z = float(getattr(self, "threshold_", np.inf))
         return pack_test(n_window, r0, r1, self.t_monitor_s, lam_c, lam_z, decide,
-                         decoupling_rel, step_s)
+                         decoupling_rel, step_s, float(envelope[0]), float(envelope[1]))
 
     def stream_state(self, dt_s: float, generator_output: int = -1):
         """(state, N_TEST + 1) of `signature_stream_step` at period dt_s, reading the residuals
@@ -88,7 +90,7 @@ class SignatureTest(ScoreThreshold):
             raise ValueError("SignatureTest reads the residuals from the generator's outputs: "
                              "generator_output must be their index in the stream's state")
         s = self.test_state(int(self.n_window_), True, float(self.decoupling_rel_),
-                            float(self.step_s_))
+                            float(self.step_s_), self.envelope_)
         s[T_GOUT] = generator_output
         return s, N_TEST + 1
 

@@ -53,9 +53,10 @@ FSM = np.array([
 
 
 @njit(cache=True)
-def isolate(stat, lam_c, lam_z, rel, d1, d2, fsm):
+def isolate(stat, raw, lam_c, lam_z, rel, d1, d2, fsm):
     """The label code (1-7) of the test's levels ``stat`` (at least 8: the plain channels of
-    r1, r2, r6, r7, then their sign-weighted ones; level = |change of the mean| / lam_c).
+    r1, r2, r6, r7, then their sign-weighted ones; level = |change of the mean| / lam_c, less
+    the test's envelope if it has one) and ``raw`` (the same without the envelope).
     Residual i's level is max(stat[i], stat[i + 4]) and its change D_i (L/min) the larger of
     those two channels' |change|; it fired if its level exceeds ``lam_z`` and D_i exceeds
     ``rel`` times the largest D_j (a decoupled residual is decoupled only to the model's
@@ -65,7 +66,8 @@ def isolate(stat, lam_c, lam_z, rel, d1, d2, fsm):
     1. the column nearest the pattern: fewest residuals that disagree (fired where the column
        has 0, or quiet where it has 1);
     2. ties: the column whose decoupled residuals (its zeros) are quietest (lowest largest
-       level among them); then the lower code;
+       raw level among them: inside an envelope a residual still carries its change); then
+       the lower code;
     3. the structurally non-isolable pairs by the faults' form: a leak only removes fluid, so
        its chamber's unexplained outflow rises (d > 0), while a transducer reading high makes
        the predicted valve flow smaller on both strokes (d < 0): external_1 if d1 > 0 else
@@ -87,8 +89,9 @@ def isolate(stat, lam_c, lam_z, rel, d1, d2, fsm):
             fired = 1 if (level > lam_z and change > rel * top) else 0
             if fsm[j, f] != fired:
                 ham += 1
-            if fsm[j, f] == 0 and level > inc:
-                inc = level
+            quiet = max(raw[j], raw[j + n_res])
+            if fsm[j, f] == 0 and quiet > inc:
+                inc = quiet
         if ham < best_ham or (ham == best_ham and inc < best_inc):
             best, best_ham, best_inc = f, ham, inc
     code = best + 1

@@ -85,6 +85,24 @@ def test_a_key_a_list_sweep_does_not_vary_is_accepted():
     check_command_line(["sweep=rules", "load=spring", "trials=2"])
 
 
+def test_a_key_of_a_group_a_named_sweep_varies_is_taken_when_every_job_has_it():
+    """`method.KEY` beside a named sweep that varies `method`: the multirun's own config has the
+    default method, which lacks the key, so it is forced for Hydra (`++`); each job is still
+    checked with its own method, and a sweep with a method that lacks the key is refused."""
+    from benchmark.cli import grid_overrides
+
+    args = ["sweep=robustness", "hydra.sweeper.grid_params.method=residual_bank",
+            "method.envelope_supply_rel=0.01"]
+    check_command_line(args)
+    assert grid_overrides(args)[-1] == "++method.envelope_supply_rel=0.01"
+    with pytest.raises(ConfigError, match=r"^method\.envelope_supply_rel=0\.01: unknown key"):
+        check_command_line(["sweep=robustness", "method.envelope_supply_rel=0.01"])
+    with pytest.raises(ConfigError, match=r"^method\.envelope_supply_rel=2: must be in"):
+        check_command_line(args[:2] + ["method.envelope_supply_rel=2"])
+    # outside a named sweep nothing is forced
+    assert grid_overrides(["method=ekf", "method.window_s=2"]) == ["method=ekf", "method.window_s=2"]
+
+
 def test_a_path_list_key_keeps_an_existing_file_with_commas_whole(tmp_path):
     from benchmark.cli import quote_paths
 

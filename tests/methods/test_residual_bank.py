@@ -238,7 +238,7 @@ def levels(fired, high=5.0, low=0.1):
     ((1, 1, 1, 1), 0.4, 0.4, CODES["bias_x"]),
 ])
 def test_a_fired_pattern_is_isolated_by_its_column(fired, d1, d2, code):
-    assert isolate(levels(fired), np.ones(8), 1.0, 0.1, d1, d2, FSM) == code
+    assert isolate(levels(fired), levels(fired), np.ones(8), 1.0, 0.1, d1, d2, FSM) == code
 
 
 def test_a_pattern_between_columns_goes_to_the_one_whose_decoupled_residuals_are_quietest():
@@ -246,9 +246,9 @@ def test_a_pattern_between_columns_goes_to_the_one_whose_decoupled_residuals_are
     # each; r7 near its threshold, r2 silent: external_1
     stat = levels((1, 0, 1, 0))
     stat[3] = 0.8
-    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["external_1"]
+    assert isolate(stat, stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["external_1"]
     stat[3], stat[1] = 0.0, 0.8
-    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["supply_drop"]
+    assert isolate(stat, stat, np.ones(8), 1.0, 0.1, 0.5, 0.0, FSM) == CODES["supply_drop"]
 
 
 def _noisy(fault):
@@ -289,6 +289,57 @@ def test_min_change_floors_every_channels_alarm_level():
     assert out.alarm[0][after].all() and (out.isolated[0][after] == CODES["external_1"]).all()
 
 
+def _levels(data, plant, envelope):
+    """The eight channels' levels (L/min, unit scales) on ``data`` with the nominal ``plant``
+    and the envelope's bounds ``envelope`` (supply, bulk modulus)."""
+    _, stat, *_ = K.bank_batch(K.pack_generator(plant, data.dt_s, TAU_S),
+                               K.pack_test(4000, 4.0, 10.0, 10.0, supply_rel=envelope[0],
+                                           beta_rel=envelope[1]),
+                               data.t_s, data.u_v, data.x_m, data.p1_pa, data.p2_pa,
+                               np.zeros(data.u_v.shape, bool))
+    return stat[0, :, :K.N_TEST].astype(np.float64)
+
+
+def _drifting(*fault):
+    """A noise-free trial without variability under drift=thermal (the supply pressure 1 %
+    and the bulk modulus 5 % below the nominal by its end), with the ``fault`` overrides
+    (none: healthy)."""
+    job, _ = compose_job([*fault, "noise=none", "variability=none", "drift=thermal",
+                          f"scenario.duration_s={DURATION_S}", "progress=false"])
+    return job, simulator.simulate(job.scenario, 0, 2, range(1)).measurements()
+
+
+def test_a_drift_within_the_envelopes_bounds_leaves_no_channel_beyond_it():
+    """Healthy under the drift, every channel's change of mean reaches several healthy scales
+    without the envelope (the drift is a slow supply drop to r1, r2 and r6); with bounds of
+    the drift's size (1 % and 5 %, and a little more: the bound is first order) no channel
+    is left more than a hundredth of that beyond its envelope."""
+    job, data = _drifting()
+    mon = data.t_s >= 10.5
+    raw = _levels(data, job.plant, (0.0, 0.0))[mon].max(axis=0)
+    inside = _levels(data, job.plant, (0.011, 0.055))[mon].max(axis=0)
+    assert raw[[0, 1, 2]].min() > 0.02  # L/min: the drift moves r1, r2, r6 far
+    assert inside.max() < 0.01 * raw.max()
+
+
+def test_the_envelope_leaves_r7_free_of_the_supply_and_sees_a_leak_on_it():
+    """The supply bound does not widen r7 (it holds no supply-side flow): with the bulk
+    modulus's bound 0, r7's plain and sign-weighted levels are those without the envelope,
+    to the bit; an external leak of a tenth of Table 2's low level (about 0.06 L/min, inside
+    r1's and r6's envelope) still moves r7 beyond it."""
+    job, data = _drifting("fault=external_1", f"fault.onset_s={ONSET_S}")
+    both = _levels(data, job.plant, (0.0, 0.0))
+    supply_only = _levels(data, job.plant, (0.02, 0.0))
+    np.testing.assert_array_equal(supply_only[:, [3, 7]], both[:, [3, 7]])
+    job, small = _drifting("fault=external_1", f"fault.onset_s={ONSET_S}",
+                           "fault.coefficient=1.589e-13")
+    after = small.t_s >= AFTER[0]
+    lev = _levels(small, job.plant, (0.011, 0.055))[after].max(axis=0)
+    assert lev[[0, 2]].max() < 0.01  # r1 and r6: the leak is inside the supply envelope
+    # r7 sees it beyond its envelope, at several times its healthy scale (~0.002 L/min)
+    assert max(lev[3], lev[7]) > 0.01
+
+
 # ---- keywords -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("key,value", [("filter_hz", 0.0), ("filter_hz", -1.0),
@@ -306,8 +357,8 @@ def test_a_residual_far_below_the_largest_change_counts_as_quiet():
     # r7 counts as quiet (decoupled to the model's accuracy), so supply_drop, not bias_x
     stat = levels((1, 1, 1, 1), high=50.0)
     stat[3] = 1.05
-    assert isolate(stat, np.ones(8), 1.0, 0.1, 0.4, 0.4, FSM) == CODES["supply_drop"]
-    assert isolate(stat, np.ones(8), 1.0, 0.0, 0.4, 0.4, FSM) == CODES["bias_x"]
+    assert isolate(stat, stat, np.ones(8), 1.0, 0.1, 0.4, 0.4, FSM) == CODES["supply_drop"]
+    assert isolate(stat, stat, np.ones(8), 1.0, 0.0, 0.4, 0.4, FSM) == CODES["bias_x"]
 
 
 def test_a_rule_other_than_its_own_is_refused():

@@ -74,7 +74,9 @@ def _variants():
     return out
 
 
-VARIANTS = _variants()
+# the residual bank's envelope (off by default) adds sixteen moving means to its test state
+VARIANTS = _variants() + [("residual_bank", OWN, ["method.envelope_supply_rel=0.01",
+                                                  "method.envelope_beta_rel=0.05"])]
 
 
 def stream_over(det, m, i):
