@@ -2,6 +2,7 @@
 
     python -m benchmark.reports.calibration                  # every method x rule x variability
     python -m benchmark.reports.calibration --hours 8 --variability paper rig
+    python -m benchmark.reports.calibration --variability paper --conditions default load=spring
 
 For every registered method x rule pair (the registry's valid pairs, the reference baselines
 included) and each variability, the detector is fitted exactly as a job fits it (its YAML, the
@@ -31,7 +32,9 @@ calibration sample leaves (the calibration's `n_calibration_` trials: an empiric
 from r exceedances scatters by about 1/sqrt(r) in rate).
 
 Writes results/calibration.md (commentary above `<!-- generated -->` is kept) and
-results/calibration.csv.
+results/calibration.csv; with ``--conditions``, results/calibration_conditions.md and .csv
+(calibrated under the default conditions, verified under each one given). ``--methods``
+restricts the table to some methods.
 """
 from __future__ import annotations
 
@@ -67,6 +70,16 @@ clustered: their spread is widened by the dispersion phi = sum r^2 / sum r of th
 counts r (the CSV also has the plain Poisson interval of the runs, too narrow for clusters).
 """
 
+CONDITIONS_HEAD = """# False alarms per hour under each operating condition, on fresh healthy hours
+
+Every threshold is calibrated under the default conditions alone (the paper's scenario:
+open-loop sine, no load, no drift), as `sweep=robustness` calibrates, and then verified on
+healthy trials no calibration ever saw (role 6 seeds) under each condition in turn: the
+counted alarm runs per monitored hour, a 95 % interval for clustered runs, and a
+Holm-corrected one-sided test of "rate above target" over the whole table (see
+`results/calibration.md` for the definitions).
+"""
+
 
 def holm(pvalues, alpha: float = 0.05) -> np.ndarray:
     """(m,) bool: rejected by Holm's step-down at family-wise level alpha (p sorted ascending;
@@ -87,22 +100,35 @@ def _log(msg: str) -> None:
 
 
 def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
-           cache: TrialCache | None = None, pairs=None, extra=()) -> pd.DataFrame:
+           cache: TrialCache | None = None, pairs=None, extra=(), conditions=None) -> pd.DataFrame:
     """One row per method x rule x variability: target, observed counted runs, monitored hours,
     rate, its exact Poisson interval, the one-sided p-value of "rate > target", the threshold's
-    calibration method and trials. ``extra`` are further overrides for every job (tests)."""
+    calibration method and trials. ``extra`` are further overrides for every job (tests).
+
+    ``conditions`` (None: the default conditions only, and no ``condition`` column): operating
+    conditions to verify under, each an override (``load=spring``, ``control=position``, ...) or
+    ``default``; the detectors are then calibrated under the default conditions
+    (``calibration_conditions=nominal``, as `sweep=robustness` does) and verified on fresh
+    healthy trials under each condition, one row per method x rule x variability x condition."""
     cache = cache if cache is not None else TrialCache()
     pairs = pairs if pairs is not None else valid_pairs()
     rows = []
-    for variability in variabilities:
+    cases = [(v, None) for v in variabilities] if conditions is None else \
+        [(v, c) for v in variabilities for c in conditions]
+    for variability, condition in cases:
+        where = () if condition is None else (
+            ("calibration_conditions=nominal",) if condition == "default"
+            else (condition, "calibration_conditions=nominal"))
+        label = variability if condition is None else f"{variability} {condition}"
         jobs = {}
         for method, rule in pairs:
             job, _ = compose_job([f"method={method}", f"decision={rule}",
-                                  f"variability={variability}", "progress=false", *extra])
+                                  f"variability={variability}", "progress=false", *extra,
+                                  *where])
             t0 = time.perf_counter()
             det, *_ = fitted_detector(job, cache)
             jobs[(method, rule)] = (job, det)
-            _log(f"calibration: {variability} {method}/{rule} fitted in "
+            _log(f"calibration: {label} {method}/{rule} fitted in "
                  f"{time.perf_counter() - t0:.1f} s")
         job0 = next(iter(jobs.values()))[0]
         duration = job0.scenario.duration_s
@@ -135,7 +161,7 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
                 monitored[key] += float(ok.sum()) * (duration - t_mon[key]) / 3600.0
             done = min(c + CHUNK, n_trials)
             el = time.perf_counter() - t0
-            _log(f"calibration: {variability} verification trials {done}/{n_trials} "
+            _log(f"calibration: {label} verification trials {done}/{n_trials} "
                  f"({el:.0f} s, ETA {el / done * (n_trials - done):.0f} s)")
         for (method, rule), (job, det) in jobs.items():
             target = float(job.decision["target_fa_per_h"])
@@ -147,6 +173,7 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
             rule_obj = getattr(det, "decision_", None)
             rows.append({
                 "method": method, "decision": rule, "variability": variability,
+                **({} if condition is None else {"condition": condition}),
                 "target_fa_per_h": target, "false_alarms": k, "monitored_h": h,
                 "alarmed_trials": a, "runs_per_alarmed_trial": k / a if a else np.nan,
                 "fa_per_h": k / h if h > 0 else np.nan, "ci_lo": lo, "ci_hi": hi,
@@ -168,13 +195,17 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
 def markdown(df: pd.DataFrame) -> str:
     """The generated part of calibration.md: summary lines and one table per variability."""
     n = len(df)
-    lines = [f"{n} cells (method x rule x variability), each on "
+    cells = "method x rule x variability" + (" x condition" if "condition" in df else "")
+    lines = [f"{n} cells ({cells}), each on "
              f"{df['monitored_h'].min():.1f}-{df['monitored_h'].max():.1f} monitored healthy hours. "
              f"Failed (rate above target at a family-wise 5 % level, Holm): "
              f"**{int(df['failed'].sum())}**. Cells whose interval lies wholly above the target: "
              f"{int(df['above_interval'].sum())}; by chance alone, with every rate exactly at "
              f"its target, about {0.025 * n:.1f} would.", ""]
-    held = df["raw_alarm_fraction"] > HOLD_LIMITED
+    # hold-limited is a property of the healthy statistic where it was calibrated: under
+    # another condition a rule that alarms all the time is not held by the hold
+    held = (df["raw_alarm_fraction"] > HOLD_LIMITED) & (
+        df["condition"].eq("default") if "condition" in df else True)
     if held.any():
         names = ", ".join(sorted({f"{r['method']}/{r['decision']}" for _, r in df[held].iterrows()}))
         lines += [f"**Hold-limited** (raw alarm on over {HOLD_LIMITED:.0%} of the healthy monitored "
@@ -183,15 +214,18 @@ def markdown(df: pd.DataFrame) -> str:
                   f"during such a run stretches it into a counted run that began before the "
                   f"onset, an early alarm and never a detection: the quicker such a rule "
                   f"responds to a leak, the more of its detections can become early alarms.", ""]
-    for v, g in df.groupby("variability", sort=False):
-        lines += [f"## variability={v}", "",
+    by = ["variability", "condition"] if "condition" in df else ["variability"]
+    for v, g in df.groupby(by, sort=False):
+        v = v if isinstance(v, tuple) else (v,)
+        title = f"variability={v[0]}" + (f", {v[1]}" if len(v) > 1 else "")
+        lines += [f"## {title}", "",
                   "| method | rule | target /h | false alarms (alarmed trials) | hours | rate /h | "
                   "95 % interval | raw alarm on | calibration | verdict |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
-        for _, r in g.iterrows():
+        for i, r in g.iterrows():
             verdict = "**failed**" if r["failed"] else ("above (not significant)"
                                                          if r["above_interval"] else "holds")
-            if r["raw_alarm_fraction"] > HOLD_LIMITED:
+            if held[i]:
                 verdict += ", hold-limited"
             lines.append(f"| {r['method']} | {r['decision']} | {r['target_fa_per_h']:g} | "
                          f"{r['false_alarms']} ({r['alarmed_trials']}) | {r['monitored_h']:.1f} | "
@@ -207,17 +241,55 @@ def main(argv=None) -> int:
     ap.add_argument("--hours", type=float, default=8.0, help="monitored healthy hours per cell")
     ap.add_argument("--variability", nargs="+", default=["paper", "rig"])
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--conditions", nargs="+", metavar="CONDITION",
+                    help="verify under these operating conditions (e.g. default load=spring "
+                         "control=position), calibrated under the default ones; writes "
+                         "calibration_conditions.md/.csv instead")
+    ap.add_argument("--methods", nargs="+", metavar="METHOD",
+                    help="only these methods (default: every registered one)")
+    ap.add_argument("--override", action="append", default=[], dest="overrides",
+                    metavar="KEY=VALUE",
+                    help="a further override for every job, repeatable (e.g. "
+                         "--methods residual_bank --override method.window_s=2)")
     a = ap.parse_args(argv)
     if a.hours <= 0:
         print(f"error: --hours={a.hours}: must be > 0", file=sys.stderr)
         return 2
+    pairs = valid_pairs()
+    if a.methods:
+        known = {m for m, _ in pairs}
+        bad = [m for m in a.methods if m not in known]
+        if bad:
+            print(f"error: --methods={bad[0]}: not a registered method (one of: "
+                  f"{', '.join(sorted(known))})", file=sys.stderr)
+            return 2
+        pairs = [(m, r) for m, r in pairs if m in a.methods]
+    for o in a.overrides:  # each must compose with every method it is given to
+        for m in sorted({m for m, _ in pairs}):
+            try:
+                compose_job([f"method={m}", o, "progress=false"])
+            except Exception as e:  # noqa: BLE001 - named in one line
+                print(f"error: {o} (method={m}): {str(e).splitlines()[0]}", file=sys.stderr)
+                return 2
+    if a.conditions:
+        for c in a.conditions:
+            if c != "default":
+                try:
+                    compose_job([c, "calibration_conditions=nominal", "progress=false"])
+                except Exception as e:  # noqa: BLE001 - named in one line
+                    print(f"error: --conditions={c}: {str(e).splitlines()[0]}", file=sys.stderr)
+                    return 2
     t0 = time.perf_counter()
-    df = verify(tuple(a.variability), a.hours)
+    df = verify(tuple(a.variability), a.hours, pairs=pairs, extra=tuple(a.overrides),
+                conditions=a.conditions)
     a.out.mkdir(parents=True, exist_ok=True)
-    df.to_csv(a.out / "calibration.csv", index=False, float_format="%.6g")
-    cmd = "python -m benchmark.reports.calibration"
-    write_below_head(a.out / "calibration.md", stamp(cmd) + "\n" + markdown(df), HEAD)
-    _log(f"calibration: wrote {a.out}/calibration.md, .csv in {time.perf_counter() - t0:.0f} s")
+    stem = "calibration_conditions" if a.conditions else "calibration"
+    df.to_csv(a.out / f"{stem}.csv", index=False, float_format="%.6g")
+    cmd = " ".join(["python -m benchmark.reports.calibration",
+                    *(argv if argv is not None else sys.argv[1:])])
+    write_below_head(a.out / f"{stem}.md", stamp(cmd) + "\n" + markdown(df),
+                     CONDITIONS_HEAD if a.conditions else HEAD)
+    _log(f"calibration: wrote {a.out}/{stem}.md, .csv in {time.perf_counter() - t0:.0f} s")
     return 0
 
 

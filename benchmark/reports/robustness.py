@@ -496,7 +496,10 @@ def main(argv=None) -> None:
         return
     if not a.table_only:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)
-    write(Path(a.sweep_dir), Path(a.out_dir))
+    # the stamp names the command as given (a variant's overrides and directories included)
+    command = " ".join(["python -m benchmark.reports.robustness",
+                        *(argv if argv is not None else sys.argv[1:])])
+    write(Path(a.sweep_dir), Path(a.out_dir), command=command)
 
 
 if __name__ == "__main__":

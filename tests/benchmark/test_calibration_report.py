@@ -30,3 +30,57 @@ def test_a_rule_whose_raw_alarm_is_mostly_on_is_named_hold_limited():
     assert lines["| linear_kfcusum"].endswith("holds, hold-limited |")
     assert lines["| ekfma"].endswith("**failed** |")
     assert "12 (3)" in lines["| ekfma"] and "80.0%" in lines["| linear_kfcusum"]
+
+
+def test_conditions_give_a_table_each_and_hold_limited_only_where_calibrated():
+    """With a condition column, one table per variability and condition; a rule always on
+    under a load is not named hold-limited (that is a property of its healthy statistic
+    under the conditions it was calibrated in)."""
+    rows = [dict(_row("ekf", "ma", 0.001), condition="default"),
+            dict(_row("ekf", "ma", 1.0, failed=True), condition="load=spring")]
+    text = markdown(pd.DataFrame(rows))
+    assert "(method x rule x variability x condition)" in text
+    assert "## variability=paper, default" in text and "## variability=paper, load=spring" in text
+    assert "Hold-limited" not in text
+    assert [ln for ln in text.splitlines() if ln.startswith("| ekf")][1].endswith("**failed** |")
+
+
+def test_verify_under_a_condition_calibrates_under_the_default_ones(monkeypatch):
+    """Each row names its condition; every detector is fitted on the default conditions'
+    calibration trials (the same scenario under every condition), and verified on trials of
+    its condition."""
+    import benchmark.reports.calibration as C
+
+    fitted, verified = [], []
+    real_fit, real_sim = C.fitted_detector, C.simulate
+
+    def fit(job, cache):
+        fitted.append(job.calibration)
+        return real_fit(job, cache)
+
+    def sim(scenario, *a, **k):
+        verified.append(scenario)
+        return real_sim(scenario, *a, **k)
+
+    monkeypatch.setattr(C, "fitted_detector", fit)
+    monkeypatch.setattr(C, "simulate", sim)
+    df = C.verify(("paper",), hours=0.02, pairs=[("random", "ma")],
+                  extra=("calibration_trials=20",), conditions=["default", "load=spring"])
+    assert list(df["condition"]) == ["default", "load=spring"]
+    assert (df["monitored_h"] > 0).all()
+    assert len(fitted) == 2 and fitted[0] == fitted[1]
+    assert verified[0] == fitted[0] and verified[-1] != fitted[0]
+
+
+def test_bad_methods_conditions_and_overrides_are_refused_before_any_work(tmp_path, capsys):
+    from benchmark.reports.calibration import main
+
+    out = tmp_path / "out"
+    for argv, named in ((["--methods", "nope"], "--methods=nope"),
+                        (["--conditions", "load=nope"], "--conditions=load=nope"),
+                        (["--methods", "ekf", "--override", "method.window_s=-1"],
+                         "method.window_s=-1")):
+        assert main([*argv, "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and named in err[0]
+    assert not out.exists()
