@@ -3,7 +3,8 @@
 `measure()` returns microseconds per sample: ``us_per_sample_per_trial_batch`` (the fitted
 detector's `run` on a batch of trials: generator, test and isolation, parallel over trials;
 goal <= 3), ``us_per_sample_single`` (one trial), ``stream_step_us`` (`stream.step` from
-Python, one sample at a time; goal <= 10) and ``stream_bytes`` (the stream's state). The data
+Python, one sample at a time; goal <= 10) and ``stream_bytes`` (the stream's state), each
+also with the optional envelope on (the same keys ending ``_envelope``). The data
 are the EKF's own model run open loop plus sensor noise (`benchmark.perf.ekf.ekf_data`), so
 the figures do not depend on the benchmark's simulator; the detector is fitted on a few of
 those trials (its thresholds do not change the cost).
@@ -36,34 +37,40 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_stream_steps: int = 2000
     u, zx, zp1, zp2 = ekf_data(plant, ek.pack_plant(plant), n_trials, n_steps)
     data = Measurements(np.arange(n_steps) * DT_S, DT_S, u, zx.astype(np.float32),
                         zp1.astype(np.float32), zp2.astype(np.float32))
-    det = ResidualBankDetector(decision=SignatureTest()).fit(data.select(np.arange(8)), plant)
-    det.run(data.select([0]))  # compile (or load the cache) outside the timing
-    t_batch = best_of(lambda: det.run(data), repeats)
-    t_single = best_of(lambda: det.run(data.select([0])), repeats)
-
     m = min(n_stream_steps, n_steps)
     rows = list(zip((np.arange(m) * DT_S).tolist(), u[0, :m].tolist(),
                     data.x_m[0, :m].astype(np.float64).tolist(),
                     data.p1_pa[0, :m].astype(np.float64).tolist(),
                     data.p2_pa[0, :m].astype(np.float64).tolist()))
-    start(det).step(*rows[0])  # compile / load the composed step
-    best = float("inf")
-    for _ in range(repeats):
-        s = start(det)
-        step = s.step
-        t0 = time.perf_counter()
-        for r in rows:
-            step(*r)
-        best = min(best, time.perf_counter() - t0)
-    return {
-        "us_per_sample_per_trial_batch": t_batch / (n_trials * n_steps) * 1e6,
-        "us_per_sample_single": t_single / n_steps * 1e6,
-        "stream_step_us": best / m * 1e6,
-        "stream_bytes": start(det).memory_bytes,
-        "n_threads": numba.get_num_threads(),
-        "n_trials": n_trials,
-        "n_steps": n_steps,
-    }
+
+    def timed(**keywords) -> tuple:
+        det = ResidualBankDetector(decision=SignatureTest(), **keywords).fit(
+            data.select(np.arange(8)), plant)
+        det.run(data.select([0]))  # compile (or load the cache) outside the timing
+        t_batch = best_of(lambda: det.run(data), repeats)
+        t_single = best_of(lambda: det.run(data.select([0])), repeats)
+        start(det).step(*rows[0])  # compile / load the composed step
+        best = float("inf")
+        for _ in range(repeats):
+            s = start(det)
+            step = s.step
+            t0 = time.perf_counter()
+            for r in rows:
+                step(*r)
+            best = min(best, time.perf_counter() - t0)
+        return t_batch, t_single, best, start(det).memory_bytes
+
+    out = {}
+    # the default, then with the envelope (its sixteen more moving means), both in one run
+    for suffix, keywords in (("", {}), ("_envelope", {"envelope_supply_rel": 0.01,
+                                                       "envelope_beta_rel": 0.05})):
+        t_batch, t_single, t_stream, nbytes = timed(**keywords)
+        out.update({f"us_per_sample_per_trial_batch{suffix}": t_batch / (n_trials * n_steps) * 1e6,
+                    f"us_per_sample_single{suffix}": t_single / n_steps * 1e6,
+                    f"stream_step_us{suffix}": t_stream / m * 1e6,
+                    f"stream_bytes{suffix}": nbytes})
+    out.update({"n_threads": numba.get_num_threads(), "n_trials": n_trials, "n_steps": n_steps})
+    return out
 
 
 if __name__ == "__main__":
