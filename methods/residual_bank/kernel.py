@@ -35,6 +35,12 @@ follows the sign of p1 - p2, so it averages out of a plain mean over a cycle):
              except that an internal-leak pattern is reported as bias_x until its alarm run
              has lasted step_s (the detector's window_s + 5 tau)
 
+Envelope (optional, `pack_test`'s supply_rel, beta_rel > 0): the generator also filters, like
+the residuals, their sensitivities to a relative error of the nominal supply pressure (p_s dq/dp_s
+of the supply-side valve flow; r7 has none) and of the bulk modulus (the compressibility flows
+V p'/beta); the test takes each channel's |d_c| less the largest change such errors within the
+bounds can make (`test_sample`).
+
 All arithmetic is float64 and identical in the batch and the stream (the same functions).
 """
 from __future__ import annotations
@@ -50,8 +56,8 @@ from methods.residual_bank.signature import FSM, isolate
 from methods.stream_common import ST_ERROR, ST_OK
 
 __all__ = ["M3PS_TO_LPM", "N_RES", "N_SENS", "N_TEST", "G_OUT", "G_SIZE", "pack_generator",
-           "bank_sample", "pack_test", "ring_width", "test_sample", "bank_batch", "T_LAMC", "T_LAMZ", "T_MODE", "T_GOUT",
-           "T_REL", "T_STEP"]
+           "bank_sample", "pack_test", "ring_width", "test_sample", "bank_batch", "T_LAMC",
+           "T_LAMZ", "T_MODE", "T_GOUT", "T_REL", "T_STEP"]
 
 M3PS_TO_LPM = 6e4  # m^3/s -> L/min
 N_RES = 4          # r1, r2, r6, r7
@@ -288,6 +294,9 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
                 e = r[N_RES + N_RES * k + c % N_RES]
                 if c >= N_RES:
                     e = sgn * e
+                    # the compressibility flows are large and of both signs within a cycle,
+                    # and the bulk modulus also moves where sign(p1 - p2) switches, which the
+                    # first-order term misses: bound them by their absolute value
                     if k == 1:
                         e = abs(e)
                 i = 2 * c + k
