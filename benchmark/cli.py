@@ -97,6 +97,18 @@ def named_sweep_groups(name: str) -> set:
     return {k for k in keys if isinstance(k, str) and "." not in k and _group_options(k) is not None}
 
 
+def _named_sweep_groups_of(parsed) -> set:
+    """`named_sweep_groups` of the command line's named sweep (a plain ``sweep=NAME`` among the
+    parsed overrides), looked up only when some override is a key inside a config group
+    (``G.sub=VALUE``: the only kind `_force_in` changes); else empty."""
+    dotted = any("." in o.get_key_element() and not o.input_line.startswith(("+", "~"))
+                 and _group_options(o.get_key_element().split(".", 1)[0]) is not None
+                 for o in parsed if not o.get_key_element().startswith("hydra"))
+    names = [o.get_value_element_as_str() for o in parsed
+             if o.get_key_element() == "sweep" and not o.is_sweep_override()]
+    return named_sweep_groups(names[0]) if dotted and names else set()
+
+
 def _force_in(groups: set, override: str) -> str:
     """``++KEY=VALUE`` for a plain ``G.sub=VALUE`` whose group G is in ``groups`` (a group a
     named sweep varies: the multirun's own config has G's default option, which may lack the
@@ -255,12 +267,7 @@ def check_command_line(argv):
     # a named sweep's varied groups: a key inside one of them is forced (`_force_in`), as
     # `grid_overrides` forces it for Hydra; each job's check below still refuses a key its
     # option lacks
-    named = [c[0].split("=", 1)[1] for o, c in zip(hydra_free, choices)
-             if o.get_key_element() == "sweep" and len(c) == 1]
-    dotted = any("." in o.get_key_element() and not o.get_key_element().startswith(("+", "~"))
-                 and _group_options(o.get_key_element().split(".", 1)[0]) is not None
-                 for o in hydra_free)
-    varied = named_sweep_groups(named[0]) if named and dotted else set()
+    varied = _named_sweep_groups_of(hydra_free)
     choices = [[_force_in(varied, v) for v in c] for c in choices]
     base = [c[0] for c in choices]
     written = {o.get_key_element(): o.input_line.split("=", 1)[-1] for o in parsed}
@@ -339,12 +346,7 @@ def grid_overrides(argv) -> list:
         return list(argv)
     swept = {o.get_key_element() for o in parsed
              if o.is_sweep_override() and _group_options(o.get_key_element()) is not None}
-    dotted = any("." in o.get_key_element() and not o.input_line.startswith(("+", "~"))
-                 and _group_options(o.get_key_element().split(".", 1)[0]) is not None
-                 for o in parsed if not o.get_key_element().startswith("hydra"))
-    for o in parsed if dotted else ():  # and the groups a named sweep varies
-        if o.get_key_element() == "sweep" and not o.is_sweep_override():
-            swept |= named_sweep_groups(o.get_value_element_as_str())
+    swept |= _named_sweep_groups_of(parsed)  # and the groups a named sweep varies
     parser = OverridesParser.create()
 
     def plain(a):  # one value, a list such as [14.3,21.7] included; not a sweep
@@ -353,15 +355,7 @@ def grid_overrides(argv) -> list:
         except Exception:  # noqa: BLE001 - not an override Hydra takes: left as it is
             return False
 
-    out = []
-    for a in argv:
-        key = a.split("=", 1)[0]
-        group = key.split(".", 1)[0]
-        if ("=" in a and not a.startswith(("+", "~")) and "." in key and group in swept
-                and plain(a)):
-            a = "++" + a
-        out.append(a)
-    return out
+    return [_force_in(swept, a) if plain(a) else a for a in argv]
 
 
 # keys whose value is one path, and those whose value lists paths separated by commas

@@ -7,7 +7,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["commit", "MARKER", "PACKAGES", "ROOT", "stamp", "versions", "write_below_head"]
+__all__ = ["command_line", "commit", "MARKER", "PACKAGES", "ROOT", "stamp", "versions",
+           "write_below_head"]
 
 PACKAGES = ("numpy", "scipy", "numba", "pandas", "control", "filterpy", "torch", "scikit-learn",
             "hydra-core")
@@ -35,6 +36,12 @@ def versions() -> str:
         except metadata.PackageNotFoundError:
             pass
     return ", ".join(out)
+
+
+def command_line(command: str, argv=None) -> str:
+    """``command`` followed by its arguments as given (``argv``; None: this process's), the
+    line a table's stamp names to regenerate it."""
+    return " ".join([command, *(argv if argv is not None else sys.argv[1:])])
 
 
 def stamp(command: str) -> str:

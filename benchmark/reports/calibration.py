@@ -49,7 +49,7 @@ from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.fitted import fitted_detector
 from benchmark.protocol import ROLE_VERIFICATION, decision_windows
-from benchmark.provenance import stamp, write_below_head
+from benchmark.provenance import command_line, stamp, write_below_head
 from benchmark.registry import valid_pairs
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
@@ -264,29 +264,25 @@ def main(argv=None) -> int:
                   f"{', '.join(sorted(known))})", file=sys.stderr)
             return 2
         pairs = [(m, r) for m, r in pairs if m in a.methods]
-    for o in a.overrides:  # each must compose with every method it is given to
-        for m in sorted({m for m, _ in pairs}):
-            try:
-                compose_job([f"method={m}", o, "progress=false"])
-            except Exception as e:  # noqa: BLE001 - named in one line
-                print(f"error: {o} (method={m}): {str(e).splitlines()[0]}", file=sys.stderr)
-                return 2
-    if a.conditions:
-        for c in a.conditions:
-            if c != "default":
-                try:
-                    compose_job([c, "calibration_conditions=nominal", "progress=false"])
-                except Exception as e:  # noqa: BLE001 - named in one line
-                    print(f"error: --conditions={c}: {str(e).splitlines()[0]}", file=sys.stderr)
-                    return 2
+    # before any work: each override composes with every method it is given to, each
+    # condition with the default calibration
+    checks = [(f"{o} (method={m})", [f"method={m}", o]) for o in a.overrides
+              for m in sorted({m for m, _ in pairs})]
+    checks += [(f"--conditions={c}", [c, "calibration_conditions=nominal"])
+               for c in a.conditions or () if c != "default"]
+    for named, overrides in checks:
+        try:
+            compose_job([*overrides, "progress=false"])
+        except Exception as e:  # noqa: BLE001 - named in one line
+            print(f"error: {named}: {str(e).splitlines()[0]}", file=sys.stderr)
+            return 2
     t0 = time.perf_counter()
     df = verify(tuple(a.variability), a.hours, pairs=pairs, extra=tuple(a.overrides),
                 conditions=a.conditions)
     a.out.mkdir(parents=True, exist_ok=True)
     stem = "calibration_conditions" if a.conditions else "calibration"
     df.to_csv(a.out / f"{stem}.csv", index=False, float_format="%.6g")
-    cmd = " ".join(["python -m benchmark.reports.calibration",
-                    *(argv if argv is not None else sys.argv[1:])])
+    cmd = command_line("python -m benchmark.reports.calibration", argv)
     write_below_head(a.out / f"{stem}.md", stamp(cmd) + "\n" + markdown(df),
                      CONDITIONS_HEAD if a.conditions else HEAD)
     _log(f"calibration: wrote {a.out}/{stem}.md, .csv in {time.perf_counter() - t0:.0f} s")

@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from benchmark.provenance import stamp, write_below_head
+from benchmark.provenance import command_line, stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports import critical_difference as CD
 from benchmark.reports.operating_points import (KINDS, ONSET_RANGE_S, add_common_arguments, fit_at_targets, leak_cases, log,
@@ -252,7 +252,7 @@ def main(argv=None) -> int:
     CD.plot(result, a.out / "critical_difference.png",
             f"restricted mean detection time, {len(result.rankdf)} methods, "
             f"{a.variability} variability, {TARGET:g} FA/h")
-    cmd = " ".join([COMMAND, *(argv if argv is not None else sys.argv[1:])])
+    cmd = command_line(COMMAND, argv)
     write_below_head(a.out / "ranking.md", stamp(cmd) + "\n\n"
                      + markdown(tab, result, a.trials, a.hours, a.variability, small, a.ladder),
                      HEAD)

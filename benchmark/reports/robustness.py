@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from benchmark.provenance import stamp, write_below_head
+from benchmark.provenance import command_line, stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from benchmark.rows import false_alarm_counts
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
@@ -497,8 +497,7 @@ def main(argv=None) -> None:
     if not a.table_only:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)
     # the stamp names the command as given (a variant's overrides and directories included)
-    command = " ".join(["python -m benchmark.reports.robustness",
-                        *(argv if argv is not None else sys.argv[1:])])
+    command = command_line("python -m benchmark.reports.robustness", argv)
     write(Path(a.sweep_dir), Path(a.out_dir), command=command)
 
 

@@ -45,7 +45,7 @@ import pandas as pd
 
 from benchmark import metrics as M
 from benchmark.figures import pyplot
-from benchmark.provenance import stamp, write_below_head
+from benchmark.provenance import command_line, stamp, write_below_head
 from benchmark.registry import valid_pairs
 from benchmark.reports.operating_points import (KINDS, ONSET_RANGE_S, add_common_arguments, fit_at_targets, leak_cases, log,
                                                 parse_common, rule_label, score_case,
@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     tab.to_csv(a.out / "tradeoff.csv", index=False, float_format="%.6g")
     series = plot(tab, a.out / "tradeoff.png")
-    cmd = " ".join([COMMAND, *(argv if argv is not None else sys.argv[1:])])
+    cmd = command_line(COMMAND, argv)
     write_below_head(a.out / "tradeoff.md", stamp(cmd) + "\n\n"
                      + markdown(tab, a.trials, a.hours, a.variability, series=series), HEAD)
     log(f"tradeoff: wrote {a.out}/tradeoff.md, .csv, .png in {time.perf_counter() - t0:.0f} s")

@@ -212,9 +212,10 @@ T_RAW = T_EREF + N_ENV
 T_RING = T_RAW + N_TEST
 
 
-def ring_width(supply_rel: float, beta_rel: float) -> int:
+@njit(cache=True)
+def ring_width(supply_rel, beta_rel):
     """Channels per slot of the test's ring: the eight means, and the sixteen sensitivities'
-    when the envelope is on (either bound > 0)."""
+    when the envelope is on (either bound > 0); `pack_test` and `test_sample` both read it."""
     return N_TEST + (N_ENV if (supply_rel > 0.0 or beta_rel > 0.0) else 0)
 
 
@@ -229,7 +230,7 @@ def pack_test(n_w: int, r0: float, r1: float, t_mon: float, lam_c=None, lam_z=np
     pattern is taken for a position step (``step_s``; 0: never), and the envelope's bounds on
     the relative errors of the nominal supply pressure and bulk modulus (``supply_rel``,
     ``beta_rel``; both 0: no envelope, see `test_sample`)."""
-    s = np.zeros(T_RING + ring_width(supply_rel, beta_rel) * int(n_w))
+    s = np.zeros(T_RING + ring_width(float(supply_rel), float(beta_rel)) * int(n_w))
     s[T_DS], s[T_DB] = supply_rel, beta_rel
     s[T_REL] = decoupling_rel
     s[T_STEP] = step_s
@@ -260,8 +261,8 @@ def test_sample(b, o, t, r, sgn, stat, fsm):
     j = int(b[o + T_J])
     ds = b[o + T_DS]
     db = b[o + T_DB]
-    env = ds > 0.0 or db > 0.0
-    width = N_TEST + N_ENV if env else N_TEST
+    width = ring_width(ds, db)
+    env = width > N_TEST
     slot = o + T_RING + width * (j % nw)
     cnt = float(min(j + 1, nw))
     pending = b[o + T_REFDONE] == 0.0
