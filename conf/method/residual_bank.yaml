@@ -45,10 +45,12 @@ min_change_lpm: 0.0
 # pressure and bulk modulus (constant or drifting) that the test tolerates: each channel's change
 # is taken less the largest change such errors can make at the current operating point (to
 # first order; methods/residual_bank/kernel.py, test_sample), the thresholds calibrated without
-# it. 0 and 0: off (the default, so every committed table holds). The rig's spread
-# (conf/variability/rig.yaml: 1 % and 5 %) is the natural setting: envelope_supply_rel=0.01
-# envelope_beta_rel=0.05. Its cost: r1, r2 and r6 no longer see a change below the supply
-# term's bound (about 0.1 L/min at the 3 V sine), so small leaks are seen by r7 alone and a
-# position offset's onset impulse (about 0.005 L/min) is not seen.
-envelope_supply_rel: 0.0
-envelope_beta_rel: 0.0
+# it. The default is the rig's spread (conf/variability/rig.yaml: 1 % and 5 %), reasoned, not
+# tuned: with it the spring, the random force, the closed loop and the thermal drift leave the
+# verified false-alarm rate within 1 per hour (results/calibration_conditions.md); without it
+# (0 and 0) the spring gives about 130 per hour and the drift 120. Its cost: r1, r2 and r6 no
+# longer see a change below the supply term's bound (about 0.1 L/min at the 3 V sine), so small
+# leaks are seen by r7 alone, and a position offset's onset impulse (about 0.005 L/min) is not
+# seen at all (bias_x is isolated only with the envelope off).
+envelope_supply_rel: 0.01
+envelope_beta_rel: 0.05

@@ -28,7 +28,8 @@ fired_i     residual i fired: either of its channels above lambda_z, and its cha
 isolated    the FSM column nearest the fired pattern (`signature.isolate`): fewest disagreeing
             residuals, then the quietest decoupled residuals; label codes 1-7
             (`datasets.faults.CODES`)
-envelope    optional (``envelope_supply_rel``, ``envelope_beta_rel`` > 0): level_c is taken
+envelope    on by default (``envelope_supply_rel`` 0.01, ``envelope_beta_rel`` 0.05, the
+            rig's spread; 0 and 0 switch it off): level_c is taken
             as max(|d_c| - E_c, 0) / lambda_c, E_c the largest change of the channel's mean
             that a relative error of the nominal supply pressure or bulk modulus within the
             bounds (constant or drifting) can make at the current operating point, to first
@@ -37,7 +38,8 @@ envelope    optional (``envelope_supply_rel``, ``envelope_beta_rel`` > 0): level
             conditions the false-alarm rate can only fall below the target. The supply
             bound widens r1, r2 and r6 (each holds a supply-side flow) and not r7, which
             keeps small leaks detectable; with it on, the statistic's levels and
-            fault_size_indicator are the changes beyond the envelope.
+            fault_size_indicator are the changes beyond the envelope, and a position
+            offset's onset impulse lies inside the supply bound (bias_x is not seen).
 
 What cannot be isolated, and what is assumed instead:
 
@@ -109,8 +111,9 @@ class ResidualBankDetector(ScorerDetector):
     envelope_supply_rel : float  >= 0: the bound on the nominal supply pressure's relative
                             error (constant or drifting) that the test tolerates: each
                             channel's change is taken less the change such an error can make
-                            at the current operating point (`kernel.test_sample`; 0: off)
-    envelope_beta_rel : float  >= 0: the same for the bulk modulus
+                            at the current operating point (`kernel.test_sample`; 0: off;
+                            the default, 0.01, is the rig's spread)
+    envelope_beta_rel : float  >= 0: the same for the bulk modulus (default 0.05)
     decision : SignatureTest  its calibration keywords, from the decision group (`score_rule`)
     name : str              the name in tables
 
@@ -124,7 +127,7 @@ class ResidualBankDetector(ScorerDetector):
     stream_output_offset = G_OUT  # where its state holds r1, r2, r6, r7 for the test
 
     def __init__(self, filter_hz=10.0, window_s=4.0, decoupling_rel=0.1, min_change_lpm=0.0,
-                 envelope_supply_rel=0.0, envelope_beta_rel=0.0, decision=None,
+                 envelope_supply_rel=0.01, envelope_beta_rel=0.05, decision=None,
                  name="residual_bank"):
         self.filter_hz = filter_hz
         self.window_s = window_s

@@ -257,13 +257,15 @@ def _noisy(fault):
     return job, simulator.simulate(job.scenario, 0, 2, range(1)).measurements()
 
 
-def test_a_position_step_is_reported_as_such_while_its_impulse_is_in_the_window():
-    """A bias_x step alarms on its onset impulse with the internal leak's pattern: bias_x for
-    the first window_s of the run; a persisting internal leak becomes internal after it (the
-    detector fitted on 8 healthy trials, with the sensors' noise)."""
+def test_without_the_envelope_a_position_step_is_reported_as_such_while_its_impulse_is_in_the_window():
+    """With the envelope off, a bias_x step alarms on its onset impulse with the internal
+    leak's pattern: bias_x for the first window_s of the run; a persisting internal leak
+    becomes internal after it (the detector fitted on 8 healthy trials, with the sensors'
+    noise). With the default envelope the impulse lies inside the supply bound."""
     job, _ = _noisy("bias_x")
     cal = simulator.simulate(job.healthy, 0, 1, range(8)).measurements()
-    det = ResidualBankDetector(decision=SignatureTest()).fit(cal, job.plant)
+    det = ResidualBankDetector(envelope_supply_rel=0.0, envelope_beta_rel=0.0,
+                               decision=SignatureTest()).fit(cal, job.plant)
     _, data = _noisy("bias_x")
     out = det.run(data)
     after = data.t_s >= ONSET_S

@@ -74,9 +74,10 @@ def _variants():
     return out
 
 
-# the residual bank's envelope (off by default) adds sixteen moving means to its test state
-VARIANTS = _variants() + [("residual_bank", OWN, ["method.envelope_supply_rel=0.01",
-                                                  "method.envelope_beta_rel=0.05"])]
+# the residual bank's envelope (on by default) adds sixteen moving means to its test state:
+# the stream without it too
+VARIANTS = _variants() + [("residual_bank", OWN, ["method.envelope_supply_rel=0",
+                                                  "method.envelope_beta_rel=0"])]
 
 
 def stream_over(det, m, i):
