@@ -54,7 +54,7 @@ from benchmark.registry import valid_pairs
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
 
-__all__ = ["holm", "main", "markdown", "verify"]
+__all__ = ["holm", "main", "markdown", "previous_table", "replace_rows", "verify"]
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
 HOLD_LIMITED = 0.05  # raw alarm on over this fraction of healthy monitored time: hold-limited
@@ -192,6 +192,36 @@ def verify(variabilities=("paper", "rig"), hours: float = 8.0, seed: int = 0,
     return df
 
 
+KEYS = ["method", "decision", "variability", "condition", "target_fa_per_h"]
+
+
+def previous_table(path: Path, methods) -> pd.DataFrame:
+    """The table at ``path`` (a calibration CSV) for `replace_rows`; ValueError (one line)
+    when there is none or no ``methods`` were named."""
+    if not methods:
+        raise ValueError("needs --methods (the methods whose rows to replace)")
+    if not Path(path).exists():
+        raise ValueError(f"{path}: no table to update")
+    return pd.read_csv(path)
+
+
+def replace_rows(previous: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
+    """``previous`` with the rows of ``new``'s methods replaced by ``new``'s: a replaced cell
+    keeps its place (by method, rule, variability, condition and target), a cell the previous
+    table lacked goes after the others; then `holm` over the whole table, as `verify` does
+    over what it ran (the family is the table)."""
+    keys = [k for k in KEYS if k in new.columns and k in previous.columns]
+    place = {tuple(r): i for i, r in enumerate(previous[keys].itertuples(index=False))}
+    kept = previous[~previous["method"].isin(set(new["method"]))]
+    order = [place.get(tuple(r), len(previous) + i)
+             for i, r in enumerate(new[keys].itertuples(index=False))]
+    out = pd.concat([kept.assign(_at=kept.index.to_numpy()), new.assign(_at=order)],
+                    ignore_index=True)
+    out = out.sort_values("_at", kind="stable").drop(columns="_at").reset_index(drop=True)
+    out["failed"] = holm(out["p_above_target"].to_numpy())
+    return out
+
+
 def markdown(df: pd.DataFrame) -> str:
     """The generated part of calibration.md: summary lines and one table per variability."""
     n = len(df)
@@ -247,6 +277,11 @@ def main(argv=None) -> int:
                          "calibration_conditions.md/.csv instead")
     ap.add_argument("--methods", nargs="+", metavar="METHOD",
                     help="only these methods (default: every registered one)")
+    ap.add_argument("--update", action="store_true",
+                    help="with --methods: verify only those methods and replace their rows in "
+                         "the existing table at --out, the other rows read back unchanged and "
+                         "the Holm test redone over the whole table (what the full run gives "
+                         "when the other methods are as they were)")
     ap.add_argument("--override", action="append", default=[], dest="overrides",
                     metavar="KEY=VALUE",
                     help="a further override for every job, repeatable (e.g. "
@@ -276,11 +311,20 @@ def main(argv=None) -> int:
         except Exception as e:  # noqa: BLE001 - named in one line
             print(f"error: {named}: {str(e).splitlines()[0]}", file=sys.stderr)
             return 2
+    stem = "calibration_conditions" if a.conditions else "calibration"
+    previous = None
+    if a.update:
+        try:
+            previous = previous_table(a.out / f"{stem}.csv", a.methods)
+        except ValueError as e:
+            print(f"error: --update: {e}", file=sys.stderr)
+            return 2
     t0 = time.perf_counter()
     df = verify(tuple(a.variability), a.hours, pairs=pairs, extra=tuple(a.overrides),
                 conditions=a.conditions)
+    if previous is not None:
+        df = replace_rows(previous, df)
     a.out.mkdir(parents=True, exist_ok=True)
-    stem = "calibration_conditions" if a.conditions else "calibration"
     df.to_csv(a.out / f"{stem}.csv", index=False, float_format="%.6g")
     cmd = command_line("python -m benchmark.reports.calibration", argv)
     write_below_head(a.out / f"{stem}.md", stamp(cmd) + "\n" + markdown(df),

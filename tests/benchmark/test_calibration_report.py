@@ -79,8 +79,31 @@ def test_bad_methods_conditions_and_overrides_are_refused_before_any_work(tmp_pa
     for argv, named in ((["--methods", "nope"], "--methods=nope"),
                         (["--conditions", "load=nope"], "--conditions=load=nope"),
                         (["--methods", "ekf", "--override", "method.window_s=-1"],
-                         "method.window_s=-1")):
+                         "method.window_s=-1"),
+                        (["--update"], "--update: needs --methods"),
+                        (["--update", "--methods", "ekf"], "no table to update")):
         assert main([*argv, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("error: ") and named in err[0]
     assert not out.exists()
+
+
+def test_an_update_replaces_its_methods_cells_in_place_and_redoes_holm_over_the_table():
+    from benchmark.reports.calibration import replace_rows
+
+    def cell(method, variability, p, rate):
+        return {"method": method, "decision": "ma", "variability": variability,
+                "target_fa_per_h": 1.0, "p_above_target": p, "fa_per_h": rate, "failed": False}
+
+    previous = pd.DataFrame([cell("a", "paper", 0.02, 2.0), cell("b", "paper", 0.5, 1.0),
+                             cell("a", "rig", 0.9, 0.5), cell("b", "rig", 0.04, 1.8)])
+    previous["failed"] = holm(previous["p_above_target"].to_numpy())
+    assert not previous["failed"].any()  # 0.02 > 0.05 / 4: nothing rejected in a family of four
+    new = pd.DataFrame([cell("b", "rig", 0.001, 3.0), cell("b", "paper", 0.6, 0.9),
+                        cell("b", "other", 0.7, 0.8)])
+    out = replace_rows(previous, new)
+    assert list(zip(out["method"], out["variability"])) == [
+        ("a", "paper"), ("b", "paper"), ("a", "rig"), ("b", "rig"), ("b", "other")]
+    assert out["fa_per_h"].tolist() == [2.0, 0.9, 0.5, 3.0, 0.8]
+    # the family is the whole table: 0.001 <= 0.05 / 5 rejects, then 0.02 > 0.05 / 4 stops
+    assert out["failed"].tolist() == [False, False, False, True, False]
