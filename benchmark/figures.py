@@ -31,7 +31,7 @@ from benchmark.protocol import decision_windows
 from datasets.faults import KINDS, NONLEAK_KINDS
 
 __all__ = ["DPI", "MAX_POINTS", "STYLE", "StatisticView", "counted_run_mask", "paper_style",
-           "pyplot", "residual_channels", "save_small_png", "spans", "statistic_view", "timeline_figure",
+           "pyplot", "residual_channels", "save_small_png", "shown_trials", "spans", "statistic_view", "timeline_figure",
            "trial_figure", "trial_title"]
 
 DPI = 100
@@ -466,6 +466,13 @@ def timeline_figure(plt, t, det, i: int, title: str, method: str, rule: str | No
     return fig
 
 
+def shown_trials(trials, max_trials: int = 1) -> list[int]:
+    """The rows of ``trials`` (a batch's trial table) that `paper_style` draws: the first
+    ``max_trials`` faulty ones, then the first ``max_trials`` healthy ones."""
+    faulty = (trials["fault_kind"] != "none").to_numpy()
+    return [int(i) for want in (True, False) for i in np.flatnonzero(faulty == want)[:max_trials]]
+
+
 def paper_style(batch, det, out_dir: Path, rule: dict, metrics_cfg: dict, max_trials: int = 1,
                 rows=None) -> list:
     """One PNG per shown trial (the first faulty and the first healthy trial) into
@@ -477,12 +484,8 @@ def paper_style(batch, det, out_dir: Path, rule: dict, metrics_cfg: dict, max_tr
     out_dir.mkdir(parents=True, exist_ok=True)
     t = np.asarray(batch.t_s, dtype=np.float64)
     tr = batch.trials
-    shown = []
-    for kind_is_faulty in (True, False):
-        idx = np.flatnonzero((tr["fault_kind"] != "none").to_numpy() == kind_is_faulty)[:max_trials]
-        shown.extend(idx.tolist())
     written = []
-    for i in shown:
+    for i in shown_trials(tr, max_trials):
         row = dict(tr.iloc[i])
         if rows is not None:
             row.update({k: v for k, v in dict(rows.iloc[i]).items()})

@@ -74,6 +74,18 @@ class Detections:
     bad_sample: np.ndarray | None = None  # (k, n) bool: the skipped samples (`methods.bad_samples`)
     estimated_fault_size: np.ndarray | None = None  # (k,): in the reported fault's own unit
 
+    def select(self, idx) -> "Detections":
+        """The detections of trials ``idx`` (as `datasets.batch.TrialBatch.select`); the
+        per-channel ``threshold`` is the batch's, kept whole."""
+        idx = np.atleast_1d(np.asarray(idx))
+        rows = lambda a: None if a is None else np.asarray(a)[idx]  # noqa: E731
+        return Detections(rows(self.residual), rows(self.statistic), rows(self.alarm),
+                          rows(self.isolated), rows(self.fault_size_indicator),
+                          rows(self.status), rows(self.score),
+                          {k: rows(v) for k, v in (self.estimates or {}).items()},
+                          rows(self.estimated_leak_lpm), self.threshold, rows(self.bad_sample),
+                          rows(self.estimated_fault_size))
+
 
 @runtime_checkable
 class Detector(Protocol):

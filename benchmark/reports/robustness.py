@@ -59,7 +59,7 @@ __all__ = ["collect", "CONDITIONS", "CONFUSION", "CONFUSION_FIGURE", "confusion_
            "write_method_confusion_figures", "FIGURE", "heatmap_figure", "HIGHER_IS_BETTER",
            "LEAK_KINDS", "main", "markdown", "METRICS", "N_BOOT", "PER_HOUR", "false_alarms_per_hour", "RESULTS", "ROOT", "SIMULTANEOUS", "SIMULTANEOUS_KINDS",
            "SWEEP_DIR", "table", "trial_values", "write", "write_confusion_figure",
-           "write_heatmaps", "write_sweep_tables"]
+           "replace_methods", "write_heatmaps", "write_sweep_tables"]
 
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_DIR = ROOT / "multirun" / "robustness"
@@ -450,14 +450,31 @@ def write_confusion_figure(c: pd.DataFrame, path: Path) -> Path:
     return Path(path)
 
 
+def replace_methods(previous: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
+    """``previous`` (a robustness or confusion table) with the rows of ``new``'s methods
+    replaced by ``new``'s, methods in name order as `table` gives them. Every row of these
+    tables is computed from its own method's trials alone, so the result is the table a sweep
+    of every method would give, where the other methods are as they were."""
+    kept = previous[~previous["method"].isin(set(new["method"]))]
+    return pd.concat([kept, new], ignore_index=True).sort_values(
+        "method", kind="stable").reset_index(drop=True)
+
+
 def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
-          command: str = "python -m benchmark.reports.robustness") -> pd.DataFrame:
+          command: str = "python -m benchmark.reports.robustness", update: bool = False) -> pd.DataFrame:
+    """The tables and figures of the sweep in ``sweep_dir`` written into ``out_dir``; with
+    ``update``, the sweep's methods replace theirs in the tables already there
+    (`replace_methods`)."""
     rows = collect(sweep_dir)
     t = table(rows)
+    confusion = confusion_table(rows)
     out_dir = Path(out_dir)
+    if update:
+        t = replace_methods(pd.read_csv(out_dir / "ROBUSTNESS.csv"), t)
+        confusion = replace_methods(pd.read_csv(out_dir / CONFUSION, keep_default_na=False),
+                                    confusion)
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
-    confusion = confusion_table(rows)
     confusion.to_csv(out_dir / CONFUSION, index=False)
     write_confusion_figure(confusion, out_dir / CONFUSION_FIGURE)
     write_method_confusion_figures(confusion, out_dir)
@@ -481,8 +498,15 @@ def main(argv=None) -> None:
                     help=f"only redraw {FIGURE} from the committed ROBUSTNESS.csv in --out-dir")
     ap.add_argument("--sweep-dir", default=str(SWEEP_DIR))
     ap.add_argument("--out-dir", default=str(RESULTS))
+    ap.add_argument("--update", action="store_true",
+                    help="replace only the methods the sweep holds in the tables already in "
+                         "--out-dir (e.g. with hydra.sweeper.grid_params.method=NAME)")
     ap.add_argument("overrides", nargs="*", help="extra overrides for the sweep (e.g. trials=5)")
     a = ap.parse_args(argv)
+    missing = [f for f in ("ROBUSTNESS.csv", CONFUSION) if not (Path(a.out_dir) / f).exists()]
+    if a.update and missing:
+        print(f"error: --update: {Path(a.out_dir) / missing[0]}: no table to update", file=sys.stderr)
+        sys.exit(2)
     if a.figure_only:
         out = write_heatmaps(pd.read_csv(Path(a.out_dir) / "ROBUSTNESS.csv"),
                              Path(a.out_dir) / FIGURE)
@@ -498,7 +522,7 @@ def main(argv=None) -> None:
         run_named_sweep("robustness", a.overrides, a.sweep_dir)
     # the stamp names the command as given (a variant's overrides and directories included)
     command = command_line("python -m benchmark.reports.robustness", argv)
-    write(Path(a.sweep_dir), Path(a.out_dir), command=command)
+    write(Path(a.sweep_dir), Path(a.out_dir), command=command, update=a.update)
 
 
 if __name__ == "__main__":

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark import figures
 from benchmark.chunked_trials import simulate_with_progress
 from benchmark.digests import config_hash
 from benchmark.evaluation import Evaluation, timed_run
+from benchmark.figure_worker import FigureWorker
 from benchmark.fitted import fitted_detector, takes_decision
 from benchmark.metrics import us_per_sample_per_trial
 from benchmark.protocol import BENCHMARK_VERSION, ROLE_EVAL_FAULTY, ROLE_EVAL_HEALTHY, decision_windows
@@ -96,16 +96,19 @@ def run_evaluate(job, choices: dict, hydra_cfg):
                 return done
         except (OSError, ValueError):
             pass
-    ev = evaluate(job, choices)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    ev.rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
-    shutil.copyfile(ev.state_path, out_dir / "detector.npz")
-    write_detector_json(job, out_dir / "detector.json")
-    if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
-        write_timelines(ev, out_dir, figures=job.raw.get("figures", True))
-    if job.raw.get("figures", True):
-        figures.paper_style(ev.batch, ev.detections, out_dir / "figures", job.decision or {},
-                            job.metrics, rows=ev.rows)
+    draw = job.raw.get("figures", True)
+    # forked before the evaluation: matplotlib's import runs beside it on the other core
+    with FigureWorker(enabled=draw) as worker:
+        ev = evaluate(job, choices)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        ev.rows.to_csv(out_dir / "trials.csv", index=False, float_format="%.10g")
+        shutil.copyfile(ev.state_path, out_dir / "detector.npz")
+        write_detector_json(job, out_dir / "detector.json")
+        if "labelled" in ev.batch.trials and not ev.batch.trials["labelled"].all():
+            write_timelines(ev, out_dir, figures=draw)
+        if draw:
+            worker.draw(ev.batch, ev.detections, out_dir / "figures", job.decision or {},
+                        job.metrics, rows=ev.rows)
     tmp = summary_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(ev.summary, indent=2, default=str))
     tmp.replace(summary_path)  # written last: its presence marks a finished job

@@ -60,6 +60,30 @@ def test_collect_counts_shared_healthy_trials_once_and_writes(tmp_path):
     assert len(pd.read_csv(tmp_path / "out" / "ROBUSTNESS.csv")) == len(t)
 
 
+def _sweep(path, rows):
+    path.mkdir(parents=True)
+    rows.to_csv(path / "trials.csv", index=False)
+    return path.parent
+
+
+def test_an_update_of_one_method_gives_the_tables_of_a_sweep_of_both(tmp_path):
+    a, b = _rows().assign(method="a"), _rows().assign(method="b")
+    b_new = b.assign(detected=b["detected"].where(b["fault_kind"] != "internal", False))
+    R.write(_sweep(tmp_path / "both" / "j", pd.concat([a, b_new])), tmp_path / "full", command="c")
+    R.write(_sweep(tmp_path / "old" / "j", pd.concat([a, b])), tmp_path / "upd", command="c")
+    R.write(_sweep(tmp_path / "b" / "j", b_new), tmp_path / "upd", command="c", update=True)
+    for name in ("ROBUSTNESS.csv", R.CONFUSION, "ROBUSTNESS.md"):
+        assert (tmp_path / "upd" / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
+
+
+def test_an_update_without_a_table_is_refused_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        R.main(["--update", "--table-only", "--out-dir", str(tmp_path / "none")])
+    assert e.value.code == 2 and not (tmp_path / "none").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--update" in err[0] and "ROBUSTNESS.csv" in err[0]
+
+
 def test_a_job_on_another_input_signal_is_its_own_condition(tmp_path):
     """Trials label load, loop and drift only; a job whose summary names a signal other than
     the sine (the held-out input) is collected under `signal=<kind>`, not under `default`."""
