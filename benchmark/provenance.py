@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import datetime as _dt
+import re
 import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["command_line", "commit", "MARKER", "PACKAGES", "ROOT", "stamp", "versions",
+__all__ = ["command_line", "commit", "MARKER", "PACKAGES", "previous_command", "ROOT", "stamp", "updated_stamp", "versions",
            "write_below_head"]
 
 PACKAGES = ("numpy", "scipy", "numba", "pandas", "control", "filterpy", "torch", "scikit-learn",
@@ -53,6 +54,27 @@ def stamp(command: str) -> str:
             f"Benchmark version {BENCHMARK_VERSION} (simulator {SIMULATOR_VERSION}); commit "
             f"{commit()}, {_dt.date.today().isoformat()}, Python {sys.version.split()[0]}; "
             f"{versions()}.\n")
+
+
+def previous_command(path) -> str | None:
+    """The regenerating command a generated Markdown page at ``path`` names (its stamp's
+    "Regenerate with `...`"), or None."""
+    try:
+        text = Path(path).read_text()
+    except OSError:
+        return None
+    m = re.search(r"Regenerate with `([^`]+)`", text.split(MARKER, 1)[-1])
+    return m.group(1) if m else None
+
+
+def updated_stamp(path, command: str, update: str) -> str:
+    """`stamp` of a table whose rows of some methods an ``update`` command replaced: the
+    regenerating command stays the page's (``path``; ``command`` where it names none), and the
+    update is named beside it."""
+    full = previous_command(path) or command
+    return stamp(full).replace(
+        ".\n\n", f". Updated at this commit by `{update}` (the rows of the methods it names "
+        "replaced, every other row read back unchanged).\n\n", 1)
 
 
 MARKER = "<!-- generated -->"

@@ -49,7 +49,7 @@ from benchmark import metrics as M
 from benchmark.compose import compose_job
 from benchmark.fitted import fitted_detector
 from benchmark.protocol import ROLE_VERIFICATION, decision_windows
-from benchmark.provenance import command_line, stamp, write_below_head
+from benchmark.provenance import command_line, stamp, updated_stamp, write_below_head
 from benchmark.registry import valid_pairs
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
@@ -327,7 +327,8 @@ def main(argv=None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(a.out / f"{stem}.csv", index=False, float_format="%.6g")
     cmd = command_line("python -m benchmark.reports.calibration", argv)
-    write_below_head(a.out / f"{stem}.md", stamp(cmd) + "\n" + markdown(df),
+    head = (updated_stamp(a.out / f"{stem}.md", cmd, cmd) if a.update else stamp(cmd))
+    write_below_head(a.out / f"{stem}.md", head + "\n" + markdown(df),
                      CONDITIONS_HEAD if a.conditions else HEAD)
     _log(f"calibration: wrote {a.out}/{stem}.md, .csv in {time.perf_counter() - t0:.0f} s")
     return 0

@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark import metrics as M
-from benchmark.provenance import command_line, stamp, write_below_head
+from benchmark.provenance import command_line, stamp, updated_stamp, write_below_head
 from benchmark.sweep_grid import run_named_sweep
 from benchmark.rows import false_alarm_counts
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
@@ -250,9 +250,11 @@ def _cell(r) -> str:
     return s
 
 
-def markdown(t: pd.DataFrame, command: str) -> str:
+def markdown(t: pd.DataFrame, command: str, head: str | None = None) -> str:
+    """The generated part of ROBUSTNESS.md, stamped with ``command`` (or ``head``, a stamp
+    already made)."""
     conds = [c for c in CONDITIONS if c in set(t["conditions"])] + sorted(set(t["conditions"]) - set(CONDITIONS))
-    lines = [stamp(command), "",
+    lines = [head or stamp(command), "",
              "Each cell: rate [95 % bootstrap interval] (change from the "
              "`default` condition [its interval]); n = trials the rate is over. Leaks at Table 2's "
              "low level; the non-leak faults (`bias_p1`, `bias_p2`, `bias_x`, `supply_drop`, at "
@@ -479,7 +481,8 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     write_confusion_figure(confusion, out_dir / CONFUSION_FIGURE)
     write_method_confusion_figures(confusion, out_dir)
     write_heatmaps(t, out_dir / FIGURE)
-    write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command) + "\n",
+    head = updated_stamp(out_dir / "ROBUSTNESS.md", command, command) if update else None
+    write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command, head) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
     print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}, {CONFUSION_FIGURE}, "
           f"{CONFUSION_DIR}/METHOD.png", file=sys.stderr)

@@ -71,9 +71,13 @@ def test_an_update_of_one_method_gives_the_tables_of_a_sweep_of_both(tmp_path):
     b_new = b.assign(detected=b["detected"].where(b["fault_kind"] != "internal", False))
     R.write(_sweep(tmp_path / "both" / "j", pd.concat([a, b_new])), tmp_path / "full", command="c")
     R.write(_sweep(tmp_path / "old" / "j", pd.concat([a, b])), tmp_path / "upd", command="c")
-    R.write(_sweep(tmp_path / "b" / "j", b_new), tmp_path / "upd", command="c", update=True)
-    for name in ("ROBUSTNESS.csv", R.CONFUSION, "ROBUSTNESS.md"):
+    R.write(_sweep(tmp_path / "b" / "j", b_new), tmp_path / "upd", command="u", update=True)
+    for name in ("ROBUSTNESS.csv", R.CONFUSION):
         assert (tmp_path / "upd" / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
+    # the page: the same tables, the full command kept as the regenerating one, the update named
+    upd, full = ((tmp_path / d / "ROBUSTNESS.md").read_text().split("Each cell:", 1) for d in ("upd", "full"))
+    assert upd[1] == full[1]
+    assert "Regenerate with `c`. Updated at this commit by `u`" in upd[0]
 
 
 def test_an_update_without_a_table_is_refused_in_one_line(tmp_path, capsys):
