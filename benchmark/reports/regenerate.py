@@ -11,10 +11,12 @@ add the methods installed packages register (the sweeps run the repository's own
 otherwise). Exit status 1 if a sweep had a failed job (the tables are still written, with the
 job's status=error).
 
-`--fresh` deletes the sweep directories first: a finished job is skipped on its config hash
-alone, which does not change when code does, so final tables should be made with `--fresh`
-(the trial cache is kept; it is keyed by SIMULATOR_VERSION). `--no-run` only rebuilds the
-tables from the existing sweep directories.
+`--fresh` deletes the sweep directories first (the trial cache is kept; it is keyed by
+SIMULATOR_VERSION). Without it a finished job is skipped only when its config hash matches,
+and that hash covers the project's code as well as the job's config
+(`benchmark.digests.config_hash`), so after any change to benchmark/, datasets/ or methods/
+every job runs again. `--no-run` only rebuilds the tables from the existing sweep
+directories.
 """
 from __future__ import annotations
 

@@ -66,7 +66,10 @@ def _sweep(path, rows):
     return path.parent
 
 
-def test_an_update_of_one_method_gives_the_tables_of_a_sweep_of_both(tmp_path):
+def test_an_update_of_one_method_gives_the_tables_of_a_sweep_of_both(tmp_path, monkeypatch):
+    # the figures are drawn from the same tables (tested above): not drawn here, three times
+    for name in ("write_confusion_figure", "write_method_confusion_figures", "write_heatmaps"):
+        monkeypatch.setattr(R, name, lambda *a, **k: [])
     a, b = _rows().assign(method="a"), _rows().assign(method="b")
     b_new = b.assign(detected=b["detected"].where(b["fault_kind"] != "internal", False))
     R.write(_sweep(tmp_path / "both" / "j", pd.concat([a, b_new])), tmp_path / "full", command="c")
