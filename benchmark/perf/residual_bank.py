@@ -4,7 +4,8 @@
 detector's `run` on a batch of trials: generator, test and isolation, parallel over trials;
 goal <= 3), ``us_per_sample_single`` (one trial), ``stream_step_us`` (`stream.step` from
 Python, one sample at a time; goal <= 10) and ``stream_bytes`` (the stream's state), each
-also with the optional envelope on (the same keys ending ``_envelope``). The data
+at the default (its envelope on) and with the envelope off (the same keys ending
+``_no_envelope``). The data
 are the EKF's own model run open loop plus sensor noise (`benchmark.perf.ekf.ekf_data`), so
 the figures do not depend on the benchmark's simulator; the detector is fitted on a few of
 those trials (its thresholds do not change the cost).
@@ -61,9 +62,9 @@ def measure(n_trials: int = 64, n_steps: int = 40000, n_stream_steps: int = 2000
         return t_batch, t_single, best, start(det).memory_bytes
 
     out = {}
-    # the default, then with the envelope (its sixteen more moving means), both in one run
-    for suffix, keywords in (("", {}), ("_envelope", {"envelope_supply_rel": 0.01,
-                                                       "envelope_beta_rel": 0.05})):
+    # the default (the envelope's sixteen more moving means), then without it, in one run
+    for suffix, keywords in (("", {}), ("_no_envelope", {"envelope_supply_rel": 0.0,
+                                                          "envelope_beta_rel": 0.0})):
         t_batch, t_single, t_stream, nbytes = timed(**keywords)
         out.update({f"us_per_sample_per_trial_batch{suffix}": t_batch / (n_trials * n_steps) * 1e6,
                     f"us_per_sample_single{suffix}": t_single / n_steps * 1e6,
