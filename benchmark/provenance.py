@@ -67,12 +67,11 @@ def previous_command(path) -> str | None:
     return m.group(1) if m else None
 
 
-def updated_stamp(path, command: str, update: str) -> str:
-    """`stamp` of a table whose rows of some methods an ``update`` command replaced: the
-    regenerating command stays the page's (``path``; ``command`` where it names none), and the
-    update is named beside it."""
-    full = previous_command(path) or command
-    return stamp(full).replace(
+def updated_stamp(path, update: str) -> str:
+    """`stamp` of a table whose rows of some methods the command ``update`` replaced: the
+    regenerating command stays the page's (``path``; ``update`` itself where the page names
+    none), and the update is named beside it."""
+    return stamp(previous_command(path) or update).replace(
         ".\n\n", f". Updated at this commit by `{update}` (the rows of the methods it names "
         "replaced, every other row read back unchanged).\n\n", 1)
 

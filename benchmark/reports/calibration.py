@@ -51,6 +51,7 @@ from benchmark.fitted import fitted_detector
 from benchmark.protocol import ROLE_VERIFICATION, decision_windows
 from benchmark.provenance import command_line, stamp, updated_stamp, write_below_head
 from benchmark.registry import valid_pairs
+from benchmark.reports import update as table_update
 from datasets.cache import TrialCache
 from datasets.simulator import simulate
 
@@ -206,18 +207,11 @@ def previous_table(path: Path, methods) -> pd.DataFrame:
 
 
 def replace_rows(previous: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
-    """``previous`` with the rows of ``new``'s methods replaced by ``new``'s: a replaced cell
-    keeps its place (by method, rule, variability, condition and target), a cell the previous
-    table lacked goes after the others; then `holm` over the whole table, as `verify` does
-    over what it ran (the family is the table)."""
-    keys = [k for k in KEYS if k in new.columns and k in previous.columns]
-    place = {tuple(r): i for i, r in enumerate(previous[keys].itertuples(index=False))}
-    kept = previous[~previous["method"].isin(set(new["method"]))]
-    order = [place.get(tuple(r), len(previous) + i)
-             for i, r in enumerate(new[keys].itertuples(index=False))]
-    out = pd.concat([kept.assign(_at=kept.index.to_numpy()), new.assign(_at=order)],
-                    ignore_index=True)
-    out = out.sort_values("_at", kind="stable").drop(columns="_at").reset_index(drop=True)
+    """``previous`` with the cells of ``new``'s methods replaced by ``new``'s, each in its
+    place (`benchmark.reports.update.replace_rows`, by method, rule, variability, condition
+    and target), then `holm` over the whole table, as `verify` does over what it ran (the
+    family is the table)."""
+    out = table_update.replace_rows(previous, new, KEYS)
     out["failed"] = holm(out["p_above_target"].to_numpy())
     return out
 
@@ -327,7 +321,7 @@ def main(argv=None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(a.out / f"{stem}.csv", index=False, float_format="%.6g")
     cmd = command_line("python -m benchmark.reports.calibration", argv)
-    head = (updated_stamp(a.out / f"{stem}.md", cmd, cmd) if a.update else stamp(cmd))
+    head = updated_stamp(a.out / f"{stem}.md", cmd) if a.update else stamp(cmd)
     write_below_head(a.out / f"{stem}.md", head + "\n" + markdown(df),
                      CONDITIONS_HEAD if a.conditions else HEAD)
     _log(f"calibration: wrote {a.out}/{stem}.md, .csv in {time.perf_counter() - t0:.0f} s")

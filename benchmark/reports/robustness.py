@@ -49,6 +49,7 @@ import pandas as pd
 
 from benchmark import metrics as M
 from benchmark.provenance import command_line, stamp, updated_stamp, write_below_head
+from benchmark.reports import update as table_update
 from benchmark.sweep_grid import run_named_sweep
 from benchmark.rows import false_alarm_counts
 from datasets.faults import ALL_KINDS, NONLEAK_KINDS
@@ -452,13 +453,13 @@ def write_confusion_figure(c: pd.DataFrame, path: Path) -> Path:
     return Path(path)
 
 
-def replace_methods(previous: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
+def replace_methods(previous: pd.DataFrame, new: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     """``previous`` (a robustness or confusion table) with the rows of ``new``'s methods
-    replaced by ``new``'s, methods in name order as `table` gives them. Every row of these
-    tables is computed from its own method's trials alone, so the result is the table a sweep
-    of every method would give, where the other methods are as they were."""
-    kept = previous[~previous["method"].isin(set(new["method"]))]
-    return pd.concat([kept, new], ignore_index=True).sort_values(
+    replaced by ``new``'s (`benchmark.reports.update.replace_rows`, by ``keys``), methods in
+    name order as `table` gives them. Every row of these tables is computed from its own
+    method's trials alone, so the result is the table a sweep of every method would give,
+    where the other methods are as they were."""
+    return table_update.replace_rows(previous, new, keys).sort_values(
         "method", kind="stable").reset_index(drop=True)
 
 
@@ -472,16 +473,17 @@ def write(sweep_dir: Path = SWEEP_DIR, out_dir: Path = RESULTS,
     confusion = confusion_table(rows)
     out_dir = Path(out_dir)
     if update:
-        t = replace_methods(pd.read_csv(out_dir / "ROBUSTNESS.csv"), t)
+        t = replace_methods(pd.read_csv(out_dir / "ROBUSTNESS.csv"), t,
+                            ["method", "conditions", "metric"])
         confusion = replace_methods(pd.read_csv(out_dir / CONFUSION, keep_default_na=False),
-                                    confusion)
+                                    confusion, ["method", "conditions", "true_kind", "isolated_kind"])
     out_dir.mkdir(parents=True, exist_ok=True)
     t.to_csv(out_dir / "ROBUSTNESS.csv", index=False, float_format="%.6g")
     confusion.to_csv(out_dir / CONFUSION, index=False)
     write_confusion_figure(confusion, out_dir / CONFUSION_FIGURE)
     write_method_confusion_figures(confusion, out_dir)
     write_heatmaps(t, out_dir / FIGURE)
-    head = updated_stamp(out_dir / "ROBUSTNESS.md", command, command) if update else None
+    head = updated_stamp(out_dir / "ROBUSTNESS.md", command) if update else None
     write_below_head(out_dir / "ROBUSTNESS.md", markdown(t, command, head) + "\n",
                      "# Robustness: every method under each operating condition\n\n")
     print(f"wrote {out_dir}/ROBUSTNESS.csv, ROBUSTNESS.md, {FIGURE}, {CONFUSION}, {CONFUSION_FIGURE}, "

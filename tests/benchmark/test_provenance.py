@@ -22,11 +22,11 @@ def test_an_updated_stamp_keeps_the_pages_regenerating_command_and_names_the_upd
 
     page = tmp_path / "t.md"
     assert previous_command(page) is None
-    assert updated_stamp(page, "full", "upd").startswith("Regenerate with `full`. Updated at this "
-                                                         "commit by `upd`")
+    assert updated_stamp(page, "upd").startswith("Regenerate with `upd`. Updated at this "
+                                                 "commit by `upd`")
     page.write_text(f"# head naming `x`\n{MARKER}\nRegenerate with `python -m r --all`.\n\nmore")
     assert previous_command(page) == "python -m r --all"
-    s = updated_stamp(page, "python -m r --methods m --update", "python -m r --methods m --update")
+    s = updated_stamp(page, "python -m r --methods m --update")
     assert s.startswith("Regenerate with `python -m r --all`. Updated at this commit by "
                         "`python -m r --methods m --update`")
     assert "commit" in s.split("\n\n", 1)[1]
