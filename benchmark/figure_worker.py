@@ -71,10 +71,12 @@ def _draw(batch, det, out_dir, rule, metrics_cfg, rows) -> list:
     return [str(p) for p in figures.paper_style(batch, det, out_dir, rule, metrics_cfg, rows=rows)]
 
 
-def _subset(job, j: int) -> tuple:
+def _subset(job, idx) -> tuple:
+    """The figure job (batch, detections, out_dir, rule, metrics_cfg, rows) of trials ``idx``
+    of ``job``'s batch."""
     batch, det, out_dir, rule, metrics_cfg, rows = job
-    return (batch.select([j]), det.select([j]), out_dir, rule, metrics_cfg,
-            None if rows is None else rows.iloc[[j]].reset_index(drop=True))
+    return (batch.select(idx), det.select(idx), out_dir, rule, metrics_cfg,
+            None if rows is None else rows.iloc[list(idx)].reset_index(drop=True))
 
 
 def _serve(job_fd: int) -> list:
@@ -87,8 +89,8 @@ def _serve(job_fd: int) -> list:
         except EOFError:
             return []
     n = job[0].n_trials
-    others = [_Child(partial(_draw, *_subset(job, j))) for j in range(1, n)]
-    written = _draw(*_subset(job, 0)) if n else []
+    others = [_Child(partial(_draw, *_subset(job, [j]))) for j in range(1, n)]
+    written = _draw(*_subset(job, [0])) if n else []
     for child in others:
         written += child.result()
     return written
@@ -101,7 +103,6 @@ class FigureWorker:
     leave it as a context manager (which ends an unused worker)."""
 
     def __init__(self, enabled: bool = True):
-        self.enabled = enabled
         self._child = self._job_fd = None
         if enabled and hasattr(os, "fork"):
             r, w = os.pipe()
@@ -114,9 +115,8 @@ class FigureWorker:
         `benchmark.figures.paper_style`'s); `FigureError` if a figure process failed."""
         if self._child is None:
             return figures.paper_style(batch, det, out_dir, rule, metrics_cfg, rows=rows)
-        shown = figures.shown_trials(batch.trials)
-        job = (batch.select(shown), det.select(shown), Path(out_dir), rule, metrics_cfg,
-               None if rows is None else rows.iloc[shown].reset_index(drop=True))
+        job = _subset((batch, det, Path(out_dir), rule, metrics_cfg, rows),
+                      figures.shown_trials(batch.trials))
         fd, self._job_fd = self._job_fd, None
         with os.fdopen(fd, "wb") as f:
             pickle.dump(job, f, protocol=pickle.HIGHEST_PROTOCOL)

@@ -12,7 +12,7 @@ import hashlib
 import inspect
 from collections import OrderedDict
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -75,16 +75,19 @@ class Detections:
     estimated_fault_size: np.ndarray | None = None  # (k,): in the reported fault's own unit
 
     def select(self, idx) -> "Detections":
-        """The detections of trials ``idx`` (as `datasets.batch.TrialBatch.select`); the
+        """The detections of trials ``idx`` (as `datasets.batch.TrialBatch.select`): every
+        field indexed by trial along its first axis, ``estimates`` each of its arrays; the
         per-channel ``threshold`` is the batch's, kept whole."""
         idx = np.atleast_1d(np.asarray(idx))
-        rows = lambda a: None if a is None else np.asarray(a)[idx]  # noqa: E731
-        return Detections(rows(self.residual), rows(self.statistic), rows(self.alarm),
-                          rows(self.isolated), rows(self.fault_size_indicator),
-                          rows(self.status), rows(self.score),
-                          {k: rows(v) for k, v in (self.estimates or {}).items()},
-                          rows(self.estimated_leak_lpm), self.threshold, rows(self.bad_sample),
-                          rows(self.estimated_fault_size))
+
+        def part(name, a):
+            if a is None or name == "threshold":
+                return a
+            if name == "estimates":
+                return {k: np.asarray(v)[idx] for k, v in a.items()}
+            return np.asarray(a)[idx]
+
+        return replace(self, **{f.name: part(f.name, getattr(self, f.name)) for f in fields(self)})
 
 
 @runtime_checkable

@@ -201,8 +201,7 @@ def previous_table(path: Path, methods) -> pd.DataFrame:
     when there is none or no ``methods`` were named."""
     if not methods:
         raise ValueError("needs --methods (the methods whose rows to replace)")
-    if not Path(path).exists():
-        raise ValueError(f"{path}: no table to update")
+    table_update.require_tables(path)
     return pd.read_csv(path)
 
 

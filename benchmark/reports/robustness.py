@@ -508,9 +508,11 @@ def main(argv=None) -> None:
                          "--out-dir (e.g. with hydra.sweeper.grid_params.method=NAME)")
     ap.add_argument("overrides", nargs="*", help="extra overrides for the sweep (e.g. trials=5)")
     a = ap.parse_args(argv)
-    missing = [f for f in ("ROBUSTNESS.csv", CONFUSION) if not (Path(a.out_dir) / f).exists()]
-    if a.update and missing:
-        print(f"error: --update: {Path(a.out_dir) / missing[0]}: no table to update", file=sys.stderr)
+    try:
+        if a.update:
+            table_update.require_tables(*(Path(a.out_dir) / f for f in ("ROBUSTNESS.csv", CONFUSION)))
+    except ValueError as e:
+        print(f"error: --update: {e}", file=sys.stderr)
         sys.exit(2)
     if a.figure_only:
         out = write_heatmaps(pd.read_csv(Path(a.out_dir) / "ROBUSTNESS.csv"),

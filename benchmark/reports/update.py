@@ -8,9 +8,19 @@ the table a full run would give, once any statistic taken over the whole table i
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 
-__all__ = ["replace_rows"]
+__all__ = ["replace_rows", "require_tables"]
+
+
+def require_tables(*paths) -> None:
+    """ValueError ("PATH: no table to update", one line) for the first of ``paths`` that does
+    not exist: checked before any work, so that an update fails before it runs."""
+    for path in paths:
+        if not Path(path).exists():
+            raise ValueError(f"{path}: no table to update")
 
 
 def replace_rows(previous: pd.DataFrame, new: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
